@@ -1,0 +1,164 @@
+//! `mefsim bench`: electrophysiology throughput on the paper's domain.
+//!
+//! For each requested node count, builds the 250 × 250 unstructured mesh, runs a target pattern
+//! for a fixed number of steps with each linear solver, and reports node-steps per second with
+//! the time split into reaction, assembly (operator + factorisation, once) and solve. It also
+//! measures the machine's streaming bandwidth in the same command (a triad over arrays larger
+//! than the caches) and reports the step time as a ratio to the memory-traffic bound: the bytes
+//! one step must move (matrix once per CG iteration, the work vectors, the state) divided by that
+//! bandwidth.
+
+use crate::fem::{QuadratureRule, TensorField};
+use crate::mesh::unstructured_rectangle;
+use crate::physics::{ActiveTension, AlievPanfilov};
+use crate::solvers::{
+    CgParams, EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, TimeScheme,
+};
+use nalgebra::Matrix2;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Nodes per unit area of `unstructured_rectangle` at h = 1 (measured: 113,958 nodes on 250²).
+const NODES_PER_AREA_AT_H1: f64 = 1.823;
+
+/// One benchmark row.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    /// Mesh nodes.
+    pub nodes: usize,
+    /// Mesh size parameter used.
+    pub h: f64,
+    /// Linear solver.
+    pub solver: LinearSolverKind,
+    /// Mass matrix.
+    pub mass: MassKind,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall time per step (ms).
+    pub ms_per_step: f64,
+    /// Node-steps per second.
+    pub node_steps_per_second: f64,
+    /// Reaction time per step (ms).
+    pub reaction_ms: f64,
+    /// Solve time per step (ms).
+    pub solve_ms: f64,
+    /// One-off assembly + factorisation (ms).
+    pub setup_ms: f64,
+    /// Mean CG iterations per step.
+    pub cg_iterations: f64,
+    /// Estimated bytes moved per step.
+    pub bytes_per_step: f64,
+    /// Step time / (bytes per step / measured bandwidth): 1 = at the memory bound.
+    pub ratio_to_memory_bound: f64,
+}
+
+/// Streaming bandwidth (bytes/s) of a triad a = b + s·c over 3 × 32 MiB, best of 5, using the
+/// same thread pool as the solvers.
+pub fn triad_bandwidth() -> f64 {
+    use rayon::prelude::*;
+    let n = 4 << 20;
+    let (mut a, b, c) = (vec![0.0f64; n], vec![1.0f64; n], vec![2.0f64; n]);
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        a.par_chunks_mut(1 << 14)
+            .zip(b.par_chunks(1 << 14))
+            .zip(c.par_chunks(1 << 14))
+            .for_each(|((a, b), c)| {
+                for i in 0..a.len() {
+                    a[i] = b[i] + 0.5 * c[i];
+                }
+            });
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    std::hint::black_box(&a);
+    (3 * n * 8) as f64 / best
+}
+
+/// Runs the benchmark for each node count and solver; `steps` steps of Δt = `dt`.
+pub fn run_bench(
+    node_counts: &[usize],
+    steps: u64,
+    dt: f64,
+    mass: MassKind,
+) -> (f64, Vec<BenchRow>) {
+    let bandwidth = triad_bandwidth();
+    let mut rows = Vec::new();
+    for &target in node_counts {
+        let h = (NODES_PER_AREA_AT_H1 * 250.0 * 250.0 / target as f64).sqrt();
+        let Ok(mesh) = unstructured_rectangle(250.0, 250.0, h) else {
+            continue;
+        };
+        let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
+        for solver in [LinearSolverKind::Cg, LinearSolverKind::Cholesky] {
+            let params = MonodomainParams {
+                dt,
+                scheme: TimeScheme::SemiImplicit,
+                mass,
+                solver,
+                cg: CgParams {
+                    rel_tol: 1e-8,
+                    ..CgParams::default()
+                },
+                kinetics: AlievPanfilov::default(),
+                tension: ActiveTension::default(),
+            };
+            let t0 = Instant::now();
+            let Ok(mut stepper) = MonodomainStepper::new(&mesh, &d, params) else {
+                continue;
+            };
+            let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
+            let mut state = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);
+            for (i, p) in mesh.points.iter().enumerate() {
+                if (p[0] - 125.0).hypot(p[1] - 125.0) <= 10.0 {
+                    state.v[i] = 1.0;
+                }
+            }
+            let stim = vec![0.0; mesh.n_nodes()];
+            let t = Instant::now();
+            for _ in 0..steps {
+                if stepper.step(&mut state, &stim).is_err() {
+                    break;
+                }
+            }
+            let secs = t.elapsed().as_secs_f64();
+            let tm = stepper.timings();
+            let k = tm.steps.max(1) as f64;
+            let n = mesh.n_nodes() as f64;
+            let nnz = stepper.pattern().nnz() as f64;
+            let cg_it = tm.cg_iterations as f64 / k;
+            // Matrix (8 B value + 4 B index per entry) per product; CG streams ~8 vectors per
+            // iteration; the reaction reads/writes V, r, Ta, V* (~7 vectors).
+            let bytes = match solver {
+                LinearSolverKind::Cg => {
+                    (cg_it + 1.0) * (12.0 * nnz + 8.0 * 8.0 * n) + 7.0 * 8.0 * n
+                }
+                // Two triangular sweeps over L (8 B value + 4 B index per entry).
+                LinearSolverKind::Cholesky => {
+                    2.0 * 12.0 * stepper_factor_nnz(&stepper, nnz) + 9.0 * 8.0 * n
+                }
+            };
+            let ms = secs * 1e3 / k;
+            rows.push(BenchRow {
+                nodes: mesh.n_nodes(),
+                h,
+                solver,
+                mass,
+                steps: tm.steps,
+                ms_per_step: ms,
+                node_steps_per_second: n * k / secs,
+                reaction_ms: tm.reaction.as_secs_f64() * 1e3 / k,
+                solve_ms: tm.solve.as_secs_f64() * 1e3 / k,
+                setup_ms,
+                cg_iterations: cg_it,
+                bytes_per_step: bytes,
+                ratio_to_memory_bound: (ms * 1e-3) / (bytes / bandwidth),
+            });
+        }
+    }
+    (bandwidth, rows)
+}
+
+fn stepper_factor_nnz(s: &MonodomainStepper, fallback: f64) -> f64 {
+    s.factor_nnz().map_or(fallback, |x| x as f64)
+}

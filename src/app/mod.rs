@@ -1,0 +1,51 @@
+//! The application layer behind the `mefsim` command: scenario runner and benchmarks.
+//!
+//! Owns the mapping from a validated [`Scenario`](crate::io::config::Scenario) to a mesh, a
+//! stepper, stimuli and probes; the time loop with its outputs (VTU/PVD, PNG, probes.csv,
+//! summary.json); and the error classes with their exit codes:
+//!
+//! | code | meaning |
+//! |------|---------|
+//! | 0 | success |
+//! | 1 | I/O failure while writing outputs |
+//! | 2 | invalid input: scenario key, value, mesh file, probe outside the mesh, unstable Δt |
+//! | 3 | numerical failure: NaN/Inf in the state (time, node and value are reported) |
+//! | 4 | linear-solver failure (matrix not positive definite, CG not converged) |
+
+pub mod bench;
+pub mod run;
+
+use crate::io::config::ConfigError;
+
+/// A failure of a `mefsim` command, classified by exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    /// Invalid scenario.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Invalid input other than a scenario key (mesh file, probe position, stimulus region,
+    /// unstable time step).
+    #[error("{0}")]
+    Input(String),
+    /// Writing outputs failed.
+    #[error("{0}")]
+    Output(String),
+    /// NaN/Inf in the state.
+    #[error("{0}")]
+    Numerical(String),
+    /// A linear solver failed.
+    #[error("{0}")]
+    LinearSolver(String),
+}
+
+impl AppError {
+    /// Process exit code of this error class.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            AppError::Output(_) => 1,
+            AppError::Config(_) | AppError::Input(_) => 2,
+            AppError::Numerical(_) => 3,
+            AppError::LinearSolver(_) => 4,
+        }
+    }
+}

@@ -1,0 +1,611 @@
+//! The scenario runner: `mefsim run` and `mefsim check`.
+//!
+//! [`prepare`] turns a validated scenario into a mesh, a [`MonodomainStepper`], the initial
+//! state, stimulus node sets and located probes — every check that needs no time stepping, so
+//! `mefsim check` runs exactly this. [`run`] then advances the state with an integer step
+//! counter (t = n·Δt), tracks activation times (nodes and probes), and writes into the output
+//! folder:
+//!
+//! * `state.pvd` + `vtu/state_NNNNNN.vtu`: V, r, Ta, activation_time (−1 = not activated);
+//! * `png/V_tTTTT.TT.png`, `png/r_tTTTT.TT.png`, `png/activation_time.png`;
+//! * `probes.csv`: t and V, r, Ta at every probe;
+//! * `summary.json`: mesh, time, probes with activation times, conduction velocities, timings.
+//!
+//! On a numerical failure the outputs written so far stay valid (the PVD is rewritten atomically
+//! after each snapshot) and `summary.json` records the failure.
+
+use super::AppError;
+use crate::analysis::{conduction_velocity, ActivationTimes, ConductionVelocity, Probe};
+use crate::fem::{QuadratureRule, TensorField};
+use crate::io::atomic_write;
+use crate::io::config::{MeshKind, Scenario};
+use crate::io::png::{write_field_png, Colormap, FieldImage};
+use crate::io::vtu::{write_vtu, Field, FieldData, PvdWriter};
+use crate::mesh::{
+    gmsh, structured_rectangle, unstructured_rectangle, Mesh, MeshQuality, PointLocator,
+};
+use crate::physics::stimulus::{StimulusKind, Variable};
+use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, StepError};
+use nalgebra::Matrix2;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// A scenario made ready to run.
+pub struct Prepared {
+    /// The reference mesh.
+    pub mesh: Mesh,
+    /// The time stepper with assembled operators.
+    pub stepper: MonodomainStepper,
+    /// Initial state (initial stimuli applied).
+    pub state: EpState,
+    /// Located probes, in scenario order.
+    pub probes: Vec<Probe>,
+    /// For each current stimulus: (index in the scenario, its nodes).
+    pub current_nodes: Vec<(usize, Vec<usize>)>,
+    /// Number of time steps to t_end.
+    pub steps: u64,
+    /// How the mesh was obtained.
+    pub mesh_source: String,
+}
+
+/// Builds the mesh of a scenario (generator or Gmsh file), renumbered for locality.
+///
+/// # Errors
+/// [`AppError::Input`] for unreadable or invalid mesh files or generator failures.
+pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), AppError> {
+    let m = &s.mesh;
+    match &m.file {
+        Some(path) => {
+            let g =
+                gmsh::read_gmsh(path).map_err(|e| AppError::Input(format!("mesh.file: {e}")))?;
+            let mut mesh = Mesh::new(g.nodes, g.triangles, g.lines)
+                .map_err(|e| AppError::Input(format!("mesh.file {}: {e}", path.display())))?;
+            mesh.renumber_spatially();
+            Ok((mesh, format!("file {}", path.display())))
+        }
+        None => {
+            let [lx, ly] = m.size;
+            let mesh = match m.kind {
+                MeshKind::Unstructured => unstructured_rectangle(lx, ly, m.h),
+                MeshKind::Structured => structured_rectangle(
+                    lx,
+                    ly,
+                    (lx / m.h).round().max(1.0) as usize,
+                    (ly / m.h).round().max(1.0) as usize,
+                ),
+            }
+            .map_err(|e| AppError::Input(format!("mesh: {e}")))?;
+            let kind = match m.kind {
+                MeshKind::Unstructured => "unstructured",
+                MeshKind::Structured => "structured",
+            };
+            Ok((mesh, format!("{kind} rectangle {lx} x {ly}, h = {}", m.h)))
+        }
+    }
+}
+
+fn step_error(e: StepError, t: f64, mesh: &Mesh) -> AppError {
+    match e {
+        StepError::NonFinite {
+            variable,
+            node,
+            value,
+        } => AppError::Numerical(format!(
+            "numerical failure at t = {t}: {variable} = {value} at node {node} (X = {:?}); \
+             reduce time.dt or check the kinetics parameters",
+            mesh.points.get(node).copied().unwrap_or([f64::NAN; 2])
+        )),
+        StepError::Unstable { .. } => AppError::Input(format!("time.dt: {e}")),
+        other => AppError::LinearSolver(format!("linear solver failed at t = {t}: {other}")),
+    }
+}
+
+/// Everything `mefsim check` verifies, and the set-up of `mefsim run`.
+///
+/// # Errors
+/// [`AppError::Input`] for mesh problems, probes outside the mesh, stimuli that touch no node,
+/// unstable Δt; [`AppError::LinearSolver`] if the operator cannot be factorised.
+pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
+    let (mesh, mesh_source) = build_mesh(s)?;
+    let [axx, ayy, axy] = s.diffusion.anisotropy;
+    let d = TensorField::constant(
+        &mesh,
+        QuadratureRule::triangle(1),
+        Matrix2::new(axx, axy, axy, ayy) * s.diffusion.d0,
+    );
+    let params = MonodomainParams {
+        dt: s.time.dt,
+        scheme: s.time.scheme,
+        mass: s.solver.mass,
+        solver: s.solver.linear,
+        cg: CgParams {
+            rel_tol: s.solver.cg_rel_tol,
+            max_iter: s.solver.cg_max_iter,
+            ..CgParams::default()
+        },
+        kinetics: s.electro.kinetics(),
+        tension: s.electro.tension(),
+    };
+    let stepper =
+        MonodomainStepper::new(&mesh, &d, params).map_err(|e| step_error(e, 0.0, &mesh))?;
+    let e = &s.electro;
+    let mut state = EpState::uniform(mesh.n_nodes(), e.v_init, e.r_init, e.ta_init);
+    let mut current_nodes = Vec::new();
+    for (i, st) in s.stimulus.iter().enumerate() {
+        let nodes: Vec<usize> = (0..mesh.n_nodes())
+            .filter(|&n| st.region.contains(mesh.points[n]))
+            .collect();
+        if nodes.is_empty() {
+            return Err(AppError::Input(format!(
+                "stimulus.{i}: region {:?} contains no mesh node (mesh bounding box {:?})",
+                st.region,
+                mesh.bounding_box()
+            )));
+        }
+        match st.kind {
+            StimulusKind::Initial => {
+                let field = match st.variable {
+                    Variable::V => &mut state.v,
+                    Variable::R => &mut state.r,
+                    Variable::Ta => &mut state.ta,
+                };
+                for &n in &nodes {
+                    field[n] = st.value;
+                }
+            }
+            StimulusKind::Current => current_nodes.push((i, nodes)),
+        }
+    }
+    let locator = PointLocator::new(&mesh);
+    let mut probes = Vec::new();
+    for p in &s.probe {
+        probes.push(
+            Probe::new(&p.name, p.position, &mesh, &locator).ok_or_else(|| {
+                AppError::Input(format!(
+                    "probe `{}` at {:?} lies outside the mesh (bounding box {:?})",
+                    p.name,
+                    p.position,
+                    mesh.bounding_box()
+                ))
+            })?,
+        );
+    }
+    let steps = (s.time.t_end / s.time.dt - 1e-9).ceil().max(1.0) as u64;
+    Ok(Prepared {
+        mesh,
+        stepper,
+        state,
+        probes,
+        current_nodes,
+        steps,
+        mesh_source,
+    })
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// Show a progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// `summary.json`, probe entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProbeSummary {
+    /// Reference position.
+    pub reference: [f64; 2],
+    /// Deformed position (= reference without mechanics).
+    pub deformed: [f64; 2],
+    /// First upward crossing of the activation threshold; null if never activated.
+    pub activation_time: Option<f64>,
+}
+
+/// `summary.json`, conduction velocities.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct CvSummary {
+    /// CV from the `analysis.cv_x` pair (null if not measurable).
+    pub x: Option<f64>,
+    /// CV from the `analysis.cv_y` pair.
+    pub y: Option<f64>,
+    /// x / y.
+    pub ratio: Option<f64>,
+    /// The measurements behind x and y.
+    pub pairs: Vec<ConductionVelocity>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// `completed` or `failed`.
+    pub status: String,
+    /// The error message of a failed run.
+    pub error: Option<String>,
+    /// mefsim version.
+    pub version: String,
+    /// Mesh size and quality.
+    pub mesh: MeshSummary,
+    /// Time discretisation.
+    pub time: TimeSummary,
+    /// Probes by name.
+    pub probes: serde_json::Map<String, serde_json::Value>,
+    /// Conduction velocities.
+    pub conduction_velocity: CvSummary,
+    /// Fraction of nodes activated by the end.
+    pub activated_fraction: f64,
+    /// Latest nodal activation time (the time the whole activated region was reached).
+    pub last_activation_time: Option<f64>,
+    /// Wall-clock time of the whole run (seconds; varies between runs).
+    pub wall_seconds: f64,
+    /// Wall-clock split (seconds; varies between runs).
+    pub timings: TimingSummary,
+}
+
+/// `summary.json`, mesh entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeshSummary {
+    /// Generator or file.
+    pub source: String,
+    /// Quality figures.
+    #[serde(flatten)]
+    pub quality: MeshQuality,
+}
+
+/// `summary.json`, time entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimeSummary {
+    /// Δt.
+    pub dt: f64,
+    /// Final time reached.
+    pub t_end: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Diffusion scheme.
+    pub scheme: crate::solvers::TimeScheme,
+    /// Linear solver.
+    pub linear_solver: crate::solvers::LinearSolverKind,
+    /// Mass matrix.
+    pub mass: crate::solvers::MassKind,
+    /// Mean CG iterations per step (0 for Cholesky).
+    pub cg_iterations_per_step: f64,
+}
+
+/// `summary.json`, wall-clock split.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct TimingSummary {
+    /// Mesh, assembly, factorisation.
+    pub setup: f64,
+    /// Reaction updates.
+    pub reaction: f64,
+    /// Linear solves.
+    pub solve: f64,
+    /// Writing outputs.
+    pub output: f64,
+}
+
+fn io_err(what: &Path, e: impl std::fmt::Display) -> AppError {
+    AppError::Output(format!("cannot write {}: {e}", what.display()))
+}
+
+/// Output cadence in steps for an interval in time units (0 → never, except first/last).
+fn cadence(every: f64, dt: f64) -> Option<u64> {
+    (every > 0.0).then(|| ((every / dt).round() as u64).max(1))
+}
+
+struct Outputs<'a> {
+    dir: &'a Path,
+    mesh: &'a Mesh,
+    pvd: PvdWriter,
+    probes_csv: std::io::BufWriter<std::fs::File>,
+    png_width: u32,
+    seconds: f64,
+}
+
+impl Outputs<'_> {
+    fn vtu(
+        &mut self,
+        n: u64,
+        t: f64,
+        state: &EpState,
+        act: &ActivationTimes,
+    ) -> Result<(), AppError> {
+        let start = Instant::now();
+        let name = format!("vtu/state_{n:08}.vtu");
+        let path = self.dir.join(&name);
+        let at: Vec<f64> = act
+            .times
+            .iter()
+            .map(|&x| if x.is_nan() { -1.0 } else { x })
+            .collect();
+        let fields = [
+            Field {
+                name: "V",
+                data: FieldData::Scalar(&state.v),
+            },
+            Field {
+                name: "r",
+                data: FieldData::Scalar(&state.r),
+            },
+            Field {
+                name: "Ta",
+                data: FieldData::Scalar(&state.ta),
+            },
+            Field {
+                name: "activation_time",
+                data: FieldData::Scalar(&at),
+            },
+        ];
+        write_vtu(&path, &self.mesh.points, &self.mesh.triangles, &fields, &[])
+            .map_err(|e| io_err(&path, e))?;
+        self.pvd
+            .push(t, &name)
+            .map_err(|e| io_err(&self.dir.join("state.pvd"), e))?;
+        self.seconds += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn png(&mut self, t: f64, state: &EpState) -> Result<(), AppError> {
+        let start = Instant::now();
+        for (name, values, range, map) in [
+            ("V", &state.v, (0.0f64, 1.0f64), Colormap::Turbo),
+            ("r", &state.r, (0.0, 2.5), Colormap::Viridis),
+        ] {
+            let path = self.dir.join(format!("png/{name}_t{t:08.2}.png"));
+            let title = format!("{name}   t = {t:.2}");
+            let (lo, hi) = values.iter().fold(range, |(a, b), &v| (a.min(v), b.max(v)));
+            let image = FieldImage {
+                points: &self.mesh.points,
+                triangles: &self.mesh.triangles,
+                values,
+                range: Some((lo, hi)),
+                colormap: map,
+                title: &title,
+                width: self.png_width,
+                draw_edges: false,
+            };
+            write_field_png(&path, &image).map_err(|e| io_err(&path, e))?;
+        }
+        self.seconds += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn probe_row(&mut self, t: f64, state: &EpState, probes: &[Probe]) -> Result<(), AppError> {
+        let mut line = format!("{t}");
+        for p in probes {
+            for f in [&state.v, &state.r, &state.ta] {
+                line.push_str(&format!(",{}", p.value(self.mesh, f)));
+            }
+        }
+        writeln!(self.probes_csv, "{line}").map_err(|e| io_err(&self.dir.join("probes.csv"), e))
+    }
+}
+
+/// Runs a prepared scenario to t_end, writing all outputs into `opts.out_dir`.
+///
+/// # Errors
+/// [`AppError::Output`] for I/O failures; [`AppError::Numerical`] / [`AppError::LinearSolver`]
+/// for failures of a step (outputs so far are kept and `summary.json` says `failed`).
+pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
+    let wall = Instant::now();
+    let Prepared {
+        mesh,
+        mut stepper,
+        mut state,
+        probes,
+        current_nodes,
+        steps,
+        mesh_source,
+    } = prepare(s)?;
+    let setup_seconds = wall.elapsed().as_secs_f64();
+    let dir = opts.out_dir.as_path();
+    for sub in ["vtu", "png"] {
+        let p = dir.join(sub);
+        if p.exists() {
+            std::fs::remove_dir_all(&p).map_err(|e| io_err(&p, e))?;
+        }
+        std::fs::create_dir_all(&p).map_err(|e| io_err(&p, e))?;
+    }
+    let csv_path = dir.join("probes.csv");
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path).map_err(|e| io_err(&csv_path, e))?,
+    );
+    let mut header = String::from("t");
+    for p in &probes {
+        for f in ["V", "r", "Ta"] {
+            header.push_str(&format!(",{}_{f}", p.name));
+        }
+    }
+    writeln!(csv, "{header}").map_err(|e| io_err(&csv_path, e))?;
+    let mut out = Outputs {
+        dir,
+        mesh: &mesh,
+        pvd: PvdWriter::new(&dir.join("state.pvd")),
+        probes_csv: csv,
+        png_width: s.output.png_width,
+        seconds: 0.0,
+    };
+    let dt = s.time.dt;
+    let threshold = s.analysis.activation_threshold;
+    let mut act = ActivationTimes::new(threshold, 0.0, &state.v);
+    let mut probe_values: Vec<f64> = probes.iter().map(|p| p.value(&mesh, &state.v)).collect();
+    let mut probe_act = ActivationTimes::new(threshold, 0.0, &probe_values);
+    let (vtu_k, png_k, probe_k) = (
+        cadence(s.output.vtu_every, dt),
+        cadence(s.output.png_every, dt),
+        cadence(s.output.probe_every, dt).or(Some(1)),
+    );
+    out.vtu(0, 0.0, &state, &act)?;
+    out.probe_row(0.0, &state, &probes)?;
+    if png_k.is_some() {
+        out.png(0.0, &state)?;
+    }
+    let bar = if opts.progress {
+        let b = indicatif::ProgressBar::new(steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} t = {msg} [{bar:40}] {percent}% eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut i_stim = vec![0.0; mesh.n_nodes()];
+    let mut active: Vec<bool> = vec![false; current_nodes.len()];
+    let mut failure: Option<AppError> = None;
+    let mut n_done = 0u64;
+    for n in 0..steps {
+        let t = n as f64 * dt;
+        // Rebuild the stimulus current only when the set of active stimuli changes.
+        let now: Vec<bool> = current_nodes
+            .iter()
+            .map(|(i, _)| s.stimulus[*i].is_on(t))
+            .collect();
+        if now != active {
+            i_stim.fill(0.0);
+            for ((i, nodes), on) in current_nodes.iter().zip(&now) {
+                if *on {
+                    for &k in nodes {
+                        i_stim[k] += s.stimulus[*i].amplitude;
+                    }
+                }
+            }
+            active = now;
+        }
+        if let Err(e) = stepper.step(&mut state, &i_stim) {
+            failure = Some(step_error(e, t, &mesh));
+            break;
+        }
+        n_done = n + 1;
+        let t_next = n_done as f64 * dt;
+        act.update(t, t_next, &state.v);
+        for (v, p) in probe_values.iter_mut().zip(&probes) {
+            *v = p.value(&mesh, &state.v);
+        }
+        probe_act.update(t, t_next, &probe_values);
+        let last = n_done == steps;
+        if probe_k.is_some_and(|k| n_done % k == 0) || last {
+            out.probe_row(t_next, &state, &probes)?;
+        }
+        if vtu_k.is_some_and(|k| n_done % k == 0) || last {
+            out.vtu(n_done, t_next, &state, &act)?;
+        }
+        if png_k.is_some_and(|k| n_done % k == 0) || last {
+            out.png(t_next, &state)?;
+        }
+        if n_done % 64 == 0 || last {
+            bar.set_position(n_done);
+            bar.set_message(format!("{t_next:.2}"));
+        }
+    }
+    bar.finish_and_clear();
+    out.probes_csv.flush().map_err(|e| io_err(&csv_path, e))?;
+    if failure.is_none() {
+        let path = dir.join("png/activation_time.png");
+        let image = FieldImage {
+            points: &mesh.points,
+            triangles: &mesh.triangles,
+            values: &act.times,
+            range: None,
+            colormap: Colormap::Viridis,
+            title: "activation time (grey: not activated)",
+            width: s.output.png_width,
+            draw_edges: false,
+        };
+        write_field_png(&path, &image).map_err(|e| io_err(&path, e))?;
+    }
+    let mut probe_map = serde_json::Map::new();
+    for (k, p) in probes.iter().enumerate() {
+        let entry = ProbeSummary {
+            reference: p.reference,
+            deformed: p.deformed(&mesh, None),
+            activation_time: probe_act.get(k),
+        };
+        probe_map.insert(
+            p.name.clone(),
+            serde_json::to_value(entry).unwrap_or_default(),
+        );
+    }
+    let mut cv = CvSummary::default();
+    for (pair, slot) in [(&s.analysis.cv_x, 0usize), (&s.analysis.cv_y, 1)] {
+        if let Some([a, b]) = pair {
+            let ia = probes.iter().position(|p| &p.name == a);
+            let ib = probes.iter().position(|p| &p.name == b);
+            if let (Some(ia), Some(ib)) = (ia, ib) {
+                let m = conduction_velocity(
+                    [a, b],
+                    [
+                        probes[ia].deformed(&mesh, None),
+                        probes[ib].deformed(&mesh, None),
+                    ],
+                    [probe_act.get(ia), probe_act.get(ib)],
+                );
+                if slot == 0 {
+                    cv.x = m.velocity;
+                } else {
+                    cv.y = m.velocity;
+                }
+                cv.pairs.push(m);
+            }
+        }
+    }
+    cv.ratio = match (cv.x, cv.y) {
+        (Some(x), Some(y)) if y > 0.0 => Some(x / y),
+        _ => None,
+    };
+    let timings = stepper.timings();
+    let summary = Summary {
+        scenario: s.name().to_string(),
+        status: if failure.is_none() {
+            "completed"
+        } else {
+            "failed"
+        }
+        .into(),
+        error: failure.as_ref().map(|e| e.to_string()),
+        version: env!("CARGO_PKG_VERSION").into(),
+        mesh: MeshSummary {
+            source: mesh_source,
+            quality: mesh.quality(),
+        },
+        time: TimeSummary {
+            dt,
+            t_end: n_done as f64 * dt,
+            steps: n_done,
+            scheme: s.time.scheme,
+            linear_solver: s.solver.linear,
+            mass: s.solver.mass,
+            cg_iterations_per_step: timings.cg_iterations as f64 / (timings.steps.max(1)) as f64,
+        },
+        probes: probe_map,
+        conduction_velocity: cv,
+        activated_fraction: act.activated() as f64 / mesh.n_nodes() as f64,
+        last_activation_time: act
+            .times
+            .iter()
+            .filter(|t| !t.is_nan())
+            .cloned()
+            .reduce(f64::max),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        timings: TimingSummary {
+            setup: setup_seconds,
+            reaction: timings.reaction.as_secs_f64(),
+            solve: timings.solve.as_secs_f64(),
+            output: out.seconds,
+        },
+    };
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|e| AppError::Output(e.to_string()))?;
+    let path = dir.join("summary.json");
+    atomic_write(&path, json.as_bytes()).map_err(|e| io_err(&path, e))?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(summary),
+    }
+}

@@ -1,0 +1,23 @@
+//! Finite elements on triangles: quadrature, the P1 Lagrange element, sparse assembly.
+//!
+//! Owns the discrete operators of the diffusion problem in the reference configuration,
+//!
+//! $$ (M)_{ij} = \int_\Omega \phi_i \phi_j \, dX, \qquad
+//!    (K)_{ij} = \int_\Omega \nabla\phi_i \cdot \mathbf D(X)\, \nabla\phi_j \, dX, $$
+//!
+//! with a 2×2 tensor **D** given per quadrature point (anisotropic and inhomogeneous; later it is
+//! the pulled-back stress-assisted diffusion $J F^{-1} d(\sigma) F^{-T}$ and changes every step).
+//! Matrices share one [`SparsityPattern`]; values are reassembled into it without allocation.
+//!
+//! Glossary: `X` reference position, `λ_i` barycentric coordinate (= P1 basis φ_i), `|T|` triangle
+//! area, `w_q` quadrature weight (Σ w_q = 1, multiplied by |T|), `D_q` tensor at point q.
+
+pub mod assembly;
+pub mod p1;
+pub mod quadrature;
+
+pub use assembly::{
+    assemble_consistent_mass, assemble_stiffness, lumped_mass, SparsityPattern, TensorField,
+};
+pub use p1::P1Triangle;
+pub use quadrature::QuadratureRule;

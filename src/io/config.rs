@@ -1,0 +1,913 @@
+//! Scenario configuration: a typed, sectioned TOML document.
+//!
+//! Sections: `[scenario] [mesh] [electro] [diffusion] [time] [solver] [[stimulus]] [[probe]]
+//! [analysis] [output]`. Every struct denies unknown keys (with a "did you mean" suggestion for
+//! near misses); [`Scenario::validate`] checks every range and names the key, its unit and valid
+//! range. Paper defaults (Table 1) live in the `Default` impls here and in
+//! [`crate::physics::ionic`]; [`DEFAULT_SCENARIO`] is the commented scenario printed by
+//! `mefsim config --default`, and a test keeps it equal to `Scenario::default()`.
+//!
+//! `--set section.key=value` overrides are applied to the parsed document before it is typed;
+//! array-of-table entries are addressed by index (`--set stimulus.0.value=0.8`).
+
+use crate::physics::stimulus::{Stimulus, StimulusKind};
+use crate::physics::{ActiveTension, AlievPanfilov};
+use crate::solvers::{LinearSolverKind, MassKind, TimeScheme};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// An invalid scenario: what, where, and (when known) the line of the offending key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{message}", location_prefix(file, *line))]
+pub struct ConfigError {
+    /// Scenario file (or `--set`).
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// Dotted key, when known (e.g. `time.dt`).
+    pub key: Option<String>,
+    /// The message.
+    pub message: String,
+}
+
+fn location_prefix(file: &str, line: Option<usize>) -> String {
+    match line {
+        Some(l) => format!("{file}:{l}: "),
+        None if file.is_empty() => String::new(),
+        None => format!("{file}: "),
+    }
+}
+
+/// `[scenario]`: name and description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioInfo {
+    /// Name of the output folder `out/<name>/`; default: the file stem.
+    pub name: Option<String>,
+    /// What the scenario shows.
+    pub description: String,
+}
+
+/// Mesh generator for a rectangle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeshKind {
+    /// Constrained-Delaunay quality mesh (≥ 30° angles).
+    Unstructured,
+    /// Structured, two triangles per square cell.
+    Structured,
+}
+
+/// `[mesh]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeshConfig {
+    /// Target element size h (edge length), length units, > 0.
+    pub h: f64,
+    /// Rectangle [Lx, Ly], length units, > 0.
+    pub size: [f64; 2],
+    /// Generator used when no file is given.
+    pub kind: MeshKind,
+    /// A Gmsh .msh file (v2.2 or v4.1 ASCII) instead of the generator; relative to the scenario.
+    pub file: Option<PathBuf>,
+}
+
+impl Default for MeshConfig {
+    fn default() -> Self {
+        Self {
+            h: 1.0,
+            size: [250.0, 250.0],
+            kind: MeshKind::Unstructured,
+            file: None,
+        }
+    }
+}
+
+/// `[electro]`: kinetics, active tension, initial state (Table 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ElectroConfig {
+    /// k.
+    pub k: f64,
+    /// a.
+    pub a: f64,
+    /// b.
+    pub b: f64,
+    /// ε.
+    pub epsilon: f64,
+    /// μ1.
+    pub mu1: f64,
+    /// μ2.
+    pub mu2: f64,
+    /// ε0 of the tension switch.
+    pub epsilon0: f64,
+    /// k_Ta.
+    pub k_ta: f64,
+    /// Switch potential of ε(V).
+    pub v_switch: f64,
+    /// Initial V.
+    pub v_init: f64,
+    /// Initial r.
+    pub r_init: f64,
+    /// Initial Ta.
+    pub ta_init: f64,
+}
+
+impl Default for ElectroConfig {
+    fn default() -> Self {
+        let k = AlievPanfilov::default();
+        let t = ActiveTension::default();
+        Self {
+            k: k.k,
+            a: k.a,
+            b: k.b,
+            epsilon: k.epsilon,
+            mu1: k.mu1,
+            mu2: k.mu2,
+            epsilon0: t.epsilon0,
+            k_ta: t.k_ta,
+            v_switch: t.v_switch,
+            v_init: 0.0,
+            r_init: 0.4,
+            ta_init: 0.2,
+        }
+    }
+}
+
+impl ElectroConfig {
+    /// The kinetics parameters.
+    pub fn kinetics(&self) -> AlievPanfilov {
+        AlievPanfilov {
+            k: self.k,
+            a: self.a,
+            b: self.b,
+            epsilon: self.epsilon,
+            mu1: self.mu1,
+            mu2: self.mu2,
+        }
+    }
+
+    /// The active-tension parameters.
+    pub fn tension(&self) -> ActiveTension {
+        ActiveTension {
+            epsilon0: self.epsilon0,
+            k_ta: self.k_ta,
+            v_switch: self.v_switch,
+        }
+    }
+}
+
+/// `[diffusion]`: d(σ) = D0 (A + D1 σ + D2 σσ) (eq. 2.5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiffusionConfig {
+    /// D0 (length²/time), > 0.
+    pub d0: f64,
+    /// D1 (1/stress); used once mechanics is coupled.
+    pub d1: f64,
+    /// D2 (1/stress²); used once mechanics is coupled.
+    pub d2: f64,
+    /// Constant base anisotropy A = [[Axx, Axy], [Axy, Ayy]] given as [Axx, Ayy, Axy]; must be
+    /// positive definite. Identity in the paper.
+    pub anisotropy: [f64; 3],
+}
+
+impl Default for DiffusionConfig {
+    fn default() -> Self {
+        Self {
+            d0: 1.0,
+            d1: 0.0,
+            d2: 0.0,
+            anisotropy: [1.0, 1.0, 0.0],
+        }
+    }
+}
+
+/// `[time]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeConfig {
+    /// Time step Δt, > 0.
+    pub dt: f64,
+    /// Final time, > 0.
+    pub t_end: f64,
+    /// `semi-implicit` (paper) or `explicit`.
+    pub scheme: TimeScheme,
+}
+
+impl Default for TimeConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.02,
+            t_end: 150.0,
+            scheme: TimeScheme::SemiImplicit,
+        }
+    }
+}
+
+/// `[solver]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverConfig {
+    /// `cholesky` or `cg`.
+    pub linear: LinearSolverKind,
+    /// `lumped` or `consistent`.
+    pub mass: MassKind,
+    /// CG relative tolerance, in (0, 1).
+    pub cg_rel_tol: f64,
+    /// CG iteration limit, ≥ 1.
+    pub cg_max_iter: usize,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            linear: LinearSolverKind::Cholesky,
+            mass: MassKind::Lumped,
+            cg_rel_tol: 1e-8,
+            cg_max_iter: 500,
+        }
+    }
+}
+
+/// `[[probe]]`: a named point of the reference configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeConfig {
+    /// Name (e.g. `X0`).
+    pub name: String,
+    /// Reference position [x, y].
+    pub position: [f64; 2],
+}
+
+/// `[analysis]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnalysisConfig {
+    /// Threshold V* of activation times.
+    pub activation_threshold: f64,
+    /// Probe pair [from, to] for the x conduction velocity.
+    pub cv_x: Option<[String; 2]>,
+    /// Probe pair [from, to] for the y conduction velocity.
+    pub cv_y: Option<[String; 2]>,
+}
+
+impl Default for AnalysisConfig {
+    fn default() -> Self {
+        Self {
+            activation_threshold: 0.5,
+            cv_x: None,
+            cv_y: None,
+        }
+    }
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Interval of VTU snapshots (time units); 0 = only the first and last.
+    pub vtu_every: f64,
+    /// Interval of PNG snapshots of V and r; 0 = only the last.
+    pub png_every: f64,
+    /// Interval of probe samples in probes.csv; 0 = every step.
+    pub probe_every: f64,
+    /// Width of PNG pictures in pixels, 64..=4096.
+    pub png_width: u32,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            vtu_every: 10.0,
+            png_every: 25.0,
+            probe_every: 0.5,
+            png_width: 600,
+        }
+    }
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// `[scenario]`.
+    pub scenario: ScenarioInfo,
+    /// `[mesh]`.
+    pub mesh: MeshConfig,
+    /// `[electro]`.
+    pub electro: ElectroConfig,
+    /// `[diffusion]`.
+    pub diffusion: DiffusionConfig,
+    /// `[time]`.
+    pub time: TimeConfig,
+    /// `[solver]`.
+    pub solver: SolverConfig,
+    /// `[[stimulus]]`.
+    pub stimulus: Vec<Stimulus>,
+    /// `[[probe]]`.
+    pub probe: Vec<ProbeConfig>,
+    /// `[analysis]`.
+    pub analysis: AnalysisConfig,
+    /// `[output]`.
+    pub output: OutputConfig,
+}
+
+/// The commented default scenario (`mefsim config --default`): every key, unit, valid range and
+/// paper default.
+pub const DEFAULT_SCENARIO: &str = r#"# mefsim scenario: every key with its unit, valid range and default (paper Table 1).
+# Units are the model's dimensionless ones: length in space units (domain 250 x 250),
+# time in time units, V dimensionless (rest 0, excited ~1).
+
+[scenario]
+# name = "my-run"          # output folder out/<name>/ (default: the scenario file's stem)
+description = ""           # what the scenario shows
+
+[mesh]
+h = 1.0                    # target element size (edge length), > 0
+size = [250.0, 250.0]      # rectangle [Lx, Ly] (paper: 250 x 250), each > 0
+kind = "unstructured"      # "unstructured" (Delaunay, >= 30 deg angles) or "structured"
+# file = "mesh.msh"        # Gmsh v2.2/v4.1 ASCII triangle mesh instead of the generator
+
+[electro]                  # Nash-Panfilov kinetics (eq. 2.3) and active tension (eq. 2.2)
+k = 8.0                    # excitation rate, > 0
+a = 0.1                    # excitation threshold, 0 < a < 1
+b = 0.15                   # recovery parameter, >= 0
+epsilon = 0.001            # recovery rate, > 0
+mu1 = 0.12                 # >= 0
+mu2 = 0.3                  # > 0
+epsilon0 = 0.1             # tension rate below the switch, > 0 (10*epsilon0 above it)
+k_ta = 9.58                # tension per unit potential, >= 0
+v_switch = 0.05            # switch potential of epsilon(V)
+v_init = 0.0               # initial V, > -mu2
+r_init = 0.4               # initial r (Table 1), >= 0
+ta_init = 0.2              # initial Ta (Table 1)
+
+[diffusion]                # d(sigma) = D0 (A + D1 sigma + D2 sigma sigma) (eq. 2.5)
+d0 = 1.0                   # D0, length^2/time, > 0
+d1 = 0.0                   # D1, 1/stress (acts once mechanics is coupled)
+d2 = 0.0                   # D2, 1/stress^2 (acts once mechanics is coupled)
+anisotropy = [1.0, 1.0, 0.0]  # constant base tensor A as [Axx, Ayy, Axy], positive definite
+
+[time]
+dt = 0.02                  # time step, > 0 (and below the reaction's stability bound 2/(k max(a,1-a)+1))
+t_end = 150.0              # final time, > 0
+scheme = "semi-implicit"   # "semi-implicit" (paper: diffusion implicit, reaction explicit) or "explicit"
+
+[solver]
+linear = "cholesky"        # "cholesky" (sparse direct, factorised once) or "cg" (Jacobi-preconditioned CG)
+mass = "lumped"            # "lumped" or "consistent" mass matrix
+cg_rel_tol = 1e-8          # CG relative residual tolerance, 0 < tol < 1
+cg_max_iter = 500          # CG iteration limit, >= 1
+
+# Stimuli (any number). kind = "initial": set `variable` ("V", "r" or "Ta") to `value` at t = 0.
+# kind = "current": add `amplitude` to dV/dt during [start, start + duration).
+# region: { shape = "disc", center = [x, y], radius = R }
+#       | { shape = "rectangle", min = [x0, y0], max = [x1, y1] }
+#       | { shape = "half-plane", point = [x, y], normal = [nx, ny] }   # the side (X - point).normal <= 0
+# [[stimulus]]
+# kind = "initial"
+# variable = "V"
+# value = 1.0
+# region = { shape = "disc", center = [125.0, 125.0], radius = 5.0 }
+
+# Probes (any number): named points of the reference configuration, inside the mesh.
+# [[probe]]
+# name = "X0"
+# position = [150.0, 125.0]
+
+[analysis]
+activation_threshold = 0.5 # V* of activation times (first upward crossing), 0 < V* < 1
+# cv_x = ["X0", "X1"]      # probe pair of the x conduction velocity
+# cv_y = ["Y0", "Y1"]      # probe pair of the y conduction velocity
+
+[output]
+vtu_every = 10.0           # time between VTU snapshots (0: first and last only), >= 0
+png_every = 25.0           # time between PNG pictures of V and r (0: last only), >= 0
+probe_every = 0.5          # time between probe samples in probes.csv (0: every step), >= 0
+png_width = 600            # picture width in pixels, 64..4096
+"#;
+
+fn err(file: &str, key: &str, message: String) -> ConfigError {
+    ConfigError {
+        file: file.to_string(),
+        line: None,
+        key: Some(key.to_string()),
+        message,
+    }
+}
+
+/// Levenshtein distance (for "did you mean" suggestions).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// Turns serde's "unknown field `x`, expected one of `a`, `b`" into a message with a suggestion.
+fn improve_message(message: &str) -> String {
+    let first = message.lines().next().unwrap_or(message).trim();
+    if let Some(rest) = first.strip_prefix("unknown field `") {
+        if let Some((field, tail)) = rest.split_once('`') {
+            let expected: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+            let best = expected
+                .iter()
+                .map(|e| (edit_distance(field, e), *e))
+                .min()
+                .filter(|(d, _)| *d <= 2.max(field.len() / 3));
+            return match best {
+                Some((_, e)) => format!(
+                    "unknown key `{field}`; did you mean `{e}`? (valid keys: {})",
+                    expected.join(", ")
+                ),
+                None => format!(
+                    "unknown key `{field}` (valid keys: {})",
+                    expected.join(", ")
+                ),
+            };
+        }
+    }
+    if let Some(rest) = first.strip_prefix("unknown variant `") {
+        return format!("unknown value `{rest}");
+    }
+    first.to_string()
+}
+
+fn line_of_offset(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Line of `key = ` inside `[section]` (or of a whole `[section]` when `key` is empty).
+fn find_key_line(text: &str, section: &str, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+            if key.is_empty() && current == section {
+                return Some(i + 1);
+            }
+            continue;
+        }
+        if current == section && !key.is_empty() {
+            if let Some((k, _)) = t.split_once('=') {
+                if k.trim() == key {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Parses a `--set` value as TOML (number, bool, array, inline table), else as a string.
+fn parse_override_value(raw: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()))
+}
+
+/// Applies `section.key=value` to a parsed document.
+///
+/// # Errors
+/// A [`ConfigError`] naming the override when it is malformed or addresses a missing entry.
+pub fn apply_override(doc: &mut toml::Table, assignment: &str) -> Result<(), ConfigError> {
+    let set_err = |m: String| ConfigError {
+        file: "--set".into(),
+        line: None,
+        key: None,
+        message: m,
+    };
+    let (path, raw) = assignment.split_once('=').ok_or_else(|| {
+        set_err(format!(
+            "`{assignment}` is not of the form section.key=value"
+        ))
+    })?;
+    let parts: Vec<&str> = path.trim().split('.').collect();
+    if parts.len() < 2 || parts.iter().any(|p| p.is_empty()) {
+        return Err(set_err(format!("`{path}` is not a section.key path")));
+    }
+    let value = parse_override_value(raw.trim());
+    let mut table = doc;
+    let mut i = 0;
+    while i < parts.len() - 1 {
+        let part = parts[i];
+        let entry = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        table = match entry {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(a) => {
+                i += 1;
+                let idx: usize = parts[i].parse().map_err(|_| {
+                    set_err(format!(
+                        "`{part}` is a list: address an entry as {part}.N.key"
+                    ))
+                })?;
+                let len = a.len();
+                match a.get_mut(idx) {
+                    Some(toml::Value::Table(t)) => t,
+                    _ => {
+                        return Err(set_err(format!(
+                            "`{part}` has {len} entries, no entry {idx}"
+                        )))
+                    }
+                }
+            }
+            _ => {
+                return Err(set_err(format!(
+                    "`{part}` in `{path}` is a value, not a section"
+                )))
+            }
+        };
+        i += 1;
+    }
+    if i != parts.len() - 1 {
+        return Err(set_err(format!("`{path}` names a list entry, not a key")));
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+impl Scenario {
+    /// Reads, overrides, types and validates a scenario file.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for unreadable files, TOML syntax, unknown keys (with a suggestion), wrong
+    /// types and out-of-range values, each with the file line where it can be found.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: file.clone(),
+            line: None,
+            key: None,
+            message: format!("cannot read scenario: {e}"),
+        })?;
+        let mut s = Self::parse(&text, &file, overrides)?;
+        if s.scenario.name.is_none() {
+            s.scenario.name = path.file_stem().map(|n| n.to_string_lossy().into_owned());
+        }
+        if let Some(f) = &s.mesh.file {
+            if f.is_relative() {
+                s.mesh.file = Some(path.parent().unwrap_or(Path::new(".")).join(f));
+            }
+        }
+        Ok(s)
+    }
+
+    /// Parses scenario text (`file` is used in messages only).
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        // Typed parse of the file alone first: its errors carry exact spans.
+        let typed: Result<Self, toml::de::Error> = toml::from_str(text);
+        let mut s = match typed {
+            Err(e) => {
+                return Err(ConfigError {
+                    file: file.to_string(),
+                    line: e.span().map(|s| line_of_offset(text, s.start)),
+                    key: None,
+                    message: improve_message(e.message()),
+                })
+            }
+            Ok(s) => s,
+        };
+        if !overrides.is_empty() {
+            let mut doc: toml::Table = toml::from_str(text).map_err(|e| ConfigError {
+                file: file.to_string(),
+                line: None,
+                key: None,
+                message: e.message().to_string(),
+            })?;
+            for o in overrides {
+                apply_override(&mut doc, o)?;
+            }
+            s = Self::deserialize(toml::Value::Table(doc)).map_err(|e| ConfigError {
+                file: "--set".into(),
+                line: None,
+                key: None,
+                message: format!(
+                    "{} (after applying {})",
+                    improve_message(e.message()),
+                    overrides.join(" ")
+                ),
+            })?;
+        }
+        s.validate(file).map_err(|mut e| {
+            if let Some(key) = &e.key {
+                let (section, k) = key.split_once('.').unwrap_or((key.as_str(), ""));
+                let k = k.split('.').next().unwrap_or("");
+                e.line =
+                    find_key_line(text, section, k).or_else(|| find_key_line(text, section, ""));
+            }
+            e
+        })?;
+        Ok(s)
+    }
+
+    /// Checks every value's range.
+    ///
+    /// # Errors
+    /// The first invalid value, naming its key, unit and valid range.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        let e = |key: &str, m: String| Err(err(file, key, m));
+        let positive = |key: &str, v: f64, unit: &str| -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                e(key, format!("{key} = {v} is invalid: must be > 0 ({unit})"))
+            }
+        };
+        let finite = |key: &str, v: f64| -> Result<(), ConfigError> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                e(key, format!("{key} = {v} is not a finite number"))
+            }
+        };
+        let m = &self.mesh;
+        if m.file.is_none() {
+            positive("mesh.h", m.h, "element size, length units")?;
+            positive(
+                "mesh.size",
+                m.size[0].min(m.size[1]),
+                "rectangle [Lx, Ly], length units",
+            )?;
+            finite("mesh.size", m.size[0] + m.size[1])?;
+            let n = m.size[0] * m.size[1] / (0.433 * m.h * m.h);
+            if n > 2.0e7 {
+                return e(
+                    "mesh.h",
+                    format!(
+                        "mesh.h = {} gives about {n:.2e} triangles on {:?}; the limit is 2e7",
+                        m.h, m.size
+                    ),
+                );
+            }
+        }
+        let el = &self.electro;
+        positive("electro.k", el.k, "excitation rate")?;
+        if !(el.a > 0.0 && el.a < 1.0) {
+            return e(
+                "electro.a",
+                format!(
+                    "electro.a = {} is invalid: the threshold must lie in (0, 1)",
+                    el.a
+                ),
+            );
+        }
+        if !(el.b >= 0.0 && el.b.is_finite()) {
+            return e(
+                "electro.b",
+                format!("electro.b = {} is invalid: must be >= 0", el.b),
+            );
+        }
+        positive("electro.epsilon", el.epsilon, "recovery rate")?;
+        if !(el.mu1 >= 0.0 && el.mu1.is_finite()) {
+            return e(
+                "electro.mu1",
+                format!("electro.mu1 = {} is invalid: must be >= 0", el.mu1),
+            );
+        }
+        positive("electro.mu2", el.mu2, "recovery denominator")?;
+        positive("electro.epsilon0", el.epsilon0, "tension rate")?;
+        if !(el.k_ta >= 0.0 && el.k_ta.is_finite()) {
+            return e(
+                "electro.k_ta",
+                format!("electro.k_ta = {} is invalid: must be >= 0", el.k_ta),
+            );
+        }
+        finite("electro.v_switch", el.v_switch)?;
+        if !(el.v_init > -el.mu2 && el.v_init.is_finite()) {
+            return e(
+                "electro.v_init",
+                format!(
+                    "electro.v_init = {} is invalid: must be finite and > -mu2 = {}",
+                    el.v_init, -el.mu2
+                ),
+            );
+        }
+        if !(el.r_init >= 0.0 && el.r_init.is_finite()) {
+            return e(
+                "electro.r_init",
+                format!("electro.r_init = {} is invalid: must be >= 0", el.r_init),
+            );
+        }
+        finite("electro.ta_init", el.ta_init)?;
+        let d = &self.diffusion;
+        positive("diffusion.d0", d.d0, "diffusivity, length^2/time")?;
+        finite("diffusion.d1", d.d1)?;
+        finite("diffusion.d2", d.d2)?;
+        let [axx, ayy, axy] = d.anisotropy;
+        if !(axx > 0.0 && ayy > 0.0 && axx * ayy - axy * axy > 0.0 && (axx + ayy + axy).is_finite())
+        {
+            return e("diffusion.anisotropy", format!(
+                "diffusion.anisotropy = {:?} is not positive definite (need Axx > 0, Ayy > 0, Axx*Ayy > Axy^2)", d.anisotropy));
+        }
+        let t = &self.time;
+        positive("time.dt", t.dt, "time step")?;
+        positive("time.t_end", t.t_end, "final time")?;
+        if t.t_end / t.dt > 1.0e9 {
+            return e(
+                "time.dt",
+                format!(
+                    "time.t_end / time.dt = {:.2e} steps is more than 1e9",
+                    t.t_end / t.dt
+                ),
+            );
+        }
+        let s = &self.solver;
+        if !(s.cg_rel_tol > 0.0 && s.cg_rel_tol < 1.0) {
+            return e(
+                "solver.cg_rel_tol",
+                format!("solver.cg_rel_tol = {} must lie in (0, 1)", s.cg_rel_tol),
+            );
+        }
+        if s.cg_max_iter == 0 {
+            return e(
+                "solver.cg_max_iter",
+                "solver.cg_max_iter must be >= 1".into(),
+            );
+        }
+        for (i, st) in self.stimulus.iter().enumerate() {
+            let key = format!("stimulus.{i}");
+            st.region
+                .check()
+                .or_else(|m| e(&format!("{key}.region"), format!("stimulus {i}: {m}")))?;
+            match st.kind {
+                StimulusKind::Initial => finite(&format!("{key}.value"), st.value)?,
+                StimulusKind::Current => {
+                    finite(&format!("{key}.amplitude"), st.amplitude)?;
+                    finite(&format!("{key}.start"), st.start)?;
+                    positive(&format!("{key}.duration"), st.duration, "time units")?;
+                }
+            }
+        }
+        let mut names: Vec<&str> = Vec::new();
+        for (i, p) in self.probe.iter().enumerate() {
+            if p.name.is_empty() || names.contains(&p.name.as_str()) {
+                return e(
+                    &format!("probe.{i}"),
+                    format!("probe {i}: name `{}` is empty or used twice", p.name),
+                );
+            }
+            if !(p.position[0].is_finite() && p.position[1].is_finite()) {
+                return e(
+                    &format!("probe.{i}"),
+                    format!(
+                        "probe `{}`: position {:?} is not finite",
+                        p.name, p.position
+                    ),
+                );
+            }
+            names.push(&p.name);
+        }
+        let a = &self.analysis;
+        if !(a.activation_threshold > 0.0 && a.activation_threshold < 1.0) {
+            return e(
+                "analysis.activation_threshold",
+                format!(
+                    "analysis.activation_threshold = {} must lie in (0, 1)",
+                    a.activation_threshold
+                ),
+            );
+        }
+        for (key, pair) in [("analysis.cv_x", &a.cv_x), ("analysis.cv_y", &a.cv_y)] {
+            if let Some(pair) = pair {
+                for n in pair {
+                    if !names.contains(&n.as_str()) {
+                        return e(
+                            key,
+                            format!(
+                                "{key} names probe `{n}`, which is not defined (probes: {})",
+                                names.join(", ")
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+        let o = &self.output;
+        for (key, v) in [
+            ("output.vtu_every", o.vtu_every),
+            ("output.png_every", o.png_every),
+            ("output.probe_every", o.probe_every),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return e(
+                    key,
+                    format!("{key} = {v} must be >= 0 (time units; 0 = see the default scenario)"),
+                );
+            }
+        }
+        if !(64..=4096).contains(&o.png_width) {
+            return e(
+                "output.png_width",
+                format!(
+                    "output.png_width = {} must lie in 64..=4096 pixels",
+                    o.png_width
+                ),
+            );
+        }
+        if let Some(name) = &self.scenario.name {
+            if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+                return e(
+                    "scenario.name",
+                    format!(
+                        "scenario.name `{name}` must be a plain folder name (no path separators)"
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Output folder name.
+    pub fn name(&self) -> &str {
+        self.scenario.name.as_deref().unwrap_or("scenario")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_commented_default_is_the_default() {
+        let s: Scenario = toml::from_str(DEFAULT_SCENARIO).unwrap();
+        assert_eq!(s, Scenario::default());
+        assert!(s.validate("default").is_ok());
+        // Every key of the typed default appears in the commented text.
+        let doc = toml::Table::try_from(Scenario::default()).unwrap();
+        for (section, v) in doc {
+            if let toml::Value::Table(t) = v {
+                for key in t.keys() {
+                    assert!(
+                        find_key_line(DEFAULT_SCENARIO, &section, key).is_some()
+                            || DEFAULT_SCENARIO.contains(&format!("# {key} =")),
+                        "{section}.{key} missing from DEFAULT_SCENARIO"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_keys_get_a_suggestion_and_a_line() {
+        let e = Scenario::parse("[time]\ndt = 0.1\nt_edn = 3.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.line, Some(3));
+        assert!(e.message.contains("did you mean `t_end`"), "{}", e.message);
+        assert!(e.to_string().starts_with("s.toml:3: "));
+    }
+
+    #[test]
+    fn ranges_are_checked_with_key_and_line() {
+        let e = Scenario::parse("[diffusion]\n\nd0 = -1.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!((e.line, e.key.as_deref()), (Some(3), Some("diffusion.d0")));
+        assert!(e.message.contains("must be > 0"));
+        let e = Scenario::parse("[time]\ndt = 0.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("time.dt"));
+        let e = Scenario::parse("[solver]\nlinear = \"lu\"\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.line, Some(2));
+        assert!(e.message.contains("lu"), "{}", e.message);
+    }
+
+    #[test]
+    fn overrides_replace_values_and_reach_list_entries() {
+        let text = "[[stimulus]]\nkind = \"initial\"\nregion = { shape = \"disc\", center = [1.0, 1.0], radius = 2.0 }\n";
+        let s = Scenario::parse(
+            text,
+            "s",
+            &[
+                "diffusion.d0=2".into(),
+                "stimulus.0.value=0.7".into(),
+                "time.scheme=explicit".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.diffusion.d0, 2.0);
+        assert_eq!(s.stimulus[0].value, 0.7);
+        assert_eq!(s.time.scheme, TimeScheme::Explicit);
+        let e = Scenario::parse(text, "s", &["diffusion.dd0=2".into()]).unwrap_err();
+        assert!(e.message.contains("did you mean `d0`"), "{}", e.message);
+        assert!(Scenario::parse(text, "s", &["stimulus.3.value=1".into()]).is_err());
+        assert!(Scenario::parse(text, "s", &["nonsense".into()]).is_err());
+    }
+}

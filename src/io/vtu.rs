@@ -1,0 +1,735 @@
+//! ParaView output: VTK XML UnstructuredGrid (`.vtu`) files and ParaView
+//! collection (`.pvd`) time-series indices.
+//!
+//! A `.vtu` file holds one snapshot of a triangle mesh (points `(x, y, 0)`,
+//! VTK triangle cells of type 5) with point and cell data. The heavy arrays
+//! are stored binary in an `<AppendedData encoding="raw">` block with
+//! `header_type="UInt64"`, little endian: `Float64` for coordinates and
+//! fields, `Int64` for connectivity and offsets, `UInt8` for cell types.
+//!
+//! Both kinds of file are written atomically: the content goes to a
+//! temporary file in the destination directory, which is flushed, synced and
+//! then renamed over the destination, so readers (and a killed run) only ever
+//! see a complete file.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// VTK cell type code of a linear triangle.
+const VTK_TRIANGLE: u8 = 5;
+
+/// The values of one field, one entry per point or per cell.
+#[derive(Debug, Clone, Copy)]
+pub enum FieldData<'a> {
+    /// One scalar per entry.
+    Scalar(&'a [f64]),
+    /// A 2D vector per entry, written as 3 components with `z = 0`.
+    Vector2(&'a [[f64; 2]]),
+    /// A row-major 2x2 tensor `[xx, xy, yx, yy]` per entry, written as a
+    /// 9-component VTK tensor with zeros in the z row and column.
+    Tensor2(&'a [[f64; 4]]),
+}
+
+impl FieldData<'_> {
+    /// Number of entries (tuples), not of scalar components.
+    pub fn len(&self) -> usize {
+        match self {
+            FieldData::Scalar(v) => v.len(),
+            FieldData::Vector2(v) => v.len(),
+            FieldData::Tensor2(v) => v.len(),
+        }
+    }
+
+    /// Whether there are no entries.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of components per entry in the file.
+    fn components(&self) -> usize {
+        match self {
+            FieldData::Scalar(_) => 1,
+            FieldData::Vector2(_) => 3,
+            FieldData::Tensor2(_) => 9,
+        }
+    }
+}
+
+/// A named field attached to the points or the cells of a mesh.
+#[derive(Debug, Clone, Copy)]
+pub struct Field<'a> {
+    /// Array name shown in ParaView.
+    pub name: &'a str,
+    /// The values.
+    pub data: FieldData<'a>,
+}
+
+/// Errors of `.vtu` / `.pvd` writing.
+#[derive(Debug, thiserror::Error)]
+pub enum VtuError {
+    /// The file (or its temporary sibling) could not be written or renamed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The destination path.
+        path: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A field does not have one value per point (or per cell).
+    #[error("field {name} has {got} values, expected {expected}")]
+    Length {
+        /// The field name.
+        name: String,
+        /// Number of values given.
+        got: usize,
+        /// Number of points (point data) or triangles (cell data).
+        expected: usize,
+    },
+}
+
+/// Writes one .vtu file: points (x, y, 0), triangle cells (VTK type 5),
+/// point data and cell data.
+///
+/// Every point field must have `points.len()` entries and every cell field
+/// `triangles.len()` entries, otherwise [`VtuError::Length`] is returned and
+/// nothing is written. Triangle indices are written as given (they are not
+/// checked against the number of points). The file is written atomically.
+///
+/// # Errors
+/// [`VtuError::Length`] for a field of the wrong length, [`VtuError::Io`] if
+/// the file cannot be written.
+pub fn write_vtu(
+    path: &Path,
+    points: &[[f64; 2]],
+    triangles: &[[usize; 3]],
+    point_data: &[Field],
+    cell_data: &[Field],
+) -> Result<(), VtuError> {
+    check_lengths(point_data, points.len())?;
+    check_lengths(cell_data, triangles.len())?;
+    let blocks = collect_blocks(points, triangles, point_data, cell_data);
+    let header = vtu_header(points.len(), triangles.len(), &blocks);
+    write_atomically(path, |w| {
+        w.write_all(header.as_bytes())?;
+        w.write_all(b"_")?;
+        for block in &blocks {
+            write_block(w, &block.data)?;
+        }
+        w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
+    })
+}
+
+/// Returns the first field whose length differs from `expected` as an error.
+fn check_lengths(fields: &[Field], expected: usize) -> Result<(), VtuError> {
+    match fields.iter().find(|f| f.data.len() != expected) {
+        Some(f) => Err(VtuError::Length {
+            name: f.name.to_string(),
+            got: f.data.len(),
+            expected,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Where a block of appended data belongs in the XML.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Section {
+    PointData,
+    CellData,
+    Points,
+    Cells,
+}
+
+/// The source of one appended binary block.
+enum BlockData<'a> {
+    Field(FieldData<'a>),
+    Points(&'a [[f64; 2]]),
+    Connectivity(&'a [[usize; 3]]),
+    Offsets(usize),
+    Types(usize),
+}
+
+impl BlockData<'_> {
+    /// Size of the block payload in bytes (without the UInt64 header).
+    fn byte_len(&self) -> usize {
+        match self {
+            BlockData::Field(d) => 8 * d.components() * d.len(),
+            BlockData::Points(p) => 8 * 3 * p.len(),
+            BlockData::Connectivity(t) => 8 * 3 * t.len(),
+            BlockData::Offsets(n) => 8 * n,
+            BlockData::Types(n) => *n,
+        }
+    }
+}
+
+/// One `<DataArray>` of the file together with its appended block.
+struct Block<'a> {
+    section: Section,
+    name: &'a str,
+    vtk_type: &'static str,
+    components: usize,
+    data: BlockData<'a>,
+}
+
+/// Lists the data arrays in file order.
+fn collect_blocks<'a>(
+    points: &'a [[f64; 2]],
+    triangles: &'a [[usize; 3]],
+    point_data: &[Field<'a>],
+    cell_data: &[Field<'a>],
+) -> Vec<Block<'a>> {
+    let field_block = |section: Section, f: &Field<'a>| Block {
+        section,
+        name: f.name,
+        vtk_type: "Float64",
+        components: f.data.components(),
+        data: BlockData::Field(f.data),
+    };
+    let mut blocks: Vec<Block<'a>> = Vec::new();
+    blocks.extend(
+        point_data
+            .iter()
+            .map(|f| field_block(Section::PointData, f)),
+    );
+    blocks.extend(cell_data.iter().map(|f| field_block(Section::CellData, f)));
+    blocks.push(Block {
+        section: Section::Points,
+        name: "Points",
+        vtk_type: "Float64",
+        components: 3,
+        data: BlockData::Points(points),
+    });
+    let n = triangles.len();
+    let cells = [
+        ("connectivity", "Int64", BlockData::Connectivity(triangles)),
+        ("offsets", "Int64", BlockData::Offsets(n)),
+        ("types", "UInt8", BlockData::Types(n)),
+    ];
+    blocks.extend(cells.into_iter().map(|(name, vtk_type, data)| Block {
+        section: Section::Cells,
+        name,
+        vtk_type,
+        components: 1,
+        data,
+    }));
+    blocks
+}
+
+/// The XML part of the file, up to and including `<AppendedData ...>` and
+/// the whitespace before the `_` marker.
+fn vtu_header(n_points: usize, n_cells: usize, blocks: &[Block]) -> String {
+    let mut offsets = Vec::with_capacity(blocks.len());
+    let mut offset = 0usize;
+    for b in blocks {
+        offsets.push(offset);
+        offset += 8 + b.data.byte_len();
+    }
+    let arrays = |section: Section| -> String {
+        blocks
+            .iter()
+            .zip(&offsets)
+            .filter(|(b, _)| b.section == section)
+            .map(|(b, off)| data_array_xml(b, *off))
+            .collect()
+    };
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n");
+    s.push_str(
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" \
+         byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+    );
+    s.push_str("  <UnstructuredGrid>\n");
+    s.push_str(&format!(
+        "    <Piece NumberOfPoints=\"{n_points}\" NumberOfCells=\"{n_cells}\">\n"
+    ));
+    s.push_str("      <PointData>\n");
+    s.push_str(&arrays(Section::PointData));
+    s.push_str("      </PointData>\n      <CellData>\n");
+    s.push_str(&arrays(Section::CellData));
+    s.push_str("      </CellData>\n      <Points>\n");
+    s.push_str(&arrays(Section::Points));
+    s.push_str("      </Points>\n      <Cells>\n");
+    s.push_str(&arrays(Section::Cells));
+    s.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n");
+    s.push_str("  <AppendedData encoding=\"raw\">\n   ");
+    s
+}
+
+/// One `<DataArray .../>` element referring to appended data at `offset`.
+fn data_array_xml(b: &Block, offset: usize) -> String {
+    format!(
+        "        <DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" \
+         format=\"appended\" offset=\"{}\"/>\n",
+        b.vtk_type,
+        xml_escape(b.name),
+        b.components,
+        offset
+    )
+}
+
+/// Escapes the characters that are special inside XML attribute values.
+fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
+/// Writes one appended block: UInt64 byte count, then the payload.
+fn write_block<W: Write>(w: &mut W, data: &BlockData) -> std::io::Result<()> {
+    w.write_all(&(data.byte_len() as u64).to_le_bytes())?;
+    match data {
+        BlockData::Field(FieldData::Scalar(v)) => write_f64s(w, v.iter().copied()),
+        BlockData::Field(FieldData::Vector2(v)) => {
+            write_f64s(w, v.iter().flat_map(|&[x, y]| [x, y, 0.0]))
+        }
+        BlockData::Field(FieldData::Tensor2(v)) => write_f64s(
+            w,
+            v.iter()
+                .flat_map(|&[xx, xy, yx, yy]| [xx, xy, 0.0, yx, yy, 0.0, 0.0, 0.0, 0.0]),
+        ),
+        BlockData::Points(p) => write_f64s(w, p.iter().flat_map(|&[x, y]| [x, y, 0.0])),
+        BlockData::Connectivity(t) => write_i64s(w, t.iter().flatten().map(|&i| i as i64)),
+        BlockData::Offsets(n) => write_i64s(w, (1..=*n).map(|i| 3 * i as i64)),
+        BlockData::Types(n) => {
+            let chunk = [VTK_TRIANGLE; 4096];
+            let mut left = *n;
+            while left > 0 {
+                let k = left.min(chunk.len());
+                w.write_all(&chunk[..k])?;
+                left -= k;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Writes `f64`s little endian.
+fn write_f64s<W: Write>(w: &mut W, values: impl Iterator<Item = f64>) -> std::io::Result<()> {
+    for v in values {
+        w.write_all(&v.to_le_bytes())?;
+    }
+    Ok(())
+}
+
+/// Writes `i64`s little endian.
+fn write_i64s<W: Write>(w: &mut W, values: impl Iterator<Item = i64>) -> std::io::Result<()> {
+    for v in values {
+        w.write_all(&v.to_le_bytes())?;
+    }
+    Ok(())
+}
+
+/// The temporary sibling used while `path` is being written.
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Writes `path` through a buffered temporary file in the same directory,
+/// syncs it and renames it over `path`. The temporary file is removed on
+/// failure.
+fn write_atomically(
+    path: &Path,
+    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), VtuError> {
+    let tmp = temp_path(path);
+    let result = write_and_rename(path, &tmp, body);
+    if result.is_err() {
+        // Best effort clean-up; the original error is what matters.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|source| VtuError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// The fallible steps of [`write_atomically`].
+fn write_and_rename(
+    path: &Path,
+    tmp: &Path,
+    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let mut w = BufWriter::with_capacity(1 << 20, File::create(tmp)?);
+    body(&mut w)?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all()?;
+    drop(file);
+    std::fs::rename(tmp, path)?;
+    sync_parent_dir(path);
+    Ok(())
+}
+
+/// Makes the rename durable where the platform allows syncing a directory;
+/// failures are ignored because the data itself is already synced.
+fn sync_parent_dir(path: &Path) {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// A .pvd time-series index. The file on disk is valid XML after every call
+/// (rewrite to a temporary file in the same directory, fsync, rename over
+/// the old one), so a killed run leaves a readable series.
+#[derive(Debug, Clone)]
+pub struct PvdWriter {
+    path: PathBuf,
+    entries: Vec<(f64, String)>,
+}
+
+impl PvdWriter {
+    /// A writer for `path` with no entries yet; nothing is written until the
+    /// first [`push`](Self::push).
+    pub fn new(path: &Path) -> Self {
+        Self::with_entries(path, Vec::new())
+    }
+
+    /// From existing entries, e.g. for resuming a run later: entries
+    /// `(time, file name relative to the pvd's directory)`. Nothing is
+    /// written until the next [`push`](Self::push).
+    pub fn with_entries(path: &Path, entries: Vec<(f64, String)>) -> Self {
+        PvdWriter {
+            path: path.to_path_buf(),
+            entries,
+        }
+    }
+
+    /// The entries `(time, relative file name)` in the order they were added.
+    pub fn entries(&self) -> &[(f64, String)] {
+        &self.entries
+    }
+
+    /// Appends `(time, file)` and rewrites the pvd atomically. The file name
+    /// is relative to the pvd's directory. If writing fails the entry is not
+    /// kept, so the writer still matches the file on disk.
+    ///
+    /// # Errors
+    /// [`VtuError::Io`] if the pvd cannot be written.
+    pub fn push(&mut self, time: f64, vtu_file_name: &str) -> Result<(), VtuError> {
+        self.entries.push((time, vtu_file_name.to_string()));
+        let xml = pvd_xml(&self.entries);
+        let result = write_atomically(&self.path, |w| w.write_all(xml.as_bytes()));
+        if result.is_err() {
+            self.entries.pop();
+        }
+        result
+    }
+}
+
+/// The complete text of a .pvd collection file.
+fn pvd_xml(entries: &[(f64, String)]) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n\
+         <VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n\
+         \x20 <Collection>\n",
+    );
+    for (time, file) in entries {
+        s.push_str(&format!(
+            "    <DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
+            format_time(*time),
+            xml_escape(file)
+        ));
+    }
+    s.push_str("  </Collection>\n</VTKFile>\n");
+    s
+}
+
+/// Shortest representation of `t` that parses back to the same `f64`:
+/// plain decimal for moderate magnitudes, scientific notation otherwise.
+fn format_time(t: f64) -> String {
+    let a = t.abs();
+    if t == 0.0 || (1e-4..1e15).contains(&a) || !t.is_finite() {
+        format!("{t}")
+    } else {
+        format!("{t:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mesh() -> (Vec<[f64; 2]>, Vec<[usize; 3]>) {
+        (
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+    }
+
+    /// Splits a written file into its XML text and the raw appended bytes.
+    fn split(bytes: &[u8]) -> (String, &[u8]) {
+        let marker = b"<AppendedData encoding=\"raw\">";
+        let start = bytes
+            .windows(marker.len())
+            .position(|w| w == marker)
+            .expect("appended data element");
+        let underscore = start
+            + bytes[start..]
+                .iter()
+                .position(|&b| b == b'_')
+                .expect("underscore");
+        (
+            String::from_utf8(bytes[..underscore].to_vec()).expect("utf8 header"),
+            &bytes[underscore + 1..],
+        )
+    }
+
+    fn offset_of(xml: &str, name: &str) -> usize {
+        let key = format!("Name=\"{name}\"");
+        let line = xml.lines().find(|l| l.contains(&key)).expect("array");
+        let rest = &line[line.find("offset=\"").expect("offset") + 8..];
+        rest[..rest.find('"').expect("quote")].parse().expect("int")
+    }
+
+    fn block(raw: &[u8], offset: usize) -> &[u8] {
+        let len = u64::from_le_bytes(raw[offset..offset + 8].try_into().unwrap()) as usize;
+        &raw[offset + 8..offset + 8 + len]
+    }
+
+    fn f64s(b: &[u8]) -> Vec<f64> {
+        b.chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    }
+
+    fn i64s(b: &[u8]) -> Vec<i64> {
+        b.chunks_exact(8)
+            .map(|c| i64::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    }
+
+    #[test]
+    fn writes_header_and_appended_blocks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.vtu");
+        let (p, t) = mesh();
+        let v = [0.0, 1.0, 2.0, 3.0];
+        let u = [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]];
+        let s = [[1.0, 2.0, 3.0, 4.0]; 4];
+        let cv = [10.0, 20.0];
+        let cs = [[1.0, 0.5, 0.5, 2.0], [3.0, 0.0, 0.0, 4.0]];
+        let pd = [
+            Field {
+                name: "V",
+                data: FieldData::Scalar(&v),
+            },
+            Field {
+                name: "u",
+                data: FieldData::Vector2(&u),
+            },
+            Field {
+                name: "sigma<&>",
+                data: FieldData::Tensor2(&s),
+            },
+        ];
+        let cd = [
+            Field {
+                name: "area",
+                data: FieldData::Scalar(&cv),
+            },
+            Field {
+                name: "S",
+                data: FieldData::Tensor2(&cs),
+            },
+        ];
+        write_vtu(&path, &p, &t, &pd, &cd).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let (xml, raw) = split(&bytes);
+        assert!(xml.contains("header_type=\"UInt64\""));
+        assert!(xml.contains("byte_order=\"LittleEndian\""));
+        assert!(xml.contains("NumberOfPoints=\"4\" NumberOfCells=\"2\""));
+        assert!(xml.contains("Name=\"sigma&lt;&amp;&gt;\" NumberOfComponents=\"9\""));
+        assert!(xml.contains("Name=\"u\" NumberOfComponents=\"3\""));
+        assert!(xml.contains("type=\"UInt8\" Name=\"types\""));
+        assert!(bytes.ends_with(b"</AppendedData>\n</VTKFile>\n"));
+
+        assert_eq!(f64s(block(raw, offset_of(&xml, "V"))), v.to_vec());
+        assert_eq!(
+            f64s(block(raw, offset_of(&xml, "u")))[..6],
+            [1.0, 2.0, 0.0, 3.0, 4.0, 0.0]
+        );
+        assert_eq!(
+            f64s(block(raw, offset_of(&xml, "S")))[..9],
+            [1.0, 0.5, 0.0, 0.5, 2.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        assert_eq!(
+            f64s(block(raw, offset_of(&xml, "Points")))[6..9],
+            [1.0, 1.0, 0.0]
+        );
+        assert_eq!(
+            i64s(block(raw, offset_of(&xml, "connectivity"))),
+            vec![0, 1, 2, 0, 2, 3]
+        );
+        assert_eq!(i64s(block(raw, offset_of(&xml, "offsets"))), vec![3, 6]);
+        assert_eq!(block(raw, offset_of(&xml, "types")), &[5, 5]);
+        // The last block ends exactly where the closing tags begin.
+        let end = offset_of(&xml, "types") + 8 + 2;
+        assert!(raw[end..].starts_with(b"\n  </AppendedData>"));
+        // No temporary file is left behind.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn rejects_wrong_lengths() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("b.vtu");
+        let (p, t) = mesh();
+        let short = [1.0, 2.0, 3.0];
+        let pd = [Field {
+            name: "V",
+            data: FieldData::Scalar(&short),
+        }];
+        let err = write_vtu(&path, &p, &t, &pd, &[]).unwrap_err();
+        assert!(matches!(
+            err,
+            VtuError::Length { ref name, got: 3, expected: 4 } if name == "V"
+        ));
+        let cd = [Field {
+            name: "c",
+            data: FieldData::Scalar(&short),
+        }];
+        let err = write_vtu(&path, &p, &t, &[], &cd).unwrap_err();
+        assert_eq!(err.to_string(), "field c has 3 values, expected 2");
+        assert!(!path.exists());
+    }
+
+    #[test]
+    fn io_error_names_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("missing").join("c.vtu");
+        let (p, t) = mesh();
+        let err = write_vtu(&path, &p, &t, &[], &[]).unwrap_err();
+        assert!(matches!(err, VtuError::Io { .. }));
+        assert!(err.to_string().contains("c.vtu"));
+    }
+
+    #[test]
+    fn empty_mesh_is_valid() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("e.vtu");
+        write_vtu(&path, &[], &[], &[], &[]).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let (xml, _) = split(&bytes);
+        assert!(xml.contains("NumberOfPoints=\"0\" NumberOfCells=\"0\""));
+    }
+
+    #[test]
+    fn pvd_is_rewritten_after_every_push() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.pvd");
+        let mut pvd = PvdWriter::new(&path);
+        pvd.push(0.0, "run_0000.vtu").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("timestep=\"0\" group=\"\" part=\"0\" file=\"run_0000.vtu\""));
+        assert!(text.ends_with("</Collection>\n</VTKFile>\n"));
+        pvd.push(0.1 + 0.2, "run_0001.vtu").unwrap();
+        pvd.push(2.5e-7, "run_0002.vtu").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("timestep=\"0.30000000000000004\""));
+        assert!(text.contains("timestep=\"2.5e-7\""));
+        assert_eq!(text.matches("<DataSet").count(), 3);
+        assert_eq!(pvd.entries().len(), 3);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+
+        let mut resumed = PvdWriter::with_entries(&path, pvd.entries().to_vec());
+        resumed.push(1.0, "run_0003.vtu").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.matches("<DataSet").count(), 4);
+    }
+
+    #[test]
+    fn failed_push_keeps_entries_consistent() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut pvd = PvdWriter::new(&dir.path().join("nope").join("x.pvd"));
+        assert!(pvd.push(0.0, "a.vtu").is_err());
+        assert!(pvd.entries().is_empty());
+    }
+
+    #[test]
+    fn time_format_round_trips() {
+        for t in [0.0, 1.0, 12.5, 0.1, 1e-9, 3.0e20, -4.25e-5, 123456.789] {
+            let s = format_time(t);
+            assert_eq!(s.parse::<f64>().unwrap(), t, "{s}");
+        }
+        assert_eq!(format_time(12.5), "12.5");
+        assert_eq!(format_time(1e-9), "1e-9");
+    }
+
+    /// Writes sample files for an external reader check when
+    /// `MEFSIM_VTU_SAMPLE_DIR` is set (see tools/check_vtu.py).
+    #[test]
+    fn sample_files_for_external_reader() {
+        let Some(dir) = std::env::var_os("MEFSIM_VTU_SAMPLE_DIR") else {
+            return;
+        };
+        let dir = std::path::PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let (n, h) = (11usize, 0.1);
+        let mut points = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                points.push([i as f64 * h, j as f64 * h]);
+            }
+        }
+        let mut tris = Vec::new();
+        for j in 0..n - 1 {
+            for i in 0..n - 1 {
+                let a = j * n + i;
+                tris.push([a, a + 1, a + n + 1]);
+                tris.push([a, a + n + 1, a + n]);
+            }
+        }
+        let mut pvd = PvdWriter::new(&dir.join("series.pvd"));
+        for step in 0..3 {
+            let time = step as f64 * 0.5;
+            let v: Vec<f64> = points.iter().map(|p| p[0] + 2.0 * p[1] + time).collect();
+            let u: Vec<[f64; 2]> = points.iter().map(|p| [p[0], -p[1]]).collect();
+            let s: Vec<[f64; 4]> = points.iter().map(|p| [p[0], 0.5, 0.5, p[1]]).collect();
+            let area = vec![0.5 * h * h; tris.len()];
+            let name = format!("series_{step:04}.vtu");
+            write_vtu(
+                &dir.join(&name),
+                &points,
+                &tris,
+                &[
+                    Field {
+                        name: "V",
+                        data: FieldData::Scalar(&v),
+                    },
+                    Field {
+                        name: "u",
+                        data: FieldData::Vector2(&u),
+                    },
+                    Field {
+                        name: "sigma",
+                        data: FieldData::Tensor2(&s),
+                    },
+                ],
+                &[Field {
+                    name: "area",
+                    data: FieldData::Scalar(&area),
+                }],
+            )
+            .unwrap();
+            pvd.push(time, &name).unwrap();
+        }
+    }
+}

@@ -1,0 +1,32 @@
+//! # mefsim — mechano-electric feedback in active deformable media
+//!
+//! An excitable reaction–diffusion system (Nash–Panfilov / Aliev–Panfilov kinetics) on 2D
+//! unstructured triangle meshes, built to be coupled to finite elasticity through a
+//! stress-dependent diffusion tensor (Cherubini, Filippi, Gizzi, Ruiz-Baier, "A note on
+//! stress-driven anisotropic diffusion and its role in active deformable media").
+//!
+//! ## Module map (each layer uses only the ones above it)
+//! - [`mesh`]: reference-configuration triangle meshes, generators, Gmsh import, point location.
+//! - [`fem`]: quadrature, P1 elements, sparse assembly into a fixed pattern with a
+//!   per-quadrature-point diffusion tensor.
+//! - [`physics`]: ionic kinetics (eq. 2.3), active tension (eq. 2.2), diffusion law (eq. 2.5),
+//!   stimuli.
+//! - [`solvers`]: sparse Cholesky / CG, the semi-implicit monodomain step.
+//! - [`analysis`]: activation times, probes, conduction velocities.
+//! - [`io`]: scenario configuration, VTU/PVD, PNG, CSV/JSON.
+//! - [`app`]: the scenario runner and benchmarks behind the `mefsim` command.
+//!
+//! ## Limitations (this version)
+//! The body is fixed (no mechanics yet): the deformed configuration equals the reference one and
+//! the diffusion tensor is D0·A with a constant anisotropy A. In an exactly incompressible
+//! isotropic material a purely hydrostatic active stress Ta·I is absorbed by the pressure, so Ta
+//! is computed and written but does not deform the body.
+#![deny(missing_docs)]
+
+pub mod analysis;
+pub mod app;
+pub mod fem;
+pub mod io;
+pub mod mesh;
+pub mod physics;
+pub mod solvers;

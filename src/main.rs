@@ -1,0 +1,246 @@
+//! `mefsim`: command-line front end. All work is done by the library (`mefsim::app`).
+
+use clap::{Parser, Subcommand};
+use mefsim::app::{bench, run, AppError};
+use mefsim::io::config::{Scenario, DEFAULT_SCENARIO};
+use mefsim::solvers::MassKind;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const EXIT_CODES: &str = "\
+Exit codes:
+  0  success
+  1  I/O failure while writing outputs
+  2  invalid input (scenario key or value, mesh file, probe outside the mesh, unstable dt)
+  3  numerical failure (NaN/Inf in the state; time, node and value are reported)
+  4  linear-solver failure
+
+Examples:
+  mefsim run scenarios/target-pattern-rest.toml
+  mefsim run scenarios/target-pattern-rest.toml --out /tmp/tp --set diffusion.d0=2 --set time.t_end=50
+  mefsim check scenarios/target-pattern-rest.toml
+  mefsim config --default > my-scenario.toml";
+
+/// mefsim — mechano-electric feedback simulator: excitable reaction–diffusion (Nash–Panfilov)
+/// on 2D unstructured triangle meshes, with the stress-assisted diffusion law of Cherubini et al.
+#[derive(Parser)]
+#[command(version, about, long_about = None, after_help = EXIT_CODES)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario and write VTU/PVD, PNG, probes.csv and summary.json.
+    Run {
+        /// Scenario file (TOML); see `mefsim config --default` for every key.
+        scenario: PathBuf,
+        /// Output folder [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scenario value, e.g. `--set diffusion.d0=2` or `--set stimulus.0.value=0.8`
+        /// (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Validate a scenario (keys, ranges, mesh, probes, stimuli, time step) without solving.
+    Check {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// Overrides, as for `run`.
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Print configuration help.
+    Config {
+        /// Print the commented default scenario: every key, its unit, valid range and the paper
+        /// default.
+        #[arg(long)]
+        default: bool,
+    },
+    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain.
+    Bench {
+        /// Approximate node counts of the meshes.
+        #[arg(long, value_delimiter = ',', default_value = "62500,250000")]
+        nodes: Vec<usize>,
+        /// Steps timed per configuration.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Time step.
+        #[arg(long, default_value_t = 0.01)]
+        dt: f64,
+        /// Mass matrix: lumped, consistent or mixed.
+        #[arg(long, default_value = "mixed")]
+        mass: String,
+        /// Also write the rows as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn fail(e: &AppError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(e.exit_code() as u8)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            set,
+            quiet,
+        } => {
+            let s = match Scenario::load(&scenario, &set) {
+                Ok(s) => s,
+                Err(e) => return fail(&AppError::Config(e)),
+            };
+            let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(s.name()));
+            let progress = !quiet && std::io::stderr().is_terminal();
+            eprintln!(
+                "mefsim: running {} -> {}",
+                scenario.display(),
+                out_dir.display()
+            );
+            match run::run(
+                &s,
+                &run::RunOptions {
+                    out_dir: out_dir.clone(),
+                    progress,
+                },
+            ) {
+                Ok(summary) => {
+                    let cv = &summary.conduction_velocity;
+                    eprintln!(
+                        "done: {} nodes, {} steps to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
+                        summary.mesh.quality.nodes,
+                        summary.time.steps,
+                        summary.time.t_end,
+                        summary.wall_seconds,
+                        fmt_opt(cv.x),
+                        fmt_opt(cv.y),
+                        fmt_opt(cv.ratio)
+                    );
+                    eprintln!("outputs in {}", out_dir.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            }
+        }
+        Command::Check { scenario, set } => {
+            let s = match Scenario::load(&scenario, &set) {
+                Ok(s) => s,
+                Err(e) => return fail(&AppError::Config(e)),
+            };
+            match run::prepare(&s) {
+                Ok(p) => {
+                    let q = p.mesh.quality();
+                    println!(
+                        "{}: ok ({} nodes, {} triangles, min angle {:.1}°, {} steps of dt = {}, {} probes)",
+                        scenario.display(),
+                        q.nodes,
+                        q.triangles,
+                        q.min_angle_deg,
+                        p.steps,
+                        s.time.dt,
+                        p.probes.len()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            }
+        }
+        Command::Config { default } => {
+            if default {
+                print!("{DEFAULT_SCENARIO}");
+            } else {
+                println!("use `mefsim config --default` to print the commented default scenario");
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Bench {
+            nodes,
+            steps,
+            dt,
+            mass,
+            json,
+        } => {
+            let mass = match mass.as_str() {
+                "lumped" => MassKind::Lumped,
+                "consistent" => MassKind::Consistent,
+                "mixed" => MassKind::Mixed,
+                other => {
+                    return fail(&AppError::Input(format!(
+                        "--mass {other}: expected lumped, consistent or mixed"
+                    )))
+                }
+            };
+            if !(dt > 0.0 && dt.is_finite()) || steps == 0 {
+                return fail(&AppError::Input("--dt must be > 0 and --steps >= 1".into()));
+            }
+            let (bw, rows) = bench::run_bench(&nodes, steps, dt, mass);
+            println!(
+                "memory bandwidth (triad, {} threads): {:.1} GB/s",
+                rayon::current_num_threads(),
+                bw / 1e9
+            );
+            println!(
+                "{:>8} {:>9} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>7} {:>9}",
+                "nodes",
+                "solver",
+                "mass",
+                "ms/step",
+                "node-steps/s",
+                "react ms",
+                "solve ms",
+                "setup ms",
+                "cg it",
+                "x bound"
+            );
+            for r in &rows {
+                println!(
+                    "{:>8} {:>9} {:>6} {:>9.3} {:>12.3e} {:>9.3} {:>9.3} {:>9.1} {:>7.2} {:>9.2}",
+                    r.nodes,
+                    format!("{:?}", r.solver).to_lowercase(),
+                    format!("{:?}", r.mass).to_lowercase(),
+                    r.ms_per_step,
+                    r.node_steps_per_second,
+                    r.reaction_ms,
+                    r.solve_ms,
+                    r.setup_ms,
+                    r.cg_iterations,
+                    r.ratio_to_memory_bound
+                );
+            }
+            for pair in rows.chunks(2) {
+                if let [cg, chol] = pair {
+                    println!(
+                        "{} nodes: cg step time / cholesky step time = {:.2}",
+                        cg.nodes,
+                        cg.ms_per_step / chol.ms_per_step
+                    );
+                }
+            }
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&rows).unwrap_or_default();
+                if let Err(e) = std::fs::write(&path, text) {
+                    return fail(&AppError::Output(format!(
+                        "cannot write {}: {e}",
+                        path.display()
+                    )));
+                }
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map_or("n/a".into(), |v| format!("{v:.4}"))
+}

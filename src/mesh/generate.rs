@@ -1,0 +1,190 @@
+//! Mesh generators for rectangles [0, Lx] × [0, Ly].
+//!
+//! * [`structured_rectangle`]: nx × ny cells, each split into two triangles with alternating
+//!   diagonals (for tests and convergence studies: exact refinement sequences).
+//! * [`unstructured_rectangle`]: a quality constrained-Delaunay triangulation (spade's
+//!   Ruppert/Chew refinement) with a target element size h: the boundary is split uniformly at
+//!   spacing ≤ h, interior triangles are refined until their area is below √3/4·h² (the area of the
+//!   equilateral triangle of side h) and no angle is below 30°.
+//!
+//! Boundary edges are tagged with [`super::side`].
+
+use super::{side, Mesh, MeshError};
+use spade::{
+    AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation,
+};
+
+fn check_size(lx: f64, ly: f64) -> Result<(), MeshError> {
+    if !(lx.is_finite() && ly.is_finite() && lx > 0.0 && ly > 0.0) {
+        return Err(MeshError::Generator(format!(
+            "rectangle size must be positive and finite, got [{lx}, {ly}]"
+        )));
+    }
+    Ok(())
+}
+
+/// Tags each boundary edge of a rectangle mesh with the side it lies on.
+fn tag_rectangle_sides(mesh: &mut Mesh, lx: f64, ly: f64) {
+    let tol = 1e-9 * lx.max(ly);
+    let points = &mesh.points;
+    for (e, tag) in &mut mesh.boundary {
+        let (a, b) = (points[e[0]], points[e[1]]);
+        let on = |f: &dyn Fn([f64; 2]) -> bool| f(a) && f(b);
+        *tag = if on(&|p| p[1].abs() < tol) {
+            side::BOTTOM
+        } else if on(&|p| (p[0] - lx).abs() < tol) {
+            side::RIGHT
+        } else if on(&|p| (p[1] - ly).abs() < tol) {
+            side::TOP
+        } else if on(&|p| p[0].abs() < tol) {
+            side::LEFT
+        } else {
+            0
+        };
+    }
+}
+
+/// Structured mesh of [0, lx] × [0, ly] with nx × ny cells, two triangles per cell, diagonals
+/// alternating in a checkerboard so that the mesh has no preferred diagonal direction.
+///
+/// # Errors
+/// [`MeshError::Generator`] when a size is not positive or a count is zero.
+pub fn structured_rectangle(lx: f64, ly: f64, nx: usize, ny: usize) -> Result<Mesh, MeshError> {
+    check_size(lx, ly)?;
+    if nx == 0 || ny == 0 {
+        return Err(MeshError::Generator(format!(
+            "cell counts must be positive, got {nx} × {ny}"
+        )));
+    }
+    let id = |i: usize, j: usize| j * (nx + 1) + i;
+    let points = (0..=ny)
+        .flat_map(|j| (0..=nx).map(move |i| [lx * i as f64 / nx as f64, ly * j as f64 / ny as f64]))
+        .collect();
+    let mut triangles = Vec::with_capacity(2 * nx * ny);
+    for j in 0..ny {
+        for i in 0..nx {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            if (i + j) % 2 == 0 {
+                triangles.push([a, b, c]);
+                triangles.push([a, c, d]);
+            } else {
+                triangles.push([a, b, d]);
+                triangles.push([b, c, d]);
+            }
+        }
+    }
+    let mut mesh = Mesh::new(points, triangles, vec![])?;
+    tag_rectangle_sides(&mut mesh, lx, ly);
+    Ok(mesh)
+}
+
+/// Unstructured quality mesh of [0, lx] × [0, ly] with target element size `h` (edge length).
+///
+/// # Errors
+/// [`MeshError::Generator`] when sizes are not positive, or h would give more than 20 million
+/// triangles, or the refinement did not complete.
+pub fn unstructured_rectangle(lx: f64, ly: f64, h: f64) -> Result<Mesh, MeshError> {
+    check_size(lx, ly)?;
+    if !(h.is_finite() && h > 0.0) {
+        return Err(MeshError::Generator(format!(
+            "element size h must be positive, got {h}"
+        )));
+    }
+    let max_area = 3f64.sqrt() / 4.0 * h * h;
+    let expected = lx * ly / max_area;
+    if expected > 2.0e7 {
+        return Err(MeshError::Generator(format!(
+            "h = {h} on [{lx}, {ly}] would give about {expected:.0} triangles (limit 2e7)"
+        )));
+    }
+    let nx = (lx / h).ceil() as usize;
+    let ny = (ly / h).ceil() as usize;
+    let mut corners = Vec::with_capacity(2 * (nx + ny));
+    for i in 0..nx {
+        corners.push([lx * i as f64 / nx as f64, 0.0]);
+    }
+    for j in 0..ny {
+        corners.push([lx, ly * j as f64 / ny as f64]);
+    }
+    for i in (1..=nx).rev() {
+        corners.push([lx * i as f64 / nx as f64, ly]);
+    }
+    for j in (1..=ny).rev() {
+        corners.push([0.0, ly * j as f64 / ny as f64]);
+    }
+    let generator_error =
+        |e: spade::InsertionError| MeshError::Generator(format!("triangulation failed: {e:?}"));
+    let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
+    let handles = corners
+        .iter()
+        .map(|p| cdt.insert(Point2::new(p[0], p[1])))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(generator_error)?;
+    for k in 0..handles.len() {
+        cdt.add_constraint(handles[k], handles[(k + 1) % handles.len()]);
+    }
+    let result = cdt.refine(
+        RefinementParameters::new()
+            .with_max_allowed_area(max_area)
+            .with_angle_limit(AngleLimit::from_deg(30.0))
+            .with_max_additional_vertices((4.0 * expected) as usize + 1000)
+            .exclude_outer_faces(true),
+    );
+    if !result.refinement_complete {
+        return Err(MeshError::Generator(format!(
+            "mesh refinement for h = {h} did not complete"
+        )));
+    }
+    let points: Vec<[f64; 2]> = cdt
+        .vertices()
+        .map(|v| [v.position().x, v.position().y])
+        .collect();
+    let triangles: Vec<[usize; 3]> = cdt
+        .inner_faces()
+        .map(|f| f.vertices().map(|v| v.fix().index()))
+        .collect();
+    let mut mesh = Mesh::new(points, triangles, vec![])?;
+    tag_rectangle_sides(&mut mesh, lx, ly);
+    mesh.renumber_spatially();
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::signed_area;
+
+    fn total_area(m: &Mesh) -> f64 {
+        (0..m.n_triangles())
+            .map(|t| {
+                let p = m.triangle_points(t);
+                signed_area(p[0], p[1], p[2])
+            })
+            .sum()
+    }
+
+    #[test]
+    fn structured_mesh_covers_the_rectangle() {
+        let m = structured_rectangle(3.0, 2.0, 6, 4).unwrap();
+        assert_eq!(m.n_nodes(), 35);
+        assert_eq!(m.n_triangles(), 48);
+        assert!((total_area(&m) - 6.0).abs() < 1e-12);
+        assert_eq!(m.boundary.len(), 2 * (6 + 4));
+        assert!(m.boundary.iter().all(|(_, t)| *t != 0));
+        assert_eq!(m.boundary_nodes(side::LEFT).len(), 5);
+    }
+
+    #[test]
+    fn unstructured_mesh_has_quality_and_size() {
+        let h = 0.5;
+        let m = unstructured_rectangle(10.0, 6.0, h).unwrap();
+        let q = m.quality();
+        // Ruppert refinement with a 30° bound; boundary splitting may leave slightly smaller
+        // angles at the corners only if the input angle is small, which a rectangle's is not.
+        assert!(q.min_angle_deg >= 29.0, "min angle {}", q.min_angle_deg);
+        assert!(q.h_max <= 2.0 * h, "h_max {}", q.h_max);
+        assert!((total_area(&m) - 60.0).abs() < 1e-9);
+        assert!(m.boundary.iter().all(|(_, t)| *t != 0));
+        assert!(unstructured_rectangle(1.0, 1.0, -1.0).is_err());
+    }
+}

@@ -1,0 +1,454 @@
+//! Time stepping of the excitable medium (paper eqs. 2.1–2.3 with eq. 2.2's tension ODE).
+//!
+//! The paper's scheme (§3, "Numerical method"): backward Euler in time, reaction explicit,
+//! diffusion implicit. With P1 elements, mass M and stiffness K (K from the per-quadrature-point
+//! tensor D), one step from t_n to t_{n+1} = t_n + Δt is
+//!
+//! $$ V^* = V^n + \Delta t\,\big(I_{ion}(V^n, r^n) + I_{stim}(t_n)\big), \qquad
+//!    (M + \Delta t K)\,V^{n+1} = M V^*, $$
+//! $$ r^{n+1} = r^n + \Delta t\, f(V^n, r^n), \qquad
+//!    T_a^{n+1} = T_a^n + \Delta t\, \epsilon(V^n)(k_{T_a}V^n - T_a^n), $$
+//!
+//! with the reaction evaluated at the nodes. M is lumped (default) or consistent. The explicit
+//! variant replaces the solve by $V^{n+1} = V^* - \Delta t\, M_L^{-1} K V^n$ and is only accepted
+//! below its stability bound, computed from the operator (Gershgorin bound on
+//! $\lambda_{max}(M_L^{-1}K)$ plus the kinetics' largest rate).
+
+use super::linear::{CgError, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
+use crate::fem::assembly::p1_elements;
+use crate::fem::{
+    assemble_consistent_mass, assemble_stiffness, lumped_mass, P1Triangle, SparsityPattern,
+    TensorField,
+};
+use crate::mesh::Mesh;
+use crate::physics::{ActiveTension, AlievPanfilov};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+/// Time discretisation of the diffusion term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeScheme {
+    /// Diffusion implicit, reaction explicit (the paper's scheme).
+    SemiImplicit,
+    /// Forward Euler for both; Δt limited by the stability bound.
+    Explicit,
+}
+
+/// Mass matrix of the time derivative.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MassKind {
+    /// Row-sum lumped mass (diagonal).
+    Lumped,
+    /// Consistent P1 mass.
+    Consistent,
+    /// The average ½(M_lumped + M_consistent). Lumping slows a front and the consistent mass
+    /// speeds it up by errors of the same order and opposite sign (see the convergence table in
+    /// docs/verification.md); their average cancels the leading term.
+    Mixed,
+}
+
+/// Linear solver for M + Δt K.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinearSolverKind {
+    /// Sparse Cholesky, symbolic analysis reused.
+    Cholesky,
+    /// Jacobi-preconditioned conjugate gradient.
+    Cg,
+}
+
+/// Parameters of [`MonodomainStepper`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonodomainParams {
+    /// Time step Δt.
+    pub dt: f64,
+    /// Diffusion time scheme.
+    pub scheme: TimeScheme,
+    /// Mass matrix.
+    pub mass: MassKind,
+    /// Linear solver.
+    pub solver: LinearSolverKind,
+    /// CG parameters (when `solver` is CG).
+    pub cg: CgParams,
+    /// Excitable kinetics.
+    pub kinetics: AlievPanfilov,
+    /// Active tension.
+    pub tension: ActiveTension,
+}
+
+/// Nodal state of the excitable medium.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpState {
+    /// Transmembrane potential V.
+    pub v: Vec<f64>,
+    /// Recovery variable r.
+    pub r: Vec<f64>,
+    /// Active tension Ta.
+    pub ta: Vec<f64>,
+}
+
+impl EpState {
+    /// Uniform state on `n` nodes.
+    pub fn uniform(n: usize, v: f64, r: f64, ta: f64) -> Self {
+        Self {
+            v: vec![v; n],
+            r: vec![r; n],
+            ta: vec![ta; n],
+        }
+    }
+}
+
+/// Failure of a time step.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    /// NaN or infinity appeared in the state.
+    #[error("non-finite value {value} of {variable} at node {node}")]
+    NonFinite {
+        /// `V`, `r` or `Ta`.
+        variable: &'static str,
+        /// Node index.
+        node: usize,
+        /// The value.
+        value: f64,
+    },
+    /// Δt above the stability bound of the explicit scheme or of the explicit reaction.
+    #[error("time step dt = {dt} exceeds the stability bound {bound:.4e} of the {what}")]
+    Unstable {
+        /// Δt requested.
+        dt: f64,
+        /// Largest stable Δt.
+        bound: f64,
+        /// Which part limits it.
+        what: &'static str,
+    },
+    /// The direct solver failed.
+    #[error(transparent)]
+    Direct(#[from] LinearSolverError),
+    /// CG failed.
+    #[error(transparent)]
+    Iterative(#[from] CgError),
+}
+
+/// Accumulated wall time per phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StepTimings {
+    /// Steps taken.
+    pub steps: u64,
+    /// Explicit reaction updates.
+    pub reaction: Duration,
+    /// Operator assembly and factorisation.
+    pub assembly: Duration,
+    /// Linear solves (or the explicit diffusion update).
+    pub solve: Duration,
+    /// Total CG iterations.
+    pub cg_iterations: u64,
+}
+
+enum Solver {
+    Cholesky(SparseCholesky),
+    Cg(ConjugateGradient),
+    Explicit,
+}
+
+/// Advances [`EpState`] by one step of the semi-implicit (or explicit) scheme. Holds the operators
+/// in one fixed sparsity pattern; [`Self::set_diffusion`] reassembles them for a new tensor field
+/// without allocating.
+pub struct MonodomainStepper {
+    params: MonodomainParams,
+    pattern: SparsityPattern,
+    elements: Vec<P1Triangle>,
+    lumped: Vec<f64>,
+    consistent: Vec<f64>,
+    stiffness: Vec<f64>,
+    system: Vec<f64>,
+    element_scratch: Vec<[[f64; 3]; 3]>,
+    solver: Solver,
+    v_star: Vec<f64>,
+    rhs: Vec<f64>,
+    timings: StepTimings,
+    stable_dt: f64,
+}
+
+/// Largest rate of the explicit kinetics, max over V ∈ [0, 1] of |∂I_ion/∂V| with r = 0 (the
+/// cubic's slope k·max(a, 1 − a)), plus the largest recovery coupling (r ≤ 1): the reaction is
+/// stable for Δt ≤ 2 / rate.
+fn reaction_rate_bound(k: &AlievPanfilov) -> f64 {
+    k.k * k.a.max(1.0 - k.a) + 1.0
+}
+
+impl MonodomainStepper {
+    /// Builds the operators on `mesh` for the tensor field `d`.
+    ///
+    /// # Errors
+    /// [`StepError::Unstable`] if Δt exceeds the reaction's (or, for the explicit scheme, the
+    /// diffusion's) stability bound; solver errors if M + Δt K cannot be factorised.
+    pub fn new(mesh: &Mesh, d: &TensorField, params: MonodomainParams) -> Result<Self, StepError> {
+        let pattern = SparsityPattern::p1(mesh);
+        let elements = p1_elements(mesh);
+        let lumped = lumped_mass(mesh, &elements);
+        let mut consistent = Vec::new();
+        if params.mass != MassKind::Lumped && params.scheme == TimeScheme::SemiImplicit {
+            consistent = vec![0.0; pattern.nnz()];
+            assemble_consistent_mass(&elements, &pattern, &mut consistent);
+            if params.mass == MassKind::Mixed {
+                for v in consistent.iter_mut() {
+                    *v *= 0.5;
+                }
+                for (i, &slot) in pattern.diag.iter().enumerate() {
+                    consistent[slot as usize] += 0.5 * lumped[i];
+                }
+            }
+        }
+        let n = pattern.n;
+        let solver = match (params.scheme, params.solver) {
+            (TimeScheme::Explicit, _) => Solver::Explicit,
+            (_, LinearSolverKind::Cholesky) => Solver::Cholesky(SparseCholesky::new(&pattern)?),
+            (_, LinearSolverKind::Cg) => Solver::Cg(ConjugateGradient::new(n, params.cg)),
+        };
+        let mut s = Self {
+            params,
+            stiffness: vec![0.0; pattern.nnz()],
+            system: vec![0.0; pattern.nnz()],
+            pattern,
+            elements,
+            lumped,
+            consistent,
+            element_scratch: Vec::new(),
+            solver,
+            v_star: vec![0.0; n],
+            rhs: vec![0.0; n],
+            timings: StepTimings::default(),
+            stable_dt: f64::INFINITY,
+        };
+        let react = 2.0 / reaction_rate_bound(&params.kinetics);
+        if params.dt > react {
+            return Err(StepError::Unstable {
+                dt: params.dt,
+                bound: react,
+                what: "explicit reaction (2 / max rate of the kinetics)",
+            });
+        }
+        s.set_diffusion(mesh, d)?;
+        Ok(s)
+    }
+
+    /// Parameters in use.
+    pub fn params(&self) -> &MonodomainParams {
+        &self.params
+    }
+
+    /// The sparsity pattern of the operators.
+    pub fn pattern(&self) -> &SparsityPattern {
+        &self.pattern
+    }
+
+    /// Stiffness values K (in [`Self::pattern`]).
+    pub fn stiffness(&self) -> &[f64] {
+        &self.stiffness
+    }
+
+    /// Lumped mass (nodal).
+    pub fn lumped_mass(&self) -> &[f64] {
+        &self.lumped
+    }
+
+    /// Largest stable Δt of the explicit scheme for the current operator (Gershgorin bound);
+    /// infinite for the semi-implicit scheme, whose diffusion part is unconditionally stable.
+    pub fn stable_dt(&self) -> f64 {
+        self.stable_dt
+    }
+
+    /// Entries of the Cholesky factor, when the direct solver is in use.
+    pub fn factor_nnz(&self) -> Option<usize> {
+        match &self.solver {
+            Solver::Cholesky(c) => Some(c.nnz_factor()),
+            _ => None,
+        }
+    }
+
+    /// Accumulated timings.
+    pub fn timings(&self) -> StepTimings {
+        self.timings
+    }
+
+    /// Reassembles K for a new tensor field, forms M + Δt K in place, refactorises.
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn set_diffusion(&mut self, mesh: &Mesh, d: &TensorField) -> Result<(), StepError> {
+        let start = Instant::now();
+        assemble_stiffness(
+            mesh,
+            &self.elements,
+            &self.pattern,
+            d,
+            &mut self.element_scratch,
+            &mut self.stiffness,
+        );
+        let dt = self.params.dt;
+        let result = match &mut self.solver {
+            Solver::Explicit => {
+                // λ_max(M_L⁻¹K) ≤ max_i Σ_j |K_ij| / m_i (Gershgorin).
+                let p = &self.pattern;
+                let lambda = (0..p.n)
+                    .map(|i| {
+                        let (s, e) = (p.row_ptr[i] as usize, p.row_ptr[i + 1] as usize);
+                        self.stiffness[s..e].iter().map(|k| k.abs()).sum::<f64>() / self.lumped[i]
+                    })
+                    .fold(0.0, f64::max);
+                let rate = lambda + reaction_rate_bound(&self.params.kinetics);
+                self.stable_dt = 2.0 / rate;
+                if dt > self.stable_dt {
+                    Err(StepError::Unstable {
+                        dt,
+                        bound: self.stable_dt,
+                        what:
+                            "explicit scheme (Gershgorin bound of M_L⁻¹K plus the kinetics' rate)",
+                    })
+                } else {
+                    Ok(())
+                }
+            }
+            solver => {
+                for (a, k) in self.system.iter_mut().zip(&self.stiffness) {
+                    *a = dt * k;
+                }
+                if self.consistent.is_empty() {
+                    for (i, &slot) in self.pattern.diag.iter().enumerate() {
+                        self.system[slot as usize] += self.lumped[i];
+                    }
+                } else {
+                    for (a, m) in self.system.iter_mut().zip(&self.consistent) {
+                        *a += m;
+                    }
+                }
+                match solver {
+                    Solver::Cholesky(c) => c
+                        .factorize(&self.pattern, &self.system)
+                        .map_err(StepError::from),
+                    Solver::Cg(cg) => {
+                        cg.set_matrix(&self.pattern, &self.system);
+                        Ok(())
+                    }
+                    Solver::Explicit => Ok(()),
+                }
+            }
+        };
+        self.timings.assembly += start.elapsed();
+        result
+    }
+
+    /// One step from t_n to t_n + Δt; `i_stim` is the nodal stimulus current at t_n.
+    ///
+    /// # Errors
+    /// [`StepError::NonFinite`] when NaN/Inf appears (the state is then partially updated and
+    /// must not be used); linear-solver errors.
+    pub fn step(&mut self, state: &mut EpState, i_stim: &[f64]) -> Result<(), StepError> {
+        let t0 = Instant::now();
+        let dt = self.params.dt;
+        let (kin, ten) = (self.params.kinetics, self.params.tension);
+        const CHUNK: usize = 2048;
+        let finite = self
+            .v_star
+            .par_chunks_mut(CHUNK)
+            .zip(state.r.par_chunks_mut(CHUNK))
+            .zip(state.ta.par_chunks_mut(CHUNK))
+            .zip(state.v.par_chunks(CHUNK))
+            .zip(i_stim.par_chunks(CHUNK))
+            .map(|((((vs, r), ta), v), is)| {
+                let mut ok = true;
+                for i in 0..vs.len() {
+                    let (vi, ri) = (v[i], r[i]);
+                    vs[i] = vi + dt * (kin.ionic_current(vi, ri) + is[i]);
+                    r[i] = ri + dt * kin.recovery_rate(vi, ri);
+                    ta[i] += dt * ten.tension_rate(vi, ta[i]);
+                    ok &= vs[i].is_finite() & r[i].is_finite() & ta[i].is_finite();
+                }
+                ok
+            })
+            .reduce(|| true, |a, b| a & b);
+        let t1 = Instant::now();
+        self.timings.reaction += t1 - t0;
+        if !finite {
+            return Err(first_non_finite(&self.v_star, &state.r, &state.ta));
+        }
+        match &mut self.solver {
+            Solver::Explicit => {
+                self.pattern
+                    .mul_vec(&self.stiffness, &state.v, &mut self.rhs);
+                for i in 0..self.rhs.len() {
+                    state.v[i] = self.v_star[i] - dt * self.rhs[i] / self.lumped[i];
+                }
+            }
+            Solver::Cholesky(chol) => {
+                mass_times(
+                    &self.pattern,
+                    &self.lumped,
+                    &self.consistent,
+                    &self.v_star,
+                    &mut self.rhs,
+                );
+                state.v.copy_from_slice(&self.rhs);
+                chol.solve_in_place(&mut state.v);
+            }
+            Solver::Cg(cg) => {
+                mass_times(
+                    &self.pattern,
+                    &self.lumped,
+                    &self.consistent,
+                    &self.v_star,
+                    &mut self.rhs,
+                );
+                let info = cg.solve(&self.pattern, &self.system, &self.rhs, &mut state.v)?;
+                self.timings.cg_iterations += info.iterations as u64;
+            }
+        }
+        self.timings.solve += t1.elapsed();
+        self.timings.steps += 1;
+        if let Some(node) = state.v.iter().position(|x| !x.is_finite()) {
+            return Err(StepError::NonFinite {
+                variable: "V",
+                node,
+                value: state.v[node],
+            });
+        }
+        Ok(())
+    }
+}
+
+/// rhs = M v with the lumped mass (when `consistent` is empty) or the consistent one.
+fn mass_times(
+    pattern: &SparsityPattern,
+    lumped: &[f64],
+    consistent: &[f64],
+    v: &[f64],
+    rhs: &mut [f64],
+) {
+    if consistent.is_empty() {
+        for ((b, m), x) in rhs.iter_mut().zip(lumped).zip(v) {
+            *b = m * x;
+        }
+    } else {
+        pattern.mul_vec(consistent, v, rhs);
+    }
+}
+
+fn first_non_finite(v: &[f64], r: &[f64], ta: &[f64]) -> StepError {
+    for (name, x) in [("V", v), ("r", r), ("Ta", ta)] {
+        if let Some(node) = x.iter().position(|a| !a.is_finite()) {
+            return StepError::NonFinite {
+                variable: name,
+                node,
+                value: x[node],
+            };
+        }
+    }
+    StepError::NonFinite {
+        variable: "V",
+        node: 0,
+        value: f64::NAN,
+    }
+}
