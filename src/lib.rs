@@ -22,6 +22,9 @@
 //! isotropic material a purely hydrostatic active stress Ta·I is absorbed by the pressure, so Ta
 //! is computed and written but does not deform the body.
 #![deny(missing_docs)]
+// Index loops mirror the formulas (k_e[i][j] = …) in element kernels, and `!(x > 0.0)` is the
+// NaN-aware test (it is true for NaN, which `x <= 0.0` is not): both are intended.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analysis;
 pub mod app;

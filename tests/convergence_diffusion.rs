@@ -352,10 +352,10 @@ fn backward_euler(
 /// Goal: ‖u_h(T) − U^N‖ = O(dt) for the scheme the monodomain solver uses for its diffusion part,
 /// (M_L + dt K) U^{n+1} = M_L U^n.
 /// Problem: u_t = ∇·(D∇u) on Ω = (0,1)², D = 0.1·[`tensor`] (scaled so that the slowest modes
-/// have λ·dt ≤ 0.15 at the coarsest step: the error is then in its asymptotic regime, while the
+/// have λ·dt ≈ 0.15 at the coarsest step: the error is then in its asymptotic regime, while the
 /// fast modes are damped to nothing by both the scheme and the reference), smooth off-centre bump
 /// u0 = exp(−4((x − 0.35)² + (y − 0.6)²)) + x·y.
-/// Mesh sketch: one `unstructured_rectangle(1, 1, 0.05)` (~500 nodes), the same for every dt:
+/// Mesh sketch: one `unstructured_rectangle(1, 1, 0.05)` (834 nodes), the same for every dt:
 /// ```text
 ///   +-----------+
 ///   |  (bump)   |   natural BCs: D∇u·n = 0 on all sides
@@ -367,7 +367,7 @@ fn backward_euler(
 /// mesh, so the spatial error cancels exactly and only the time error remains; errors in the
 /// lumped-mass norm ‖v‖² = Σ m_i v_i².
 /// Tolerance: the asymptotic rate is 1. The reference carries its own O(T/4096) error, so the
-/// measured error is ≈ C (dt − dt_ref), which raises the fitted slope by ≈ 0.005; the O(dt²)
+/// measured error is ≈ C (dt − dt_ref), which raises the fitted slope by < 0.01; the O(dt²)
 /// terms change it by a few hundredths at dt = T/8. [0.9, 1.1] leaves room for both and still
 /// rejects a first-order scheme turned into something else (Crank–Nicolson ≈ 2, an inconsistent
 /// one ≈ 0).

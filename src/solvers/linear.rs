@@ -266,13 +266,7 @@ impl ConjugateGradient {
                     residual: rr.sqrt(),
                 });
             }
-            pattern.mul_vec(values, &self.p, &mut self.q);
-            let pq: f64 = self
-                .p
-                .par_chunks(CHUNK)
-                .zip(self.q.par_chunks(CHUNK))
-                .map(|(p, q)| p.iter().zip(q).map(|(a, b)| a * b).sum::<f64>())
-                .sum();
+            let pq = pattern.mul_vec_dot(values, &self.p, &mut self.q);
             if !(pq > 0.0) {
                 return Err(CgError::Breakdown { iteration: it });
             }

@@ -148,7 +148,7 @@ pub struct StepTimings {
 }
 
 enum Solver {
-    Cholesky(SparseCholesky),
+    Cholesky(Box<SparseCholesky>),
     Cg(ConjugateGradient),
     Explicit,
 }
@@ -205,7 +205,9 @@ impl MonodomainStepper {
         let n = pattern.n;
         let solver = match (params.scheme, params.solver) {
             (TimeScheme::Explicit, _) => Solver::Explicit,
-            (_, LinearSolverKind::Cholesky) => Solver::Cholesky(SparseCholesky::new(&pattern)?),
+            (_, LinearSolverKind::Cholesky) => {
+                Solver::Cholesky(Box::new(SparseCholesky::new(&pattern)?))
+            }
             (_, LinearSolverKind::Cg) => Solver::Cg(ConjugateGradient::new(n, params.cg)),
         };
         let mut s = Self {

@@ -1,0 +1,282 @@
+//! End-to-end tests of the `mefsim` command as a user runs it.
+//!
+//! Goal: the README's quick-start scenario runs and writes every promised output (VTU/PVD, PNG,
+//! probes.csv, summary.json with the stable keys); bad input gives a one-line message naming the
+//! key or position, exit code 2 and no output folder; a numerical failure gives exit code 3 with
+//! time and node, and leaves the outputs written so far valid. Runs use the bundled scenario at a
+//! coarse resolution (`--set mesh.h=…`) so the whole file takes a few seconds; all outputs go to
+//! temporary directories.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mefsim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mefsim"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the mefsim binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scenario(name: &str) -> String {
+    format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("temp file");
+    p
+}
+
+/// h = 3 (≈13k nodes) with a disc of radius 10: at h = 5 the coarse mesh no longer propagates a
+/// wave (propagation failure of under-resolved fronts), which is physics, not a bug.
+const COARSE: [&str; 10] = [
+    "--set",
+    "mesh.h=3",
+    "--set",
+    "stimulus.0.region.radius=10",
+    "--set",
+    "time.dt=0.05",
+    "--set",
+    "time.t_end=60",
+    "--set",
+    "output.png_width=200",
+];
+
+#[test]
+fn quick_start_scenario_writes_every_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tp");
+    let sc = scenario("target-pattern-rest.toml");
+    let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap()];
+    args.extend(COARSE);
+    let o = mefsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "state.pvd",
+        "probes.csv",
+        "summary.json",
+        "png/activation_time.png",
+        "png/V_t00050.00.png",
+        "png/r_t00060.00.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // Every VTU referenced by the PVD exists.
+    let pvd = std::fs::read_to_string(out.join("state.pvd")).unwrap();
+    let files: Vec<&str> = pvd
+        .split("file=\"")
+        .skip(1)
+        .filter_map(|s| s.split('"').next())
+        .collect();
+    assert_eq!(files.len(), 7, "snapshots at t = 0, 10, …, 60");
+    for f in files {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    for name in ["X0", "X1", "Y0", "Y1"] {
+        let p = &s["probes"][name];
+        assert_eq!(p["reference"], p["deformed"]);
+        assert!(p["activation_time"].as_f64().is_some(), "{name} activated");
+    }
+    let cv = &s["conduction_velocity"];
+    let ratio = cv["ratio"].as_f64().unwrap();
+    // An isotropic medium: the ratio is 1 up to the mesh's directional bias at h = 5 (coarse).
+    assert!((ratio - 1.0).abs() < 0.05, "ratio {ratio}");
+    assert!(cv["x"].as_f64().unwrap() > 0.5);
+    for key in ["mesh", "time", "wall_seconds"] {
+        assert!(!s[key].is_null(), "{key}");
+    }
+    assert!(s["mesh"]["min_angle_deg"].as_f64().unwrap() >= 29.0);
+    assert_eq!(s["time"]["steps"], 1200);
+    let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    assert!(csv.starts_with("t,X0_V,X0_r,X0_Ta,X1_V"));
+    assert_eq!(csv.lines().count(), 1 + 121, "header + t = 0, 0.5, …, 60");
+}
+
+#[test]
+fn check_and_default_config_work() {
+    let o = mefsim(&[
+        "check",
+        &scenario("target-pattern-rest.toml"),
+        "--set",
+        "mesh.h=5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains(": ok ("));
+    let o = mefsim(&["config", "--default"]);
+    assert!(o.status.success());
+    let tmp = tempfile::tempdir().unwrap();
+    let p = write(
+        tmp.path(),
+        "default.toml",
+        &String::from_utf8_lossy(&o.stdout),
+    );
+    let o = mefsim(&["check", p.to_str().unwrap(), "--set", "mesh.h=10"]);
+    assert!(
+        o.status.success(),
+        "the printed default is a valid scenario: {}",
+        stderr(&o)
+    );
+    let o = mefsim(&["--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("Exit codes"));
+}
+
+/// Each bad input: (scenario text or override, expected fragment of the message).
+#[test]
+fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(scenario("target-pattern-rest.toml")).unwrap();
+    let cases: Vec<(String, Vec<&str>, &str)> = vec![
+        (
+            base.replace("t_end = 150.0", "t_edn = 150.0"),
+            vec![],
+            "did you mean `t_end`",
+        ),
+        (
+            base.replace("dt = 0.01", "dt = -0.01"),
+            vec![],
+            "time.dt = -0.01 is invalid",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "diffusion.d0=-1"],
+            "diffusion.d0",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "diffusion.anisotropy=[1.0, 1.0, 2.0]"],
+            "not positive definite",
+        ),
+        (
+            base.replace("position = [200.0, 125.0]", "position = [300.0, 125.0]"),
+            vec![],
+            "outside the mesh",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "time.dt=0.5"],
+            "stability bound",
+        ),
+        (base.clone(), vec!["--set", "solver.linear=lu"], "unknown"),
+        (
+            base.replace("[mesh]", "[mesh]\nfile = \"missing.msh\""),
+            vec![],
+            "missing.msh",
+        ),
+        (
+            base.replace("radius = 5.0", "radius = 0.01"),
+            vec!["--set", "mesh.h=5"],
+            "contains no mesh node",
+        ),
+        ("this is = = not toml".to_string(), vec![], ":1:"),
+    ];
+    for (i, (text, extra, fragment)) in cases.iter().enumerate() {
+        let p = write(tmp.path(), &format!("bad{i}.toml"), text);
+        let out = tmp.path().join(format!("out{i}"));
+        let mut args = vec!["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(extra.iter().copied());
+        let o = mefsim(&args);
+        let msg = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {msg}");
+        assert!(
+            msg.contains(fragment),
+            "case {i}: expected `{fragment}` in: {msg}"
+        );
+        assert!(!msg.contains("panicked"), "case {i}: {msg}");
+        assert!(
+            !out.exists(),
+            "case {i}: nothing is written for invalid input"
+        );
+    }
+    // The line of the offending key is named.
+    let p = write(
+        tmp.path(),
+        "line.toml",
+        &base.replace("t_end = 150.0", "t_edn = 150.0"),
+    );
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    let line = base.lines().position(|l| l.starts_with("t_end")).unwrap() + 1;
+    assert!(
+        stderr(&o).contains(&format!("line.toml:{line}:")),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn gmsh_meshes_run_like_generated_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = format!(
+        "[mesh]\nfile = \"{}/tests/data/square_v41.msh\"\n[time]\ndt = 0.05\nt_end = 5.0\n\
+         [[stimulus]]\nkind = \"initial\"\nregion = {{ shape = \"half-plane\", point = [2.0, 0.0], normal = [1.0, 0.0] }}\n\
+         [[probe]]\nname = \"P\"\nposition = [8.0, 5.0]\n",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let p = write(tmp.path(), "gmsh.toml", &text);
+    let out = tmp.path().join("g");
+    let o = mefsim(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["mesh"]["triangles"], 66);
+    // A corrupted file is refused with its line.
+    let bad = std::fs::read_to_string(format!(
+        "{}/tests/data/square_v22.msh",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+    .replacen("$Nodes\n44\n", "$Nodes\n44\n1 abc 0 0\n", 1);
+    write(tmp.path(), "bad.msh", &bad);
+    let p = write(
+        tmp.path(),
+        "bad.toml",
+        &text.replace(
+            &format!("{}/tests/data/square_v41.msh", env!("CARGO_MANIFEST_DIR")),
+            "bad.msh",
+        ),
+    );
+    let o = mefsim(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        tmp.path().join("b").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.msh:"), "{}", stderr(&o));
+}
+
+#[test]
+fn nan_stops_the_run_with_exit_3_and_keeps_outputs_valid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("nan");
+    // V = 1e150 overflows the cubic kinetics to infinity in the first step.
+    let sc = scenario("target-pattern-rest.toml");
+    let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap()];
+    args.extend(COARSE);
+    args.extend(["--set", "stimulus.0.value=1e150"]);
+    let o = mefsim(&args);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let msg = stderr(&o);
+    assert!(msg.contains("t = 0") && msg.contains("node"), "{msg}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "failed");
+    let pvd = std::fs::read_to_string(out.join("state.pvd")).unwrap();
+    assert!(
+        pvd.trim_end().ends_with("</VTKFile>"),
+        "the PVD stays a complete document"
+    );
+}
