@@ -2,10 +2,10 @@
 //!
 //! Two studies, each asserting the least-squares slope of log(error) against log(step):
 //!
-//! 1. [`spatial_rates_anisotropic_inhomogeneous_tensor_unstructured_meshes`]: manufactured
+//! 1. `spatial_rates_anisotropic_inhomogeneous_tensor_unstructured_meshes`: manufactured
 //!    solution of a steady reaction–diffusion problem with a full, variable tensor on a sequence
 //!    of unstructured meshes; L2 rate ≈ 2 and H1-seminorm rate ≈ 1.
-//! 2. [`backward_euler_time_rate_is_one`]: the heat equation with the same tensor on one fixed
+//! 2. `backward_euler_time_rate_is_one`: the heat equation with the same tensor on one fixed
 //!    mesh, backward Euler with a lumped mass at four time steps against a much finer-step
 //!    reference on the same mesh; rate ≈ 1.
 //!
@@ -132,13 +132,13 @@ fn eliminate_dirichlet(
 ) {
     for i in 0..p.n {
         let (s, e) = (p.row_ptr[i] as usize, p.row_ptr[i + 1] as usize);
-        for k in s..e {
-            let j = p.col_idx[k] as usize;
+        for (&j, a) in p.col_idx[s..e].iter().zip(&mut values[s..e]) {
+            let j = j as usize;
             if fixed[i] {
-                values[k] = if i == j { 1.0 } else { 0.0 };
+                *a = if i == j { 1.0 } else { 0.0 };
             } else if fixed[j] {
-                rhs[i] -= values[k] * g[j];
-                values[k] = 0.0;
+                rhs[i] -= *a * g[j];
+                *a = 0.0;
             }
         }
     }

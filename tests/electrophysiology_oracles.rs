@@ -198,7 +198,10 @@ fn target_pattern_speeds(
     let params = default_params(AlievPanfilov::default());
     let t0 = std::time::Instant::now();
     let t = activation_times(&mesh, &d, params, ellipse, &probes, 400.0)?;
-    println!("  activation times {t:?} ({:.1} s)", t0.elapsed().as_secs_f64());
+    println!(
+        "  activation times {t:?} ({:.1} s)",
+        t0.elapsed().as_secs_f64()
+    );
     let cvx = (rho[1] - rho[0]) * sx / (t[1] - t[0]);
     let cvy = (rho[1] - rho[0]) * sy / (t[3] - t[2]);
     Ok((cvx, cvy, mesh.n_nodes()))
@@ -208,7 +211,7 @@ fn target_pattern_speeds(
 fn cv_ratio_follows_sqrt_of_diffusion_ratio() -> Result<()> {
     for (dxx, dyy) in [(2.0f64, 0.5f64), (1.5, 1.0)] {
         let want = (dxx / dyy).sqrt();
-        for h in [1.0, 0.7, 0.5] {
+        for h in [1.0, 0.75, 0.5] {
             for rho in [[15.0, 32.0]] {
                 let (cx, cy, nodes) = target_pattern_speeds(h, dxx, dyy, 3.0, rho, 5.0)?;
                 println!(
@@ -277,16 +280,23 @@ fn explore_planar_d() -> Result<()> {
     for (dxx, dyy) in [(0.5f64, 2.0f64), (2.0, 0.5)] {
         for h in [1.0, 0.7, 0.5, 0.35] {
             for mass in [MassKind::Lumped, MassKind::Mixed, MassKind::Consistent] {
-            let w = 8.0;
-            let s = dxx.sqrt();
-            let mesh = unstructured_rectangle(60.0 * s, w, h)?;
-            let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::new(dxx, 0.0, 0.0, dyy));
-            let probes = [[20.0 * s, w/2.0], [50.0 * s, w/2.0]];
-            let mut p = default_params(kin);
-            p.mass = mass;
-            let t = activation_times(&mesh, &d, p, |p| p[0] <= 5.0 * s, &probes, 400.0)?;
-            let c = 30.0 * s / (t[1] - t[0]) / s;
-            println!("D=diag({dxx},{dyy}) h={h} {mass:?}: c/sqrtDxx = {c:.5} ({:+.3} %)", 100.0 * (c / 1.6 - 1.0));
+                let w = 8.0;
+                let s = dxx.sqrt();
+                let mesh = unstructured_rectangle(60.0 * s, w, h)?;
+                let d = TensorField::constant(
+                    &mesh,
+                    QuadratureRule::triangle(1),
+                    Matrix2::new(dxx, 0.0, 0.0, dyy),
+                );
+                let probes = [[20.0 * s, w / 2.0], [50.0 * s, w / 2.0]];
+                let mut p = default_params(kin);
+                p.mass = mass;
+                let t = activation_times(&mesh, &d, p, |p| p[0] <= 5.0 * s, &probes, 400.0)?;
+                let c = 30.0 * s / (t[1] - t[0]) / s;
+                println!(
+                    "D=diag({dxx},{dyy}) h={h} {mass:?}: c/sqrtDxx = {c:.5} ({:+.3} %)",
+                    100.0 * (c / 1.6 - 1.0)
+                );
             }
         }
     }
