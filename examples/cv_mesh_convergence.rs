@@ -131,6 +131,34 @@ fn sweep(kinetics: AlievPanfilov) -> Vec<Row> {
     rows
 }
 
+/// The finest mesh's speeds extrapolated to Δt → 0 (Richardson for a first-order scheme,
+/// 2·c(Δt/2) − c(Δt)), per mass; with the exact speed when there is one.
+fn print_extrapolation(rows: &[Row], exact: Option<f64>) {
+    let finest = HS[HS.len() - 1];
+    println!();
+    for mass in MASSES {
+        let c = |dt: f64| {
+            rows.iter()
+                .find(|r| r.h == finest && r.dt == dt && r.mass == mass)
+                .and_then(|r| r.result.as_ref().ok())
+                .map(|&(c, _)| c)
+        };
+        if let (Some(coarse), Some(fine)) = (c(DTS[0]), c(DTS[1])) {
+            let extrapolated = 2.0 * fine - coarse;
+            print!(
+                "h = {finest}, {mass:?}: CV(dt = {}) / CV(dt = {}) - 1 = {:+.3}%, Richardson dt -> 0: {extrapolated:.5}",
+                DTS[1],
+                DTS[0],
+                100.0 * (fine / coarse - 1.0)
+            );
+            match exact {
+                Some(e) => println!(" ({:+.3}% vs {e})", 100.0 * (extrapolated / e - 1.0)),
+                None => println!(),
+            }
+        }
+    }
+}
+
 fn main() -> Result<()> {
     let start = Instant::now();
     let full = AlievPanfilov::default();
@@ -172,6 +200,8 @@ fn main() -> Result<()> {
         }
     }
 
+    print_extrapolation(&rows, None);
+
     eprintln!("fast subsystem:");
     let exact = fast.bistable_front_speed(1.0);
     let rows = sweep(fast);
@@ -197,6 +227,7 @@ fn main() -> Result<()> {
             ),
         }
     }
+    print_extrapolation(&rows, Some(exact));
     eprintln!("total {:.0} s", start.elapsed().as_secs_f64());
     Ok(())
 }

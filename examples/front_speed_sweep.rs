@@ -1,5 +1,9 @@
-//! Planar front speed of the fast subsystem (r ≡ 0) against c = √(2kD)(½ − a) over h and Δt.
-//! `cargo run --release --example front_speed_sweep`
+//! Planar front speed against McKean's c = √(2kD)(½ − a) = 1.6 over h, Δt and the mass matrix.
+//!
+//! Strip [0, 80] × [0, 3] (unstructured, target size h), V = 1 for x ≤ 5 at t = 0, activation
+//! (V* = 0.5) at x = 30 and x = 70 on the centre line, speed = 40 / Δt_act. By default the fast
+//! subsystem (r ≡ 0: μ1 = ε = 0); `full` as first argument uses the full Table-1 kinetics.
+//! `cargo run --release --example front_speed_sweep [full]` — the table in docs/verification.md.
 use mefsim::analysis::ActivationTimes;
 use mefsim::fem::{QuadratureRule, TensorField};
 use mefsim::mesh::{unstructured_rectangle, PointLocator};
@@ -57,9 +61,9 @@ fn speed(h: f64, dt: f64, mass: MassKind, fast: bool) -> f64 {
 
 fn main() {
     let fast = std::env::args().nth(1).as_deref() != Some("full");
-    for mass in [MassKind::Mixed] {
-        for h in [1.5, 1.25] {
-            for dt in [0.02, 0.01] {
+    for mass in [MassKind::Lumped, MassKind::Consistent, MassKind::Mixed] {
+        for h in [2.0, 1.0, 0.5, 0.25] {
+            for dt in [0.04, 0.02, 0.01, 0.005] {
                 let c = speed(h, dt, mass, fast);
                 println!(
                     "{mass:?} h={h} dt={dt} c={c:.4} err={:+.2}%",

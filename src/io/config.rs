@@ -611,7 +611,16 @@ impl Scenario {
             })?;
         }
         s.validate(file).map_err(|mut e| {
-            if let Some(key) = &e.key {
+            let from_set = e.key.as_ref().is_some_and(|k| {
+                overrides.iter().any(|o| {
+                    o.split('=')
+                        .next()
+                        .is_some_and(|p| p.trim() == k || k.starts_with(&format!("{}.", p.trim())))
+                })
+            });
+            if from_set {
+                e.file = "--set".into();
+            } else if let Some(key) = &e.key {
                 let (section, k) = key.split_once('.').unwrap_or((key.as_str(), ""));
                 let k = k.split('.').next().unwrap_or("");
                 e.line =

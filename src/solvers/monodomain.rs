@@ -167,6 +167,7 @@ pub struct MonodomainStepper {
     element_scratch: Vec<[[f64; 3]; 3]>,
     solver: Solver,
     v_star: Vec<f64>,
+    increment: Vec<f64>,
     rhs: Vec<f64>,
     timings: StepTimings,
     stable_dt: f64,
@@ -221,6 +222,7 @@ impl MonodomainStepper {
             element_scratch: Vec::new(),
             solver,
             v_star: vec![0.0; n],
+            increment: vec![0.0; n],
             rhs: vec![0.0; n],
             timings: StepTimings::default(),
             stable_dt: f64::INFINITY,
@@ -404,8 +406,16 @@ impl MonodomainStepper {
                     &self.v_star,
                     &mut self.rhs,
                 );
+                // Initial guess V* + (Vⁿ − V*ⁿ⁻¹): the explicit value plus the previous step's
+                // diffusion increment, an O(Δt²) predictor that saves CG iterations.
+                for ((v, vs), d) in state.v.iter_mut().zip(&self.v_star).zip(&self.increment) {
+                    *v = vs + d;
+                }
                 let info = cg.solve(&self.pattern, &self.system, &self.rhs, &mut state.v)?;
                 self.timings.cg_iterations += info.iterations as u64;
+                for ((d, v), vs) in self.increment.iter_mut().zip(&state.v).zip(&self.v_star) {
+                    *d = v - vs;
+                }
             }
         }
         self.timings.solve += t1.elapsed();
