@@ -105,7 +105,7 @@ impl QuadratureRule {
 mod tests {
     use super::*;
 
-    /// ∫_T λ0^a λ1^b λ2^c = 2|T| a! b! c! / (a+b+c+2)!  (exact formula).
+    /// (1/|T|) ∫_T λ0^a λ1^b λ2^c = 2 a! b! c! / (a+b+c+2)!  (exact formula).
     fn exact(a: u32, b: u32, c: u32) -> f64 {
         let f = |n: u32| (1..=n).map(f64::from).product::<f64>();
         2.0 * f(a) * f(b) * f(c) / f(a + b + c + 2)
@@ -127,9 +127,10 @@ mod tests {
                             w * l[0].powi(a as i32) * l[1].powi(b as i32) * l[2].powi(c as i32)
                         })
                         .sum();
-                    // The reference triangle has area 1/2; the weights are relative to |T|.
+                    // Weights are relative to |T|: Σ w λ^α = (1/|T|) ∫_T λ^α; the Dunavant
+                    // tables are given to 15 digits, hence 1e-12.
                     assert!(
-                        (0.5 * q - exact(a, b, c)).abs() < 1e-13,
+                        (q - exact(a, b, c)).abs() < 1e-12,
                         "deg {deg} ({a},{b},{c})"
                     );
                 }

@@ -139,9 +139,14 @@ pub fn unstructured_rectangle(lx: f64, ly: f64, h: f64) -> Result<Mesh, MeshErro
         .vertices()
         .map(|v| [v.position().x, v.position().y])
         .collect();
+    // Ruppert's splitting of the boundary segments can leave a zero-area face between three
+    // (numerically) collinear boundary vertices; it covers no area, so it is dropped (its two
+    // short edges then become boundary edges, and the geometry is unchanged).
+    let tiny = 1e-9 * h * h;
     let triangles: Vec<[usize; 3]> = cdt
         .inner_faces()
         .map(|f| f.vertices().map(|v| v.fix().index()))
+        .filter(|t| super::signed_area(points[t[0]], points[t[1]], points[t[2]]).abs() > tiny)
         .collect();
     let mut mesh = Mesh::new(points, triangles, vec![])?;
     tag_rectangle_sides(&mut mesh, lx, ly);
@@ -186,5 +191,13 @@ mod tests {
         assert!((total_area(&m) - 60.0).abs() < 1e-9);
         assert!(m.boundary.iter().all(|(_, t)| *t != 0));
         assert!(unstructured_rectangle(1.0, 1.0, -1.0).is_err());
+    }
+
+    #[test]
+    fn boundary_slivers_of_the_refinement_are_dropped() {
+        // This size produced a zero-area boundary face (area 2.5e-15) before the filter.
+        let m = unstructured_rectangle(100.50966799187809, 55.254833995939045, 0.7).unwrap();
+        assert!((total_area(&m) - 100.50966799187809 * 55.254833995939045).abs() < 1e-6);
+        assert!(m.quality().min_angle_deg > 20.0);
     }
 }

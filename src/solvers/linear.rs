@@ -31,9 +31,6 @@ pub enum LinearSolverError {
         /// Index (in the permuted ordering) of the failing pivot.
         pivot: usize,
     },
-    /// Other numeric failure.
-    #[error("sparse Cholesky numeric factorisation failed: {0}")]
-    Numeric(String),
 }
 
 /// Sparse Cholesky factorisation A = L Lᵀ with reusable symbolic analysis.
