@@ -414,28 +414,43 @@ impl MonodomainStepper {
                 // increment of step k: its quadratic extrapolation. Measured (mefsim bench,
                 // 114k nodes): 2.9 CG iterations per step with the linear extrapolation, 1.5 with
                 // this one; the solution still meets the CG tolerance, only the cost changes.
-                for ((((v, vs), d), d_old), d_older) in state
+                state
                     .v
-                    .iter_mut()
-                    .zip(&self.v_star)
-                    .zip(&self.increment)
-                    .zip(&self.increment_old)
-                    .zip(&self.increment_older)
-                {
-                    *v = vs + 3.0 * d - 3.0 * d_old + d_older;
-                }
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.v_star.par_chunks(CHUNK))
+                    .zip(self.increment.par_chunks(CHUNK))
+                    .zip(self.increment_old.par_chunks(CHUNK))
+                    .zip(self.increment_older.par_chunks(CHUNK))
+                    .for_each(|((((v, vs), d), d1), d2)| {
+                        for i in 0..v.len() {
+                            v[i] = vs[i] + 3.0 * d[i] - 3.0 * d1[i] + d2[i];
+                        }
+                    });
                 let info = cg.solve(&self.pattern, &self.system, &self.rhs, &mut state.v)?;
                 self.timings.cg_iterations += info.iterations as u64;
                 std::mem::swap(&mut self.increment_old, &mut self.increment_older);
                 std::mem::swap(&mut self.increment, &mut self.increment_old);
-                for ((d, v), vs) in self.increment.iter_mut().zip(&state.v).zip(&self.v_star) {
-                    *d = v - vs;
-                }
+                self.increment
+                    .par_chunks_mut(CHUNK)
+                    .zip(state.v.par_chunks(CHUNK))
+                    .zip(self.v_star.par_chunks(CHUNK))
+                    .for_each(|((d, v), vs)| {
+                        for i in 0..d.len() {
+                            d[i] = v[i] - vs[i];
+                        }
+                    });
             }
         }
         self.timings.solve += t1.elapsed();
         self.timings.steps += 1;
-        if let Some(node) = state.v.iter().position(|x| !x.is_finite()) {
+        let finite = state
+            .v
+            .par_chunks(CHUNK)
+            .all(|c| c.iter().all(|x| x.is_finite()));
+        if let Some(node) = (!finite)
+            .then(|| state.v.iter().position(|x| !x.is_finite()))
+            .flatten()
+        {
             return Err(StepError::NonFinite {
                 variable: "V",
                 node,
@@ -455,9 +470,11 @@ fn mass_times(
     rhs: &mut [f64],
 ) {
     if consistent.is_empty() {
-        for ((b, m), x) in rhs.iter_mut().zip(lumped).zip(v) {
-            *b = m * x;
-        }
+        rhs.par_iter_mut()
+            .zip(lumped.par_iter())
+            .zip(v.par_iter())
+            .with_min_len(4096)
+            .for_each(|((b, m), x)| *b = m * x);
     } else {
         pattern.mul_vec(consistent, v, rhs);
     }
