@@ -95,6 +95,17 @@ fn quick_start_scenario_writes_every_output() {
     }
     assert!(s["mesh"]["min_angle_deg"].as_f64().unwrap() >= 29.0);
     assert_eq!(s["time"]["steps"], 1200);
+    // Running again into the same folder replaces the previous run's outputs …
+    let o = mefsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // … but a folder with a `vtu/` that mefsim did not write is refused.
+    let foreign = tmp.path().join("foreign");
+    std::fs::create_dir_all(foreign.join("vtu")).unwrap();
+    let mut again = args.clone();
+    again[3] = foreign.to_str().unwrap();
+    let o = mefsim(&again);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(foreign.join("vtu").is_dir());
     let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
     assert!(csv.starts_with("t,X0_V,X0_r,X0_Ta,X1_V"));
     assert_eq!(csv.lines().count(), 1 + 121, "header + t = 0, 0.5, …, 60");

@@ -403,6 +403,17 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     } = prepare(s)?;
     let setup_seconds = wall.elapsed().as_secs_f64();
     let dir = opts.out_dir.as_path();
+    // Only folders that a previous mefsim run wrote are cleaned: never delete a user's own
+    // `vtu/` or `png/` folder.
+    let ours = dir.join("state.pvd").exists() || dir.join("summary.json").exists();
+    for sub in ["vtu", "png"] {
+        if dir.join(sub).exists() && !ours {
+            return Err(AppError::Input(format!(
+                "--out {}: it already holds a {sub}/ folder that mefsim did not write; choose another output folder",
+                dir.display()
+            )));
+        }
+    }
     for sub in ["vtu", "png"] {
         let p = dir.join(sub);
         if p.exists() {
