@@ -185,6 +185,11 @@ fn main() -> ExitCode {
                 return fail(&AppError::Input("--dt must be > 0 and --steps >= 1".into()));
             }
             let (bw, rows) = bench::run_bench(&nodes, steps, dt, mass);
+            if rows.is_empty() {
+                return fail(&AppError::Input(
+                    "bench: no configuration could run (see the messages above)".into(),
+                ));
+            }
             println!(
                 "memory bandwidth (triad, {} threads): {:.1} GB/s",
                 rayon::current_num_threads(),
@@ -218,8 +223,11 @@ fn main() -> ExitCode {
                     r.ratio_to_memory_bound
                 );
             }
-            for pair in rows.chunks(2) {
+            for pair in rows.windows(2) {
                 if let [cg, chol] = pair {
+                    if cg.nodes != chol.nodes || cg.solver == chol.solver {
+                        continue;
+                    }
                     println!(
                         "{} nodes: cg step time / cholesky step time = {:.2}",
                         cg.nodes,

@@ -187,7 +187,55 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
             "contains no mesh node",
         ),
         ("this is = = not toml".to_string(), vec![], ":1:"),
+        (
+            base.clone(),
+            vec!["--set", "electro.epsilon0=1.5", "--set", "time.dt=0.2"],
+            "active-tension",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "time.scheme=explicit"],
+            "lumped",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "time.t_end=150.005"],
+            "whole number of steps",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "output.vtu_every=0.015"],
+            "whole number of steps",
+        ),
+        (
+            base.replace("name = \"X0\"", "name = \"X,0\""),
+            vec![],
+            "CSV column",
+        ),
+        (
+            base.clone(),
+            vec![
+                "--set",
+                "mesh.size=[1e12, 1e-12]",
+                "--set",
+                "mesh.kind=structured",
+            ],
+            "limit",
+        ),
+        (base.clone(), vec!["--set", "stimulus.0.value=-0.5"], "mu2"),
     ];
+    let spiral = std::fs::read_to_string(scenario("spiral-s1s2.toml")).unwrap();
+    let mut cases = cases;
+    cases.push((
+        spiral.clone(),
+        vec!["--set", "stimulus.1.duration=0.001"],
+        "shorter than time.dt",
+    ));
+    cases.push((
+        spiral,
+        vec!["--set", "stimulus.1.start=400"],
+        "outside the run",
+    ));
     for (i, (text, extra, fragment)) in cases.iter().enumerate() {
         let p = write(tmp.path(), &format!("bad{i}.toml"), text);
         let out = tmp.path().join(format!("out{i}"));

@@ -303,6 +303,8 @@ struct Outputs<'a> {
     pvd: PvdWriter,
     probes_csv: std::io::BufWriter<std::fs::File>,
     png_width: u32,
+    /// Decimals of t in picture file names: enough to tell two snapshots apart.
+    time_decimals: usize,
     seconds: f64,
 }
 
@@ -355,7 +357,10 @@ impl Outputs<'_> {
             ("V", &state.v, (0.0f64, 1.0f64), Colormap::Turbo),
             ("r", &state.r, (0.0, 2.5), Colormap::Viridis),
         ] {
-            let path = self.dir.join(format!("png/{name}_t{t:08.2}.png"));
+            let d = self.time_decimals;
+            let path = self
+                .dir
+                .join(format!("png/{name}_t{t:0w$.d$}.png", w = d + 6));
             let title = format!("{name}   t = {t:.2}");
             let (lo, hi) = values.iter().fold(range, |(a, b), &v| (a.min(v), b.max(v)));
             let image = FieldImage {
@@ -414,6 +419,11 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
             )));
         }
     }
+    // A previous run's summary must not outlive the outputs it describes.
+    let stale = dir.join("summary.json");
+    if stale.exists() {
+        std::fs::remove_file(&stale).map_err(|e| io_err(&stale, e))?;
+    }
     for sub in ["vtu", "png"] {
         let p = dir.join(sub);
         if p.exists() {
@@ -438,6 +448,10 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         pvd: PvdWriter::new(&dir.join("state.pvd")),
         probes_csv: csv,
         png_width: s.output.png_width,
+        time_decimals: ((-(s.output.png_every.max(s.time.dt)).log10())
+            .ceil()
+            .max(0.0) as usize)
+            .max(2),
         seconds: 0.0,
     };
     let dt = s.time.dt;

@@ -562,6 +562,7 @@ impl Scenario {
         let mut s = Self::parse(&text, &file, overrides)?;
         if s.scenario.name.is_none() {
             s.scenario.name = path.file_stem().map(|n| n.to_string_lossy().into_owned());
+            s.validate(&file)?;
         }
         if let Some(f) = &s.mesh.file {
             if f.is_relative() {
@@ -660,6 +661,10 @@ impl Scenario {
                 "rectangle [Lx, Ly], length units",
             )?;
             finite("mesh.size", m.size[0] + m.size[1])?;
+            let per_axis = m.size[0].max(m.size[1]) / m.h;
+            if per_axis > 1.0e5 {
+                return e("mesh.h", format!("mesh.h = {} gives {per_axis:.2e} elements along one side of {:?}; the limit is 1e5 per side", m.h, m.size));
+            }
             let n = m.size[0] * m.size[1] / (0.433 * m.h * m.h);
             if n > 2.0e7 {
                 return e(
@@ -742,6 +747,29 @@ impl Scenario {
                 ),
             );
         }
+        let multiple =
+            |x: f64| ((x / t.dt) - (x / t.dt).round()).abs() <= 1e-6 * (x / t.dt).max(1.0);
+        if !multiple(t.t_end) {
+            return e(
+                "time.t_end",
+                format!(
+                    "time.t_end = {} is not a whole number of steps of time.dt = {}",
+                    t.t_end, t.dt
+                ),
+            );
+        }
+        if t.scheme == TimeScheme::Explicit && self.solver.mass != MassKind::Lumped {
+            return e(
+                "solver.mass",
+                "the explicit scheme uses the lumped mass: set solver.mass = \"lumped\"".into(),
+            );
+        }
+        // Forward Euler of the tension ODE (rate up to 10 ε0) needs Δt · 10 ε0 < 2.
+        let ta_bound = 2.0 / (10.0 * el.epsilon0);
+        if t.dt >= ta_bound {
+            return e("time.dt", format!(
+                "time.dt = {} exceeds the stability bound {ta_bound:.4e} of the explicit active-tension update (2 / (10 electro.epsilon0))", t.dt));
+        }
         let s = &self.solver;
         if !(s.cg_rel_tol > 0.0 && s.cg_rel_tol < 1.0) {
             return e(
@@ -761,16 +789,50 @@ impl Scenario {
                 .check()
                 .or_else(|m| e(&format!("{key}.region"), format!("stimulus {i}: {m}")))?;
             match st.kind {
-                StimulusKind::Initial => finite(&format!("{key}.value"), st.value)?,
+                StimulusKind::Initial => {
+                    finite(&format!("{key}.value"), st.value)?;
+                    use crate::physics::stimulus::Variable;
+                    let bad = match st.variable {
+                        Variable::V => st.value <= -el.mu2,
+                        Variable::R => st.value < 0.0,
+                        Variable::Ta => false,
+                    };
+                    if bad {
+                        return e(&format!("{key}.value"), format!(
+                            "stimulus {i}: value {} is invalid for {:?} (V must be > -mu2 = {}, r >= 0)", st.value, st.variable, -el.mu2));
+                    }
+                }
                 StimulusKind::Current => {
                     finite(&format!("{key}.amplitude"), st.amplitude)?;
                     finite(&format!("{key}.start"), st.start)?;
                     positive(&format!("{key}.duration"), st.duration, "time units")?;
+                    if st.duration < t.dt * (1.0 - 1e-9) {
+                        return e(&format!("{key}.duration"), format!(
+                            "stimulus {i}: duration {} is shorter than time.dt = {}: the current is applied at the steps t_n in [start, start + duration) and could miss every step", st.duration, t.dt));
+                    }
+                    if st.start >= t.t_end || st.start + st.duration <= 0.0 {
+                        return e(
+                            &format!("{key}.start"),
+                            format!(
+                                "stimulus {i}: the window [{}, {}) lies outside the run [0, {})",
+                                st.start,
+                                st.start + st.duration,
+                                t.t_end
+                            ),
+                        );
+                    }
                 }
             }
         }
         let mut names: Vec<&str> = Vec::new();
         for (i, p) in self.probe.iter().enumerate() {
+            if !p
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+            {
+                return e(&format!("probe.{i}"), format!("probe {i}: name `{}` may use only letters, digits, `_`, `-` and `.` (it becomes a CSV column)", p.name.escape_debug()));
+            }
             if p.name.is_empty() || names.contains(&p.name.as_str()) {
                 return e(
                     &format!("probe.{i}"),
@@ -826,6 +888,21 @@ impl Scenario {
                 );
             }
         }
+        for (key, v) in [
+            ("output.vtu_every", o.vtu_every),
+            ("output.png_every", o.png_every),
+            ("output.probe_every", o.probe_every),
+        ] {
+            if v > 0.0 && !multiple(v) {
+                return e(
+                    key,
+                    format!(
+                        "{key} = {v} is not a whole number of steps of time.dt = {}",
+                        t.dt
+                    ),
+                );
+            }
+        }
         if !(64..=4096).contains(&o.png_width) {
             return e(
                 "output.png_width",
@@ -836,11 +913,11 @@ impl Scenario {
             );
         }
         if let Some(name) = &self.scenario.name {
-            if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+            if name.is_empty() || name.contains(['/', '\\', '\0']) || name.starts_with('.') {
                 return e(
                     "scenario.name",
                     format!(
-                        "scenario.name `{name}` must be a plain folder name (no path separators)"
+                        "scenario.name `{name}` must be a plain folder name (no path separators, not starting with `.`)"
                     ),
                 );
             }

@@ -105,6 +105,9 @@ pub enum MeshError {
         /// shared position
         coords: [f64; 2],
     },
+    /// Triangles that overlap or are duplicated.
+    #[error("{0}")]
+    Overlap(String),
     /// A generator argument is out of range.
     #[error("{0}")]
     Generator(String),
@@ -218,6 +221,7 @@ impl Mesh {
             });
         }
         check_duplicates(&points, 1e-10 * scale)?;
+        check_tiling(&points, &triangles, 1e-9 * scale * scale)?;
         let boundary = if boundary.is_empty() {
             boundary_edges(&triangles)
                 .into_iter()
@@ -363,21 +367,71 @@ fn bounding_box(points: &[[f64; 2]]) -> Option<([f64; 2], [f64; 2])> {
 }
 
 fn check_duplicates(points: &[[f64; 2]], tol: f64) -> Result<(), MeshError> {
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|&a, &b| points[a][0].total_cmp(&points[b][0]));
-    for (k, &a) in order.iter().enumerate() {
-        for &b in &order[k + 1..] {
-            if points[b][0] - points[a][0] > tol {
-                break;
-            }
-            if dist(points[a], points[b]) <= tol {
-                return Err(MeshError::Duplicated {
-                    a: a.min(b),
-                    b: a.max(b),
-                    coords: points[a],
-                });
+    // Hash grid with cells of side 2·tol: a point closer than tol to another lies in the same
+    // or a neighbouring cell, so each point is compared with O(1) others.
+    use std::collections::HashMap;
+    let cell = 2.0 * tol.max(f64::MIN_POSITIVE);
+    let key = |p: [f64; 2]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::with_capacity(points.len());
+    for (i, &p) in points.iter().enumerate() {
+        let (kx, ky) = key(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(list) = grid.get(&(kx + dx, ky + dy)) {
+                    if let Some(&j) = list.iter().find(|&&j| dist(points[j], p) <= tol) {
+                        return Err(MeshError::Duplicated {
+                            a: j,
+                            b: i,
+                            coords: p,
+                        });
+                    }
+                }
             }
         }
+        grid.entry((kx, ky)).or_default().push(i);
+    }
+    Ok(())
+}
+
+/// Checks that every edge has one or two triangles and that the triangles tile the region the
+/// boundary encloses (Σ|T| equals the shoelace area of the boundary edges, by Green's theorem):
+/// this catches duplicated and overlapping triangles.
+fn check_tiling(
+    points: &[[f64; 2]],
+    triangles: &[[usize; 3]],
+    area_tol: f64,
+) -> Result<(), MeshError> {
+    let mut edges: Vec<([usize; 2], usize)> = triangles
+        .iter()
+        .enumerate()
+        .flat_map(|(t, tri)| {
+            (0..3).map(move |i| {
+                let (a, b) = (tri[i], tri[(i + 1) % 3]);
+                ([a.min(b), a.max(b)], t)
+            })
+        })
+        .collect();
+    edges.sort_unstable();
+    for w in edges.windows(3) {
+        if w[0].0 == w[2].0 {
+            return Err(MeshError::Overlap(format!(
+                "edge {:?} belongs to three or more triangles ({}, {}, {}, …): duplicated or overlapping triangles",
+                w[0].0, w[0].1, w[1].1, w[2].1
+            )));
+        }
+    }
+    let total: f64 = triangles
+        .iter()
+        .map(|t| signed_area(points[t[0]], points[t[1]], points[t[2]]))
+        .sum();
+    let enclosed: f64 = boundary_edges(triangles)
+        .iter()
+        .map(|[a, b]| 0.5 * (points[*a][0] * points[*b][1] - points[*b][0] * points[*a][1]))
+        .sum();
+    if (total - enclosed).abs() > area_tol {
+        return Err(MeshError::Overlap(format!(
+            "the triangles cover an area of {total} but their boundary encloses {enclosed}: some triangles overlap"
+        )));
     }
     Ok(())
 }
@@ -481,6 +535,35 @@ mod tests {
         }
         assert_eq!(m.quality(), before.quality());
         assert_eq!(m.boundary_nodes(1).len(), before.boundary_nodes(1).len());
+    }
+
+    #[test]
+    fn duplicated_and_overlapping_triangles_are_rejected() {
+        let (p, t) = square();
+        let mut dup = t.clone();
+        dup.push(t[0]);
+        assert!(matches!(
+            Mesh::new(p.clone(), dup, vec![]),
+            Err(MeshError::Overlap(_))
+        ));
+        // A fifth node in the middle and a fan over it, on top of the two original triangles.
+        let mut p5 = p;
+        p5.push([0.5, 0.5]);
+        let tri = vec![
+            [0, 1, 2],
+            [0, 2, 3],
+            [0, 1, 4],
+            [1, 2, 4],
+            [2, 3, 4],
+            [3, 0, 4],
+        ];
+        assert!(matches!(
+            Mesh::new(p5, tri, vec![]),
+            Err(MeshError::Overlap(_))
+        ));
+        // Many nodes on one vertical line are checked for duplicates in linear time.
+        let m = crate::mesh::structured_rectangle(0.01, 2000.0, 1, 20000).unwrap();
+        assert_eq!(m.n_nodes(), 2 * 20001);
     }
 
     #[test]
