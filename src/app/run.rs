@@ -515,16 +515,16 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         }
         probe_act.update(t, t_next, &probe_values);
         let last = n_done == steps;
-        if probe_k.is_some_and(|k| n_done % k == 0) || last {
+        if probe_k.is_some_and(|k| n_done.is_multiple_of(k)) || last {
             out.probe_row(t_next, &state, &probes)?;
         }
-        if vtu_k.is_some_and(|k| n_done % k == 0) || last {
+        if vtu_k.is_some_and(|k| n_done.is_multiple_of(k)) || last {
             out.vtu(n_done, t_next, &state, &act)?;
         }
-        if png_k.is_some_and(|k| n_done % k == 0) || last {
+        if png_k.is_some_and(|k| n_done.is_multiple_of(k)) || last {
             out.png(t_next, &state)?;
         }
-        if n_done % 64 == 0 || last {
+        if n_done.is_multiple_of(64) || last {
             bar.set_position(n_done);
             bar.set_message(format!("{t_next:.2}"));
         }
