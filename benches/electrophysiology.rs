@@ -6,7 +6,6 @@
 use mefsim::fem::assembly::p1_elements;
 use mefsim::fem::{assemble_stiffness, QuadratureRule, SparsityPattern, TensorField};
 use mefsim::mesh::{unstructured_rectangle, Mesh};
-use mefsim::physics::{ActiveTension, AlievPanfilov};
 use mefsim::solvers::*;
 use nalgebra::Matrix2;
 
@@ -24,16 +23,8 @@ fn mesh(h: f64) -> Mesh {
 fn stepper(mesh: &Mesh, solver: LinearSolverKind) -> (MonodomainStepper, EpState) {
     let d = TensorField::constant(mesh, QuadratureRule::triangle(1), Matrix2::identity());
     let params = MonodomainParams {
-        dt: 0.01,
-        scheme: TimeScheme::SemiImplicit,
-        mass: MassKind::Mixed,
         solver,
-        cg: CgParams {
-            rel_tol: 1e-8,
-            ..CgParams::default()
-        },
-        kinetics: AlievPanfilov::default(),
-        tension: ActiveTension::default(),
+        ..MonodomainParams::with_dt(0.01)
     };
     let mut state = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);
     for (i, p) in mesh.points.iter().enumerate() {

@@ -2,7 +2,6 @@
 //! `cargo run --release --example step_timing -- [h=1.0] [steps=300]`.
 use mefsim::fem::{QuadratureRule, TensorField};
 use mefsim::mesh::unstructured_rectangle;
-use mefsim::physics::{ActiveTension, AlievPanfilov};
 use mefsim::solvers::*;
 use nalgebra::Matrix2;
 use std::time::Instant;
@@ -13,18 +12,7 @@ fn main() {
     let n: usize = args.next().map_or(300, |s| s.parse().expect("steps"));
     let mesh = unstructured_rectangle(250.0, 250.0, h).expect("mesh");
     let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
-    let params = MonodomainParams {
-        dt: 0.01,
-        scheme: TimeScheme::SemiImplicit,
-        mass: MassKind::Mixed,
-        solver: LinearSolverKind::Cg,
-        cg: CgParams {
-            rel_tol: 1e-8,
-            ..Default::default()
-        },
-        kinetics: AlievPanfilov::default(),
-        tension: ActiveTension::default(),
-    };
+    let params = MonodomainParams::with_dt(0.01);
     let mut st = MonodomainStepper::new(&mesh, &d, params).expect("stepper");
     let mut s = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);
     for (i, p) in mesh.points.iter().enumerate() {

@@ -10,10 +10,7 @@
 
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::unstructured_rectangle;
-use crate::physics::{ActiveTension, AlievPanfilov};
-use crate::solvers::{
-    CgParams, EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, TimeScheme,
-};
+use crate::solvers::{EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper};
 use nalgebra::Matrix2;
 use serde::Serialize;
 use std::time::Instant;
@@ -92,16 +89,9 @@ pub fn run_bench(
         let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
         for solver in [LinearSolverKind::Cg, LinearSolverKind::Cholesky] {
             let params = MonodomainParams {
-                dt,
-                scheme: TimeScheme::SemiImplicit,
                 mass,
                 solver,
-                cg: CgParams {
-                    rel_tol: 1e-8,
-                    ..CgParams::default()
-                },
-                kinetics: AlievPanfilov::default(),
-                tension: ActiveTension::default(),
+                ..MonodomainParams::with_dt(dt)
             };
             let t0 = Instant::now();
             let Ok(mut stepper) = MonodomainStepper::new(&mesh, &d, params) else {

@@ -79,6 +79,25 @@ pub struct MonodomainParams {
     pub tension: ActiveTension,
 }
 
+impl MonodomainParams {
+    /// The defaults of the bundled scenarios at time step `dt`: semi-implicit scheme, mixed
+    /// mass, CG to a relative residual of 1e-8, Table-1 kinetics and tension.
+    pub fn with_dt(dt: f64) -> Self {
+        Self {
+            dt,
+            scheme: TimeScheme::SemiImplicit,
+            mass: MassKind::Mixed,
+            solver: LinearSolverKind::Cg,
+            cg: CgParams {
+                rel_tol: 1e-8,
+                ..CgParams::default()
+            },
+            kinetics: AlievPanfilov::default(),
+            tension: ActiveTension::default(),
+        }
+    }
+}
+
 /// Nodal state of the excitable medium.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpState {
