@@ -29,10 +29,8 @@ use anyhow::{anyhow, Result};
 use mefsim::analysis::{conduction_velocity, ActivationTimes};
 use mefsim::fem::{QuadratureRule, TensorField};
 use mefsim::mesh::{unstructured_rectangle, PointLocator};
-use mefsim::physics::{ActiveTension, AlievPanfilov};
-use mefsim::solvers::{
-    CgParams, EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, TimeScheme,
-};
+use mefsim::physics::AlievPanfilov;
+use mefsim::solvers::{EpState, MassKind, MonodomainParams, MonodomainStepper};
 use nalgebra::Matrix2;
 use std::time::Instant;
 
@@ -48,16 +46,9 @@ fn planar_cv(h: f64, dt: f64, mass: MassKind, kinetics: AlievPanfilov) -> Result
     let mesh = unstructured_rectangle(LX, LY, h)?;
     let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
     let params = MonodomainParams {
-        dt,
-        scheme: TimeScheme::SemiImplicit,
         mass,
-        solver: LinearSolverKind::Cg,
-        cg: CgParams {
-            rel_tol: 1e-8,
-            ..CgParams::default()
-        },
         kinetics,
-        tension: ActiveTension::default(),
+        ..MonodomainParams::with_dt(dt)
     };
     let mut stepper = MonodomainStepper::new(&mesh, &d, params)?;
     let mut state = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);

@@ -15,10 +15,9 @@ use anyhow::{anyhow, Result};
 use mefsim::analysis::{conduction_velocity, ActivationTimes};
 use mefsim::fem::{QuadratureRule, TensorField};
 use mefsim::mesh::{unstructured_rectangle, Mesh, PointLocation, PointLocator};
-use mefsim::physics::{ActiveTension, AlievPanfilov};
+use mefsim::physics::AlievPanfilov;
 use mefsim::solvers::{
-    CgParams, EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, StepError,
-    TimeScheme,
+    EpState, MassKind, MonodomainParams, MonodomainStepper, StepError, TimeScheme,
 };
 use nalgebra::Matrix2;
 
@@ -41,16 +40,8 @@ fn fast_subsystem() -> AlievPanfilov {
 /// The default resolution's parameters (semi-implicit, mixed mass, CG 1e-8) with `kinetics`.
 fn default_params(kinetics: AlievPanfilov) -> MonodomainParams {
     MonodomainParams {
-        dt: DT,
-        scheme: TimeScheme::SemiImplicit,
-        mass: MassKind::Mixed,
-        solver: LinearSolverKind::Cg,
-        cg: CgParams {
-            rel_tol: 1e-8,
-            ..CgParams::default()
-        },
         kinetics,
-        tension: ActiveTension::default(),
+        ..MonodomainParams::with_dt(DT)
     }
 }
 

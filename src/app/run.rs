@@ -488,20 +488,21 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     for n in 0..steps {
         let t = n as f64 * dt;
         // Rebuild the stimulus current only when the set of active stimuli changes.
-        let now: Vec<bool> = current_nodes
-            .iter()
-            .map(|(i, _)| s.stimulus[*i].is_on(t))
-            .collect();
-        if now != active {
+        let mut changed = false;
+        for ((i, _), on) in current_nodes.iter().zip(active.iter_mut()) {
+            let now = s.stimulus[*i].is_on(t);
+            changed |= now != *on;
+            *on = now;
+        }
+        if changed {
             i_stim.fill(0.0);
-            for ((i, nodes), on) in current_nodes.iter().zip(&now) {
+            for ((i, nodes), on) in current_nodes.iter().zip(&active) {
                 if *on {
                     for &k in nodes {
                         i_stim[k] += s.stimulus[*i].amplitude;
                     }
                 }
             }
-            active = now;
         }
         if let Err(e) = stepper.step(&mut state, &i_stim) {
             failure = Some(step_error(e, t, &mesh));
