@@ -1,8 +1,8 @@
 //! `mefsim`: command-line front end. All work is done by the library (`mefsim::app`).
 
 use clap::{Parser, Subcommand};
-use mefsim::app::{bench, run, AppError};
-use mefsim::io::config::{Scenario, DEFAULT_SCENARIO};
+use mefsim::app::{bench, mechanics_run, run, AppError};
+use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
 use mefsim::solvers::MassKind;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -108,13 +108,37 @@ fn main() -> ExitCode {
                 scenario.display(),
                 out_dir.display()
             );
-            match run::run(
-                &s,
-                &run::RunOptions {
-                    out_dir: out_dir.clone(),
-                    progress,
-                },
-            ) {
+            let opts = run::RunOptions {
+                out_dir: out_dir.clone(),
+                progress,
+            };
+            if s.scenario.model == ModelKind::Mechanics {
+                return match mechanics_run::run(&s, &opts) {
+                    Ok(summary) => {
+                        let its: usize =
+                            summary.increments.iter().map(|i| i.newton_iterations).sum();
+                        eprintln!(
+                            "done: {} vertices, {} displacement + {} pressure dofs, {} increments, {} Newton iterations, {:.1} s wall",
+                            summary.mesh.quality.nodes,
+                            summary.dofs.displacement,
+                            summary.dofs.pressure,
+                            summary.increments.len(),
+                            its,
+                            summary.wall_seconds
+                        );
+                        for (name, p) in &summary.probes {
+                            eprintln!(
+                                "  probe {name}: cauchy_stress [s11, s22, s12] = {}",
+                                p["cauchy_stress"]
+                            );
+                        }
+                        eprintln!("outputs in {}", out_dir.display());
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(&e),
+                };
+            }
+            match run::run(&s, &opts) {
                 Ok(summary) => {
                     let cv = &summary.conduction_velocity;
                     eprintln!(
@@ -138,6 +162,26 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => return fail(&AppError::Config(e)),
             };
+            if s.scenario.model == ModelKind::Mechanics {
+                return match mechanics_run::prepare(&s) {
+                    Ok(p) => {
+                        let q = p.mesh.quality();
+                        println!(
+                            "{}: ok (mechanics: {} vertices, {} triangles, min angle {:.1}°, {} dofs, {} constrained, {} increments, {} probes)",
+                            scenario.display(),
+                            q.nodes,
+                            q.triangles,
+                            q.min_angle_deg,
+                            p.solver.problem.n_dofs(),
+                            p.solver.problem.constraints.len(),
+                            p.schedule.len(),
+                            p.probes.len()
+                        );
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(&e),
+                };
+            }
             match run::prepare(&s) {
                 Ok(p) => {
                     let q = p.mesh.quality();

@@ -10,9 +10,12 @@
 //! | 1 | I/O failure while writing outputs |
 //! | 2 | invalid input: scenario key, value, mesh file, probe outside the mesh, unstable Δt |
 //! | 3 | numerical failure: NaN/Inf in the state (time, node and value are reported) |
-//! | 4 | linear-solver failure (matrix not positive definite, CG not converged) |
+//! | 4 | linear-solver failure (matrix not positive definite, CG not converged, singular saddle point) |
+//! | 5 | mechanics Newton did not converge (after line search and step cuts; residual history reported) |
+//! | 6 | an element inverts (J ≤ 0; element, position and J reported) |
 
 pub mod bench;
+pub mod mechanics_run;
 pub mod run;
 
 use crate::io::config::ConfigError;
@@ -36,6 +39,12 @@ pub enum AppError {
     /// A linear solver failed.
     #[error("{0}")]
     LinearSolver(String),
+    /// Newton's method did not converge.
+    #[error("{0}")]
+    Nonlinear(String),
+    /// An element inverted (J ≤ 0).
+    #[error("{0}")]
+    Inverted(String),
 }
 
 impl AppError {
@@ -46,6 +55,8 @@ impl AppError {
             AppError::Config(_) | AppError::Input(_) => 2,
             AppError::Numerical(_) => 3,
             AppError::LinearSolver(_) => 4,
+            AppError::Nonlinear(_) => 5,
+            AppError::Inverted(_) => 6,
         }
     }
 }

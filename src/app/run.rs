@@ -390,6 +390,41 @@ impl Outputs<'_> {
     }
 }
 
+/// Makes `dir` ready for a run's outputs: refuses a folder holding `vtu/` or `png/` folders that
+/// mefsim did not write, removes a previous run's `summary.json` (it must not outlive the
+/// outputs it describes) and recreates empty `vtu/` and `png/` folders.
+///
+/// # Errors
+/// [`AppError::Input`] for a foreign folder, [`AppError::Output`] for I/O failures.
+pub fn prepare_output_dir(dir: &Path) -> Result<(), AppError> {
+    // Only folders that a previous mefsim run wrote are cleaned: never delete a user's own
+    // `vtu/` or `png/` folder.
+    let ours = dir.join("state.pvd").exists() || dir.join("summary.json").exists();
+    for sub in ["vtu", "png"] {
+        if dir.join(sub).exists() && !ours {
+            return Err(AppError::Input(format!(
+                "--out {}: it already holds a {sub}/ folder that mefsim did not write; choose another output folder",
+                dir.display()
+            )));
+        }
+    }
+    // A previous run's summary (and probe table) must not outlive the outputs it describes.
+    for name in ["summary.json", "probes.csv"] {
+        let stale = dir.join(name);
+        if stale.exists() {
+            std::fs::remove_file(&stale).map_err(|e| io_err(&stale, e))?;
+        }
+    }
+    for sub in ["vtu", "png"] {
+        let p = dir.join(sub);
+        if p.exists() {
+            std::fs::remove_dir_all(&p).map_err(|e| io_err(&p, e))?;
+        }
+        std::fs::create_dir_all(&p).map_err(|e| io_err(&p, e))?;
+    }
+    Ok(())
+}
+
 /// Runs a prepared scenario to t_end, writing all outputs into `opts.out_dir`.
 ///
 /// # Errors
@@ -408,29 +443,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     } = prepare(s)?;
     let setup_seconds = wall.elapsed().as_secs_f64();
     let dir = opts.out_dir.as_path();
-    // Only folders that a previous mefsim run wrote are cleaned: never delete a user's own
-    // `vtu/` or `png/` folder.
-    let ours = dir.join("state.pvd").exists() || dir.join("summary.json").exists();
-    for sub in ["vtu", "png"] {
-        if dir.join(sub).exists() && !ours {
-            return Err(AppError::Input(format!(
-                "--out {}: it already holds a {sub}/ folder that mefsim did not write; choose another output folder",
-                dir.display()
-            )));
-        }
-    }
-    // A previous run's summary must not outlive the outputs it describes.
-    let stale = dir.join("summary.json");
-    if stale.exists() {
-        std::fs::remove_file(&stale).map_err(|e| io_err(&stale, e))?;
-    }
-    for sub in ["vtu", "png"] {
-        let p = dir.join(sub);
-        if p.exists() {
-            std::fs::remove_dir_all(&p).map_err(|e| io_err(&p, e))?;
-        }
-        std::fs::create_dir_all(&p).map_err(|e| io_err(&p, e))?;
-    }
+    prepare_output_dir(dir)?;
     let csv_path = dir.join("probes.csv");
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&csv_path).map_err(|e| io_err(&csv_path, e))?,

@@ -13,7 +13,9 @@
 //! area, `w_q` quadrature weight (Σ w_q = 1, multiplied by |T|), `D_q` tensor at point q.
 
 pub mod assembly;
+pub mod dofmap;
 pub mod p1;
+pub mod p2;
 pub mod quadrature;
 
 pub use assembly::{

@@ -10,6 +10,7 @@
 //! `--set section.key=value` overrides are applied to the parsed document before it is typed;
 //! array-of-table entries are addressed by index (`--set stimulus.0.value=0.8`).
 
+pub use super::mechanics_config::MechanicsConfig;
 use crate::physics::stimulus::{Stimulus, StimulusKind};
 use crate::physics::{ActiveTension, AlievPanfilov};
 use crate::solvers::{LinearSolverKind, MassKind, TimeScheme};
@@ -44,8 +45,21 @@ fn location_prefix(file: &str, line: Option<usize>) -> String {
 pub struct ScenarioInfo {
     /// Name of the output folder `out/<name>/`; default: the file stem.
     pub name: Option<String>,
+    /// What is simulated.
+    pub model: ModelKind,
     /// What the scenario shows.
     pub description: String,
+}
+
+/// What a scenario simulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// The excitable medium on the fixed reference body (`[electro]`, `[diffusion]`).
+    #[default]
+    Electrophysiology,
+    /// Quasi-static finite-strain mechanics alone (`[mechanics]`), uniform Tₐ.
+    Mechanics,
 }
 
 /// Mesh generator for a rectangle.
@@ -311,6 +325,8 @@ pub struct Scenario {
     pub analysis: AnalysisConfig,
     /// `[output]`.
     pub output: OutputConfig,
+    /// `[mechanics]` (used when `scenario.model = "mechanics"`).
+    pub mechanics: MechanicsConfig,
 }
 
 /// The commented default scenario (`mefsim config --default`): every key, unit, valid range and
@@ -321,6 +337,8 @@ pub const DEFAULT_SCENARIO: &str = r#"# mefsim scenario: every key with its unit
 
 [scenario]
 # name = "my-run"          # output folder out/<name>/ (default: the scenario file's stem)
+model = "electrophysiology" # "electrophysiology" (excitable medium, fixed body) or
+                           # "mechanics" (quasi-static finite-strain mechanics, [mechanics])
 description = ""           # what the scenario shows
 
 [mesh]
@@ -386,6 +404,45 @@ vtu_every = 10.0           # time between VTU snapshots (0: first and last only)
 png_every = 25.0           # time between PNG pictures of V and r (0: last only), >= 0
 probe_every = 0.5          # time between probe samples in probes.csv (0: every step), >= 0
 png_width = 600            # picture width in pixels, 64..4096
+
+[mechanics]                # used by model = "mechanics" (quasi-static, total Lagrangian, 2D)
+formulation = "taylor-hood" # P2 displacement / P1 pressure
+c1 = 6.0                   # Mooney-Rivlin c1, stress units, > 0 (Table 1: 6)
+c2 = 2.0                   # Mooney-Rivlin c2, stress units, >= 0 (Table 1: 2)
+incompressibility = "exact" # "exact" (J = 1, the paper's) or "penalty" (nearly incompressible)
+bulk_modulus = 1000.0      # penalty only: bulk modulus kappa, stress units, > 0
+active_stress = "isotropic" # "isotropic": +Ta I in sigma (paper eq. 2.4; with exact
+                           # incompressibility it is absorbed by the pressure: no deformation)
+                           # or "fibre": S_act = Ta f0 (x) f0 along `fibre` (deforms the body)
+fibre = [1.0, 0.0]         # reference fibre direction (normalised), fibre active stress only
+active_tension = 0.0       # uniform Ta of a model = "mechanics" run, stress units
+load_steps = 1             # increments of the ramped boundary data, 1..100000
+newton_rel_tol = 1e-9      # Newton: scaled residual <= rel_tol * largest residual, (0, 1)
+newton_abs_tol = 1e-12     # ... or <= abs_tol, (0, 1)
+newton_max_iter = 25       # Newton iterations per increment, 1..1000
+max_step_cuts = 6          # halvings of a failing increment before the run stops, <= 30
+linear = "ldlt"            # saddle-point solver: "ldlt" (sign-regularised LDL^T + refinement)
+                           # or "lu" (sparse LU with partial pivoting)
+# boundary = ...           # none by default: conditions are [[mechanics.boundary]] tables
+# pin = ...                # none by default: pinned vertices are [[mechanics.pin]] tables
+# Sides without a condition are traction free. Examples:
+# [[mechanics.boundary]]
+# side = "left"            # "left" | "right" | "top" | "bottom" (or tag = N for Gmsh meshes)
+# type = "displacement"    # "clamped" | "roller" | "traction-free" | "displacement"
+# component = "x"          # displacement only: "x" | "y" | "both"
+# law = "ramp"             # displacement only: "ramp" (value over load_steps) or "sin2-pulse"
+# value = 0.0              # ramp: final displacement, length units
+# [[mechanics.boundary]]
+# side = "right"
+# type = "displacement"
+# component = "x"
+# law = "sin2-pulse"       # u = amplitude sin^2(pi (t - start) / period) for t >= start
+# amplitude = 50.0         # paper pacing: A = 50, T = 50, t* = 100
+# period = 50.0
+# start = 100.0
+# [[mechanics.pin]]
+# position = [0.0, 125.0]  # a mesh vertex
+# component = "both"       # "x" | "y" | "both"
 "#;
 
 fn err(file: &str, key: &str, message: String) -> ConfigError {
@@ -447,6 +504,23 @@ fn line_of_offset(text: &str, offset: usize) -> usize {
 }
 
 /// Line of `key = ` inside `[section]` (or of a whole `[section]` when `key` is empty).
+/// Line of the header of entry `i` of an array of tables, for keys `path.i` (`probe.2`,
+/// `mechanics.boundary.0`): the (i+1)-th `[[path]]` header.
+fn find_array_entry_line(text: &str, key: &str) -> Option<usize> {
+    let (path, index) = key.rsplit_once('.')?;
+    let index: usize = index.parse().ok()?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| {
+            l.trim()
+                .strip_prefix("[[")
+                .and_then(|h| h.split("]]").next())
+                .is_some_and(|h| h.trim() == path)
+        })
+        .nth(index)
+        .map(|(i, _)| i + 1)
+}
+
 fn find_key_line(text: &str, section: &str, key: &str) -> Option<usize> {
     let mut current = String::new();
     for (i, line) in text.lines().enumerate() {
@@ -621,6 +695,12 @@ impl Scenario {
             });
             if from_set {
                 e.file = "--set".into();
+            } else if let Some(line) = e
+                .key
+                .as_deref()
+                .and_then(|k| find_array_entry_line(text, k))
+            {
+                e.line = Some(line);
             } else if let Some(key) = &e.key {
                 let (section, k) = key.split_once('.').unwrap_or((key.as_str(), ""));
                 let k = k.split('.').next().unwrap_or("");
@@ -912,6 +992,10 @@ impl Scenario {
                 ),
             );
         }
+        self.mechanics.validate().map_err(|mut e| {
+            e.file = file.to_string();
+            e
+        })?;
         if let Some(name) = &self.scenario.name {
             if name.is_empty() || name.contains(['/', '\\', '\0']) || name.starts_with('.') {
                 return e(

@@ -7,6 +7,7 @@
 //! * [`atomic_write`]: write-to-temporary-then-rename, so a killed run never leaves a truncated file.
 
 pub mod config;
+pub mod mechanics_config;
 pub mod png;
 pub mod vtu;
 

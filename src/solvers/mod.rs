@@ -6,12 +6,22 @@
 //! * [`monodomain`]: the paper's semi-implicit backward-Euler step of the excitable medium
 //!   (diffusion implicit, reaction explicit) and an explicit variant with an enforced stability
 //!   bound.
+//! * [`newton`]: Newton parameters, report and errors.
+//! * [`saddle`]: sparse direct solver (regularised LDLᵀ or LU, reusable symbolic analysis,
+//!   iterative refinement) for the symmetric indefinite saddle-point Jacobians of the mixed
+//!   mechanics.
+//! * [`mechanics`]: quasi-static finite-strain Taylor–Hood P2/P1 mechanics with Newton, line
+//!   search, load increments and step cuts.
 
 pub mod linear;
+pub mod mechanics;
 pub mod monodomain;
+pub mod newton;
+pub mod saddle;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, StepError,
     StepTimings, TimeScheme,
 };
+pub use saddle::{SaddleError, SaddleMethod, SaddleParams, SaddlePointSolver, SaddleSolveInfo};

@@ -1,0 +1,503 @@
+//! The `[mechanics]` section of a scenario: material, incompressibility, active stress, Newton
+//! settings, boundary conditions (`[[mechanics.boundary]]`) and pinned points
+//! (`[[mechanics.pin]]`). Typed with serde, checked by [`MechanicsConfig::validate`], and turned
+//! into the solver's types by [`MechanicsConfig::model`] and [`MechanicsConfig::bcs`].
+
+use super::config::ConfigError;
+use crate::mesh::side;
+use crate::physics::hyperelastic::{ActiveStress, MooneyRivlin};
+use crate::solvers::mechanics::{
+    Component, DisplacementLaw, EdgeCondition, Incompressibility, MechanicsBcs, MechanicsModel,
+};
+use crate::solvers::newton::NewtonParams;
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// Discretisation of the mechanics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// P2 displacement / P1 pressure.
+    TaylorHood,
+}
+
+/// How incompressibility is imposed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IncompressibilityKind {
+    /// J = 1 exactly (the paper's model).
+    Exact,
+    /// Nearly incompressible, bulk modulus `mechanics.bulk_modulus`.
+    Penalty,
+}
+
+/// How Tₐ enters the stress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActiveStressKind {
+    /// + Tₐ I in σ (paper eq. 2.4): absorbed by the pressure when J = 1.
+    Isotropic,
+    /// Tₐ f₀⊗f₀ in S along `mechanics.fibre`.
+    Fibre,
+}
+
+/// Direct solver of the saddle-point Newton systems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MechanicsLinearSolver {
+    /// Supernodal LDLᵀ with sign-regularised pivots and iterative refinement.
+    Ldlt,
+    /// Sparse LU with partial pivoting (robust fallback).
+    Lu,
+}
+
+/// A side of the generated rectangle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SideName {
+    /// y = 0.
+    Bottom,
+    /// x = Lx.
+    Right,
+    /// y = Ly.
+    Top,
+    /// x = 0.
+    Left,
+}
+
+impl SideName {
+    /// Boundary tag of the side (see [`crate::mesh::side`]).
+    pub fn tag(self) -> i32 {
+        match self {
+            Self::Bottom => side::BOTTOM,
+            Self::Right => side::RIGHT,
+            Self::Top => side::TOP,
+            Self::Left => side::LEFT,
+        }
+    }
+}
+
+/// Kind of boundary condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundaryKind {
+    /// u = 0.
+    Clamped,
+    /// Normal displacement 0 (axis-aligned straight side).
+    Roller,
+    /// Zero traction (the default for sides without a condition).
+    TractionFree,
+    /// Prescribed displacement component(s) following `law`.
+    Displacement,
+}
+
+/// Displacement component(s).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ComponentName {
+    /// u_x.
+    X,
+    /// u_y.
+    Y,
+    /// Both.
+    Both,
+}
+
+impl From<ComponentName> for Component {
+    fn from(c: ComponentName) -> Self {
+        match c {
+            ComponentName::X => Component::X,
+            ComponentName::Y => Component::Y,
+            ComponentName::Both => Component::Both,
+        }
+    }
+}
+
+/// Time law of a prescribed displacement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawKind {
+    /// `value` reached over the load steps, then held.
+    Ramp,
+    /// The paper's pacing law u = amplitude·sin²(π(t − start)/period) for t ≥ start.
+    Sin2Pulse,
+}
+
+/// `[[mechanics.boundary]]`: one condition on one side (or Gmsh tag).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundaryConfig {
+    /// Side of the generated rectangle …
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side: Option<SideName>,
+    /// … or a Gmsh physical tag (exactly one of `side`, `tag`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag: Option<i32>,
+    /// Condition.
+    #[serde(rename = "type")]
+    pub kind: BoundaryKind,
+    /// `displacement` only: the component(s) prescribed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub component: Option<ComponentName>,
+    /// `displacement` only: time law (default ramp).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<LawKind>,
+    /// `ramp`: final displacement (length units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    /// `sin2-pulse`: amplitude A (length units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<f64>,
+    /// `sin2-pulse`: period T (time units, > 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub period: Option<f64>,
+    /// `sin2-pulse`: start time t* (time units, ≥ 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+}
+
+/// `[[mechanics.pin]]`: a mesh vertex whose displacement component(s) are held at zero.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PinConfig {
+    /// Reference position (must be a mesh vertex).
+    pub position: [f64; 2],
+    /// Components held (default both).
+    #[serde(default = "both")]
+    pub component: ComponentName,
+}
+
+fn both() -> ComponentName {
+    ComponentName::Both
+}
+
+/// `[mechanics]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MechanicsConfig {
+    /// Discretisation.
+    pub formulation: Formulation,
+    /// Mooney–Rivlin c₁ (stress units, > 0; Table 1: 6).
+    pub c1: f64,
+    /// Mooney–Rivlin c₂ (stress units, ≥ 0; Table 1: 2).
+    pub c2: f64,
+    /// Exact or penalised incompressibility.
+    pub incompressibility: IncompressibilityKind,
+    /// Bulk modulus κ of the penalty variant (stress units, > 0).
+    pub bulk_modulus: f64,
+    /// How Tₐ enters the stress.
+    pub active_stress: ActiveStressKind,
+    /// Reference fibre direction for `active_stress = "fibre"` (normalised on use).
+    pub fibre: [f64; 2],
+    /// Uniform active tension of a `model = "mechanics"` run (stress units).
+    pub active_tension: f64,
+    /// Load increments of the ramped boundary data (≥ 1).
+    pub load_steps: usize,
+    /// Newton relative tolerance on the scaled residual.
+    pub newton_rel_tol: f64,
+    /// Newton absolute tolerance on the scaled residual.
+    pub newton_abs_tol: f64,
+    /// Newton iterations per increment.
+    pub newton_max_iter: usize,
+    /// Halvings of a failing increment before the run stops.
+    pub max_step_cuts: usize,
+    /// Saddle-point direct solver.
+    pub linear: MechanicsLinearSolver,
+    /// Boundary conditions (sides without one are traction free).
+    pub boundary: Vec<BoundaryConfig>,
+    /// Pinned vertices.
+    pub pin: Vec<PinConfig>,
+}
+
+impl Default for MechanicsConfig {
+    fn default() -> Self {
+        let m = MooneyRivlin::default();
+        let n = NewtonParams::default();
+        Self {
+            formulation: Formulation::TaylorHood,
+            c1: m.c1,
+            c2: m.c2,
+            incompressibility: IncompressibilityKind::Exact,
+            bulk_modulus: 1000.0,
+            active_stress: ActiveStressKind::Isotropic,
+            fibre: [1.0, 0.0],
+            active_tension: 0.0,
+            load_steps: 1,
+            newton_rel_tol: n.rel_tol,
+            newton_abs_tol: n.abs_tol,
+            newton_max_iter: n.max_iter,
+            max_step_cuts: n.max_step_cuts,
+            linear: MechanicsLinearSolver::Ldlt,
+            boundary: Vec::new(),
+            pin: Vec::new(),
+        }
+    }
+}
+
+fn bad(key: &str, message: String) -> ConfigError {
+    ConfigError {
+        file: String::new(),
+        line: None,
+        key: Some(key.to_string()),
+        message,
+    }
+}
+
+impl MechanicsConfig {
+    /// Checks ranges and the consistency of every boundary entry (keys that do not apply to an
+    /// entry's `type` or `law` are errors, not silently ignored).
+    ///
+    /// # Errors
+    /// The first problem, keyed `mechanics.<key>` or `mechanics.boundary.<i>`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.c1 > 0.0 && self.c1.is_finite()) {
+            return Err(bad(
+                "mechanics.c1",
+                format!(
+                    "mechanics.c1 = {} must be > 0 (stress units; Table 1: 6)",
+                    self.c1
+                ),
+            ));
+        }
+        if !(self.c2 >= 0.0 && self.c2.is_finite()) {
+            return Err(bad(
+                "mechanics.c2",
+                format!(
+                    "mechanics.c2 = {} must be >= 0 (stress units; Table 1: 2)",
+                    self.c2
+                ),
+            ));
+        }
+        if !(self.bulk_modulus > 0.0 && self.bulk_modulus.is_finite()) {
+            return Err(bad(
+                "mechanics.bulk_modulus",
+                format!(
+                    "mechanics.bulk_modulus = {} must be > 0 (stress units)",
+                    self.bulk_modulus
+                ),
+            ));
+        }
+        let fnorm = (self.fibre[0].powi(2) + self.fibre[1].powi(2)).sqrt();
+        if !(fnorm > 1e-12 && fnorm.is_finite()) {
+            return Err(bad(
+                "mechanics.fibre",
+                format!(
+                    "mechanics.fibre = {:?} must be a non-zero finite direction",
+                    self.fibre
+                ),
+            ));
+        }
+        if !self.active_tension.is_finite() {
+            return Err(bad(
+                "mechanics.active_tension",
+                format!(
+                    "mechanics.active_tension = {} is not finite",
+                    self.active_tension
+                ),
+            ));
+        }
+        if !(1..=100_000).contains(&self.load_steps) {
+            return Err(bad(
+                "mechanics.load_steps",
+                format!(
+                    "mechanics.load_steps = {} must lie in 1..=100000",
+                    self.load_steps
+                ),
+            ));
+        }
+        for (key, v) in [
+            ("mechanics.newton_rel_tol", self.newton_rel_tol),
+            ("mechanics.newton_abs_tol", self.newton_abs_tol),
+        ] {
+            if !(v > 0.0 && v < 1.0) {
+                return Err(bad(key, format!("{key} = {v} must lie in (0, 1)")));
+            }
+        }
+        if !(1..=1000).contains(&self.newton_max_iter) {
+            return Err(bad(
+                "mechanics.newton_max_iter",
+                format!(
+                    "mechanics.newton_max_iter = {} must lie in 1..=1000",
+                    self.newton_max_iter
+                ),
+            ));
+        }
+        if self.max_step_cuts > 30 {
+            return Err(bad(
+                "mechanics.max_step_cuts",
+                format!(
+                    "mechanics.max_step_cuts = {} must be <= 30",
+                    self.max_step_cuts
+                ),
+            ));
+        }
+        for (i, b) in self.boundary.iter().enumerate() {
+            let key = format!("mechanics.boundary.{i}");
+            let fail = |m: String| {
+                Err(bad(
+                    &key,
+                    format!("[[mechanics.boundary]] #{} : {m}", i + 1),
+                ))
+            };
+            match (b.side, b.tag) {
+                (Some(_), Some(_)) => return fail("give either `side` or `tag`, not both".into()),
+                (None, None) => {
+                    return fail(
+                        "needs `side` (\"left\", \"right\", \"top\", \"bottom\") or a Gmsh `tag`"
+                            .into(),
+                    )
+                }
+                _ => {}
+            }
+            let law_keys = [
+                ("law", b.law.is_some()),
+                ("component", b.component.is_some()),
+                ("value", b.value.is_some()),
+                ("amplitude", b.amplitude.is_some()),
+                ("period", b.period.is_some()),
+                ("start", b.start.is_some()),
+            ];
+            if b.kind != BoundaryKind::Displacement {
+                if let Some((k, _)) = law_keys.iter().find(|(_, given)| *given) {
+                    return fail(format!(
+                        "`{k}` applies only to type = \"displacement\", not to {:?}",
+                        b.kind
+                    ));
+                }
+                continue;
+            }
+            if b.component.is_none() {
+                return fail(
+                    "type = \"displacement\" needs `component` (\"x\", \"y\" or \"both\")".into(),
+                );
+            }
+            match b.law.unwrap_or(LawKind::Ramp) {
+                LawKind::Ramp => {
+                    for (k, given) in [
+                        ("amplitude", b.amplitude),
+                        ("period", b.period),
+                        ("start", b.start),
+                    ] {
+                        if given.is_some() {
+                            return fail(format!(
+                                "`{k}` applies only to law = \"sin2-pulse\"; a ramp takes `value`"
+                            ));
+                        }
+                    }
+                    match b.value {
+                        Some(v) if v.is_finite() => {}
+                        Some(v) => return fail(format!("value = {v} is not finite")),
+                        None => {
+                            return fail(
+                                "law = \"ramp\" needs `value` (final displacement, length units)"
+                                    .into(),
+                            )
+                        }
+                    }
+                }
+                LawKind::Sin2Pulse => {
+                    if b.value.is_some() {
+                        return fail("`value` applies only to law = \"ramp\"; a sin2-pulse takes `amplitude`, `period`, `start`".into());
+                    }
+                    match (b.amplitude, b.period, b.start) {
+                        (Some(a), Some(p), Some(s)) => {
+                            if !a.is_finite() {
+                                return fail(format!("amplitude = {a} is not finite"));
+                            }
+                            if !(p > 0.0 && p.is_finite()) {
+                                return fail(format!("period = {p} must be > 0 (time units)"));
+                            }
+                            if !(s >= 0.0 && s.is_finite()) {
+                                return fail(format!("start = {s} must be >= 0 (time units)"));
+                            }
+                        }
+                        _ => return fail("law = \"sin2-pulse\" needs `amplitude`, `period` and `start` (paper: 50, 50, 100)".into()),
+                    }
+                }
+            }
+        }
+        for (i, p) in self.pin.iter().enumerate() {
+            if !(p.position[0].is_finite() && p.position[1].is_finite()) {
+                return Err(bad(
+                    &format!("mechanics.pin.{i}"),
+                    format!(
+                        "[[mechanics.pin]] #{}: position {:?} is not finite",
+                        i + 1,
+                        p.position
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The constitutive model.
+    pub fn model(&self) -> MechanicsModel {
+        let n = (self.fibre[0].powi(2) + self.fibre[1].powi(2)).sqrt();
+        MechanicsModel {
+            material: MooneyRivlin {
+                c1: self.c1,
+                c2: self.c2,
+            },
+            active: match self.active_stress {
+                ActiveStressKind::Isotropic => ActiveStress::Isotropic,
+                ActiveStressKind::Fibre => {
+                    ActiveStress::Fibre(Vector2::new(self.fibre[0] / n, self.fibre[1] / n))
+                }
+            },
+            incompressibility: match self.incompressibility {
+                IncompressibilityKind::Exact => Incompressibility::Exact,
+                IncompressibilityKind::Penalty => Incompressibility::Penalty {
+                    bulk_modulus: self.bulk_modulus,
+                },
+            },
+        }
+    }
+
+    /// Newton settings.
+    pub fn newton(&self) -> NewtonParams {
+        NewtonParams {
+            rel_tol: self.newton_rel_tol,
+            abs_tol: self.newton_abs_tol,
+            max_iter: self.newton_max_iter,
+            max_step_cuts: self.max_step_cuts,
+            ..NewtonParams::default()
+        }
+    }
+
+    /// Boundary conditions (call after [`Self::validate`]).
+    pub fn bcs(&self) -> MechanicsBcs {
+        let edges = self
+            .boundary
+            .iter()
+            .map(|b| {
+                let tag = b.side.map(SideName::tag).or(b.tag).unwrap_or(0);
+                let cond = match b.kind {
+                    BoundaryKind::Clamped => EdgeCondition::Clamped,
+                    BoundaryKind::Roller => EdgeCondition::Roller,
+                    BoundaryKind::TractionFree => EdgeCondition::TractionFree,
+                    BoundaryKind::Displacement => EdgeCondition::Displacement {
+                        component: b.component.unwrap_or(ComponentName::Both).into(),
+                        law: match b.law.unwrap_or(LawKind::Ramp) {
+                            LawKind::Ramp => DisplacementLaw::Ramp {
+                                value: b.value.unwrap_or(0.0),
+                            },
+                            LawKind::Sin2Pulse => DisplacementLaw::Sin2Pulse {
+                                amplitude: b.amplitude.unwrap_or(0.0),
+                                period: b.period.unwrap_or(1.0),
+                                start: b.start.unwrap_or(0.0),
+                            },
+                        },
+                    },
+                };
+                (tag, cond)
+            })
+            .collect();
+        let pinned = self
+            .pin
+            .iter()
+            .map(|p| (p.position, p.component.into()))
+            .collect();
+        MechanicsBcs { edges, pinned }
+    }
+}

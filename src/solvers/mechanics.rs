@@ -1,0 +1,1259 @@
+//! Quasi-static finite-strain mechanics: Taylor–Hood P2/P1, total Lagrangian, Newton.
+//!
+//! Owns the discrete equilibrium (paper eq. 2.2, ∂σ_ij/∂x_i = 0, pulled back to the reference
+//! body) with the incompressibility constraint: find the displacement u (P2, vector) and the
+//! pressure p (P1) with
+//!
+//! $$ R_u = \int_{Ω_0} P(F, p, T_a) : ∇_X v \,dX − \int_{Ω_0} f\cdot v\,dX = 0, \qquad
+//!    R_p = −\int_{Ω_0} q\,\Big[(J − 1) + \tfrac{p − p_0}{κ}\Big] dX = 0 $$
+//!
+//! for all test functions (v, q), where P = P_MR(F) + P_act(F, Tₐ) − p cof F
+//! ([`crate::physics::hyperelastic`]); 1/κ = 0 is the exactly incompressible model (J = 1, the
+//! paper's), a finite bulk modulus κ the optional nearly incompressible variant (p₀ = 2(c₁ − c₂)
+//! keeps the reference state stress free). The Jacobian [[K, B], [Bᵀ, −C]] is symmetric,
+//! indefinite, and consistent (checked against finite differences in the tests).
+//!
+//! Dirichlet data (clamped, roller, prescribed displacement laws, pinned points) are imposed by
+//! symmetric elimination: constrained rows and columns become identity rows, and the jump
+//! between the current and the prescribed value of a constrained dof ("gap") is lifted into the
+//! right-hand side as −K_fc·gap, so that each load increment's first Newton step is the
+//! linearised response to the new boundary data.
+//!
+//! Dof layout: u_x, u_y of P2 node k at 2k, 2k+1; pressure of vertex v at 2·n_nodes + v.
+
+use super::newton::{NewtonInfo, NewtonParams};
+use super::saddle::{SaddleError, SaddleParams, SaddlePointSolver};
+use crate::fem::dofmap::ElementSparsity;
+use crate::fem::p2::{p2_gradients, p2_values, P2Space};
+use crate::fem::{P1Triangle, QuadratureRule};
+use crate::mesh::Mesh;
+use crate::physics::hyperelastic::{
+    cofactor, jacobian_minus_one, ActiveStress, HyperelasticMaterial, MooneyRivlin,
+    COFACTOR_DERIVATIVE,
+};
+use nalgebra::{Matrix2, Vector2};
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Local dofs of a Taylor–Hood element: 12 displacement + 3 pressure.
+pub const ELEMENT_DOFS: usize = 15;
+
+/// How incompressibility is imposed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Incompressibility {
+    /// J = 1 exactly (Lagrange-multiplier pressure), the paper's model.
+    Exact,
+    /// Nearly incompressible: p = p₀ − κ(J − 1) (perturbed Lagrangian), κ the bulk modulus.
+    Penalty {
+        /// Bulk modulus κ > 0 (stress units).
+        bulk_modulus: f64,
+    },
+}
+
+/// The constitutive model of the mechanics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MechanicsModel {
+    /// Passive law.
+    pub material: MooneyRivlin,
+    /// How Tₐ enters the stress.
+    pub active: ActiveStress,
+    /// Exact or penalised incompressibility.
+    pub incompressibility: Incompressibility,
+}
+
+impl Default for MechanicsModel {
+    fn default() -> Self {
+        Self {
+            material: MooneyRivlin::default(),
+            active: ActiveStress::Isotropic,
+            incompressibility: Incompressibility::Exact,
+        }
+    }
+}
+
+/// A prescribed displacement component as a function of time t and load factor s ∈ [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DisplacementLaw {
+    /// u = s·value: reached at the end of the load ramp, held afterwards.
+    Ramp {
+        /// Final displacement.
+        value: f64,
+    },
+    /// The paper's pacing law u = A sin²(π(t − t*)/T) for t ≥ t*, 0 before.
+    Sin2Pulse {
+        /// A (length).
+        amplitude: f64,
+        /// T (time).
+        period: f64,
+        /// t* (time).
+        start: f64,
+    },
+}
+
+impl DisplacementLaw {
+    /// Zero displacement (clamped or roller component).
+    pub const ZERO: Self = Self::Ramp { value: 0.0 };
+
+    /// Value at time `t` and load factor `s`.
+    pub fn value(&self, t: f64, s: f64) -> f64 {
+        match *self {
+            Self::Ramp { value } => s * value,
+            Self::Sin2Pulse {
+                amplitude,
+                period,
+                start,
+            } => {
+                if t < start {
+                    0.0
+                } else {
+                    let x = (std::f64::consts::PI * (t - start) / period).sin();
+                    amplitude * x * x
+                }
+            }
+        }
+    }
+
+    /// Whether the value depends on time (not only on the load factor).
+    pub fn is_time_dependent(&self) -> bool {
+        matches!(self, Self::Sin2Pulse { .. })
+    }
+}
+
+/// Which displacement components a condition fixes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Component {
+    /// u_x only.
+    X,
+    /// u_y only.
+    Y,
+    /// Both.
+    Both,
+}
+
+impl Component {
+    fn list(self) -> &'static [usize] {
+        match self {
+            Self::X => &[0],
+            Self::Y => &[1],
+            Self::Both => &[0, 1],
+        }
+    }
+}
+
+/// Condition on the boundary edges carrying one tag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EdgeCondition {
+    /// No constraint (zero traction).
+    TractionFree,
+    /// u = 0.
+    Clamped,
+    /// Normal component 0, tangential free (the side must be straight and axis-aligned).
+    Roller,
+    /// Prescribed component(s) following a law.
+    Displacement {
+        /// Components fixed.
+        component: Component,
+        /// Their value.
+        law: DisplacementLaw,
+    },
+}
+
+/// Boundary conditions of the mechanics problem.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MechanicsBcs {
+    /// (boundary tag, condition); untagged edges are traction free.
+    pub edges: Vec<(i32, EdgeCondition)>,
+    /// Points (mesh vertices) whose listed components are held at zero (e.g. to remove a
+    /// rigid translation).
+    pub pinned: Vec<([f64; 2], Component)>,
+}
+
+/// Why boundary conditions were rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BcError {
+    /// No boundary edge carries the tag.
+    #[error("no boundary edge has tag {tag}")]
+    UnknownTag {
+        /// The tag.
+        tag: i32,
+    },
+    /// A roller on a side that is not straight and aligned with x or y.
+    #[error(
+        "roller on tag {tag}: the side is not a straight axis-aligned line (edge {a:?}–{b:?})"
+    )]
+    RollerNotAxisAligned {
+        /// The tag.
+        tag: i32,
+        /// Offending edge start.
+        a: [f64; 2],
+        /// Offending edge end.
+        b: [f64; 2],
+    },
+    /// Two conditions prescribe different values for the same dof.
+    #[error("conflicting conditions on component {component} at node ({x:.4}, {y:.4})", x = position[0], y = position[1])]
+    Conflict {
+        /// Node position.
+        position: [f64; 2],
+        /// 0 = x, 1 = y.
+        component: usize,
+    },
+    /// A pinned point is not a mesh vertex.
+    #[error("pinned point ({x}, {y}) is not a mesh vertex (nearest vertex at distance {distance:.3e})", x = point[0], y = point[1])]
+    PinNotAVertex {
+        /// Requested point.
+        point: [f64; 2],
+        /// Distance to the nearest vertex.
+        distance: f64,
+    },
+    /// The constraints leave a rigid motion free.
+    #[error("the boundary conditions leave a rigid-body {mode} free: constrain more displacement components (e.g. pin a point or clamp an edge)")]
+    RigidMotion {
+        /// "translation in x", "translation in y", "rotation", or a combination.
+        mode: String,
+    },
+    /// Exactly incompressible with every boundary node fully constrained: p is undetermined.
+    #[error("every boundary node has both displacement components prescribed: with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant")]
+    PressureUndetermined,
+}
+
+/// A constrained dof and its law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constraint {
+    /// Global dof.
+    pub dof: usize,
+    /// Prescribed value law.
+    pub law: DisplacementLaw,
+}
+
+/// Body force f(X) per unit reference area (manufactured solutions).
+pub type BodyForce = Arc<dyn Fn([f64; 2]) -> [f64; 2] + Send + Sync>;
+
+/// The discrete Taylor–Hood problem: spaces, pattern, constraints.
+pub struct TaylorHood {
+    /// P2 nodes of the mesh.
+    pub space: P2Space,
+    /// Element geometry (straight-sided triangles).
+    pub geometry: Vec<P1Triangle>,
+    /// Vertices of each triangle (pressure dofs are vertex-based).
+    pub triangles: Vec<[usize; 3]>,
+    /// Quadrature (degree 4, 6 points).
+    pub rule: QuadratureRule,
+    /// Pattern of the 15×15 element couplings.
+    pub pattern: ElementSparsity,
+    /// Constrained dofs with their laws.
+    pub constraints: Vec<Constraint>,
+    /// Per dof: index into `constraints`, or `u32::MAX` when free.
+    pub constrained: Vec<u32>,
+    /// Diagonal slot of every dof.
+    pub diag: Vec<u32>,
+    /// Area of the reference body.
+    pub area: f64,
+}
+
+impl std::fmt::Debug for TaylorHood {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TaylorHood")
+            .field("n_dofs", &self.n_dofs())
+            .field("nnz", &self.pattern.nnz())
+            .field("constraints", &self.constraints.len())
+            .finish()
+    }
+}
+
+impl TaylorHood {
+    /// Builds spaces and pattern on `mesh` and resolves `bcs` into constrained dofs.
+    ///
+    /// # Errors
+    /// [`BcError`] for unknown tags, non-axis-aligned rollers, conflicting values, pins off the
+    /// mesh, rigid motions left free, or an undetermined pressure (exact incompressibility only).
+    pub fn new(mesh: &Mesh, bcs: &MechanicsBcs, model: &MechanicsModel) -> Result<Self, BcError> {
+        let mut this = Self::unconstrained(mesh);
+        this.set_constraints(bcs, model)?;
+        Ok(this)
+    }
+
+    /// Spaces and pattern with no constraints yet (for problems whose Dirichlet data are set
+    /// dof by dof with [`Self::constrain`], e.g. manufactured solutions). No rigid-motion check.
+    pub fn unconstrained(mesh: &Mesh) -> Self {
+        let space = P2Space::new(mesh);
+        let nn = space.n_nodes();
+        let n = 2 * nn + space.n_vertices;
+        let mut element_dofs = Vec::with_capacity(mesh.n_triangles() * ELEMENT_DOFS);
+        for (e, t) in space.elements.iter().zip(&mesh.triangles) {
+            for &a in e {
+                element_dofs.push((2 * a) as u32);
+                element_dofs.push((2 * a + 1) as u32);
+            }
+            for &v in t {
+                element_dofs.push((2 * nn + v) as u32);
+            }
+        }
+        let pattern = ElementSparsity::new(n, ELEMENT_DOFS, element_dofs);
+        let diag = (0..n)
+            .map(|i| pattern.find(i, i).expect("diagonal in pattern") as u32)
+            .collect();
+        let geometry: Vec<P1Triangle> = (0..mesh.n_triangles())
+            .map(|t| P1Triangle::new(&mesh.triangle_points(t)))
+            .collect();
+        let area = geometry.iter().map(|g| g.area).sum();
+        Self {
+            space,
+            geometry,
+            triangles: mesh.triangles.clone(),
+            rule: QuadratureRule::triangle(4),
+            pattern,
+            constraints: Vec::new(),
+            constrained: vec![u32::MAX; n],
+            diag,
+            area,
+        }
+    }
+
+    /// Prescribes dof `dof` (displacement 2k + c or pressure) by `law`.
+    ///
+    /// # Errors
+    /// [`BcError::Conflict`] if the dof already has a different law.
+    pub fn constrain(&mut self, dof: usize, law: DisplacementLaw) -> Result<(), BcError> {
+        self.add_constraint(dof, law)
+    }
+
+    /// Number of dofs (2 × P2 nodes + vertices).
+    pub fn n_dofs(&self) -> usize {
+        self.pattern.n
+    }
+
+    /// Number of P2 nodes.
+    pub fn n_nodes(&self) -> usize {
+        self.space.n_nodes()
+    }
+
+    /// First pressure dof.
+    pub fn pressure_offset(&self) -> usize {
+        2 * self.n_nodes()
+    }
+
+    fn add_constraint(&mut self, dof: usize, law: DisplacementLaw) -> Result<(), BcError> {
+        let c = self.constrained[dof];
+        if c != u32::MAX {
+            if self.constraints[c as usize].law != law {
+                return Err(BcError::Conflict {
+                    position: self.space.points[(dof / 2).min(self.n_nodes() - 1)],
+                    component: dof % 2,
+                });
+            }
+            return Ok(());
+        }
+        self.constrained[dof] = self.constraints.len() as u32;
+        self.constraints.push(Constraint { dof, law });
+        Ok(())
+    }
+
+    /// Holds pressure dof of `vertex` at `value` (a gauge for all-Dirichlet test problems).
+    pub fn pin_pressure(&mut self, vertex: usize, value: f64) {
+        let dof = self.pressure_offset() + vertex;
+        self.constrained[dof] = self.constraints.len() as u32;
+        self.constraints.push(Constraint {
+            dof,
+            law: DisplacementLaw::Ramp { value },
+        });
+    }
+
+    fn set_constraints(
+        &mut self,
+        bcs: &MechanicsBcs,
+        model: &MechanicsModel,
+    ) -> Result<(), BcError> {
+        for &(tag, cond) in &bcs.edges {
+            let edges: Vec<[usize; 3]> = self
+                .space
+                .boundary
+                .iter()
+                .filter(|(_, t)| *t == tag)
+                .map(|(e, _)| *e)
+                .collect();
+            if edges.is_empty() {
+                return Err(BcError::UnknownTag { tag });
+            }
+            let (component, law) = match cond {
+                EdgeCondition::TractionFree => continue,
+                EdgeCondition::Clamped => (Component::Both, DisplacementLaw::ZERO),
+                EdgeCondition::Displacement { component, law } => (component, law),
+                EdgeCondition::Roller => {
+                    let p = &self.space.points;
+                    let first = edges[0];
+                    let (a0, b0) = (p[first[0]], p[first[1]]);
+                    let horizontal = (a0[1] - b0[1]).abs() <= (a0[0] - b0[0]).abs();
+                    let (axis, coord) = if horizontal { (1, a0[1]) } else { (0, a0[0]) };
+                    let scale = 1e-9 * (1.0 + coord.abs());
+                    for e in &edges {
+                        for &v in &e[..2] {
+                            if (p[v][axis] - coord).abs() > scale {
+                                return Err(BcError::RollerNotAxisAligned {
+                                    tag,
+                                    a: p[e[0]],
+                                    b: p[e[1]],
+                                });
+                            }
+                        }
+                    }
+                    let c = if horizontal {
+                        Component::Y
+                    } else {
+                        Component::X
+                    };
+                    (c, DisplacementLaw::ZERO)
+                }
+            };
+            for e in &edges {
+                for &node in e {
+                    for &c in component.list() {
+                        self.add_constraint(2 * node + c, law)?;
+                    }
+                }
+            }
+        }
+        for &(point, component) in &bcs.pinned {
+            let (mut best, mut dist) = (0, f64::INFINITY);
+            for v in 0..self.space.n_vertices {
+                let q = self.space.points[v];
+                let d = ((q[0] - point[0]).powi(2) + (q[1] - point[1]).powi(2)).sqrt();
+                if d < dist {
+                    best = v;
+                    dist = d;
+                }
+            }
+            let size = self.area.sqrt();
+            if dist > 1e-6 * size {
+                return Err(BcError::PinNotAVertex {
+                    point,
+                    distance: dist,
+                });
+            }
+            for &c in component.list() {
+                self.add_constraint(2 * best + c, DisplacementLaw::ZERO)?;
+            }
+        }
+        self.check_rigid_motions()?;
+        if model.incompressibility == Incompressibility::Exact {
+            let all_fixed = self.space.boundary.iter().all(|(e, _)| {
+                e.iter().all(|&n| {
+                    self.constrained[2 * n] != u32::MAX && self.constrained[2 * n + 1] != u32::MAX
+                })
+            });
+            if all_fixed {
+                return Err(BcError::PressureUndetermined);
+            }
+        }
+        Ok(())
+    }
+
+    /// The rigid motions (1,0), (0,1), (−y, x) must be excluded by the constrained components:
+    /// the 3×3 Gram matrix Σ rᵀr of their constrained values r must be nonsingular.
+    fn check_rigid_motions(&self) -> Result<(), BcError> {
+        let mut g = nalgebra::Matrix3::<f64>::zeros();
+        let (lo, hi) = bounds(&self.space.points);
+        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        let size = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
+        for con in &self.constraints {
+            if con.dof >= self.pressure_offset() {
+                continue;
+            }
+            let p = self.space.points[con.dof / 2];
+            let (x, y) = ((p[0] - c[0]) / size, (p[1] - c[1]) / size);
+            let r = if con.dof % 2 == 0 {
+                nalgebra::Vector3::new(1.0, 0.0, -y)
+            } else {
+                nalgebra::Vector3::new(0.0, 1.0, x)
+            };
+            g += r * r.transpose();
+        }
+        let eig = g.symmetric_eigen();
+        let scale = eig.eigenvalues.max().max(1.0);
+        let names = ["translation in x", "translation in y", "rotation"];
+        let mut free = Vec::new();
+        for k in 0..3 {
+            if eig.eigenvalues[k] <= 1e-10 * scale {
+                let v = eig.eigenvectors.column(k);
+                let (i, _) = v.iamax_full();
+                free.push(names[i]);
+            }
+        }
+        if free.is_empty() {
+            Ok(())
+        } else {
+            free.sort_unstable();
+            free.dedup();
+            Err(BcError::RigidMotion {
+                mode: free.join(" and "),
+            })
+        }
+    }
+
+    /// Sets the constrained dofs of `x` to their values at (t, s).
+    pub fn apply_constraints(&self, x: &mut [f64], t: f64, s: f64) {
+        for c in &self.constraints {
+            x[c.dof] = c.law.value(t, s);
+        }
+    }
+
+    /// Whether any constraint depends on time.
+    pub fn is_time_dependent(&self) -> bool {
+        self.constraints.iter().any(|c| c.law.is_time_dependent())
+    }
+
+    /// Initial state: u = 0, p = the rest pressure p₀ (stress-free reference).
+    pub fn initial_state(&self, model: &MechanicsModel) -> Vec<f64> {
+        let mut x = vec![0.0; self.n_dofs()];
+        let p0 = model.material.rest_pressure();
+        x[self.pressure_offset()..].fill(p0);
+        x
+    }
+
+    /// Displacement of P2 node `k`.
+    pub fn displacement(&self, x: &[f64], k: usize) -> [f64; 2] {
+        [x[2 * k], x[2 * k + 1]]
+    }
+}
+
+fn bounds(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// A quadrature point where J ≤ 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inversion {
+    /// Triangle index.
+    pub element: usize,
+    /// Reference position of the quadrature point.
+    pub position: [f64; 2],
+    /// The Jacobian found there.
+    pub j: f64,
+}
+
+/// Failure of a mechanics solve.
+#[derive(Debug, thiserror::Error)]
+pub enum MechanicsError {
+    /// Newton did not reach the tolerance (after the line search and all step cuts).
+    #[error("mechanics Newton did not converge at t = {time}: {iterations} iterations, scaled residual {residual:.3e} after {cuts} step cuts; scaled residual history [{}]", fmt_history(.history))]
+    NoConvergence {
+        /// Time (or load factor) of the failing increment.
+        time: f64,
+        /// Iterations of the last attempt.
+        iterations: usize,
+        /// Last scaled residual.
+        residual: f64,
+        /// Residual history of the last attempt.
+        history: Vec<f64>,
+        /// Step cuts performed.
+        cuts: usize,
+    },
+    /// Every step length of the line search inverts an element.
+    #[error("element {element} inverts (J = {j:.3e} at reference point ({x:.3}, {y:.3})) at t = {time}, even with the smallest line-search step and after {cuts} step cuts", element = at.element, j = at.j, x = at.position[0], y = at.position[1])]
+    Inverted {
+        /// Where.
+        at: Inversion,
+        /// Time (or load factor).
+        time: f64,
+        /// Step cuts performed.
+        cuts: usize,
+    },
+    /// The residual became NaN or infinite.
+    #[error("mechanics residual is not finite at t = {time}")]
+    NonFinite {
+        /// Time (or load factor).
+        time: f64,
+    },
+    /// The saddle-point linear solver failed.
+    #[error("mechanics linear solve failed at t = {time}: {source}")]
+    Linear {
+        /// Time (or load factor).
+        time: f64,
+        /// Cause.
+        #[source]
+        source: SaddleError,
+    },
+}
+
+/// Per-element kernel result.
+struct ElementOut {
+    r: [f64; ELEMENT_DOFS],
+    k: [f64; ELEMENT_DOFS * ELEMENT_DOFS],
+}
+
+/// Residual (and tangent when `k` is `Some`) of one Taylor–Hood element.
+#[allow(clippy::too_many_arguments)]
+fn element_kernel(
+    geom: &P1Triangle,
+    vertices: [[f64; 2]; 3],
+    rule: &QuadratureRule,
+    model: &MechanicsModel,
+    ue: &[f64; 12],
+    pe: &[f64; 3],
+    tae: &[f64; 3],
+    body_force: Option<&BodyForce>,
+    r: &mut [f64; ELEMENT_DOFS],
+    mut k: Option<&mut [f64; ELEMENT_DOFS * ELEMENT_DOFS]>,
+) -> Result<(), (f64, [f64; 2])> {
+    r.fill(0.0);
+    if let Some(k) = k.as_deref_mut() {
+        k.fill(0.0);
+    }
+    let (inv_kappa, p0) = match model.incompressibility {
+        Incompressibility::Exact => (0.0, 0.0),
+        Incompressibility::Penalty { bulk_modulus } => {
+            (1.0 / bulk_modulus, model.material.rest_pressure())
+        }
+    };
+    for (l, &wq) in rule.points.iter().zip(&rule.weights) {
+        let w = wq * geom.area;
+        let g = p2_gradients(geom, *l);
+        let mut grad_u = Matrix2::zeros();
+        for a in 0..6 {
+            for i in 0..2 {
+                grad_u[(i, 0)] += ue[2 * a + i] * g[a].x;
+                grad_u[(i, 1)] += ue[2 * a + i] * g[a].y;
+            }
+        }
+        let jm1 = jacobian_minus_one(&grad_u);
+        let f = Matrix2::identity() + grad_u;
+        let position = || {
+            [
+                l[0] * vertices[0][0] + l[1] * vertices[1][0] + l[2] * vertices[2][0],
+                l[0] * vertices[0][1] + l[1] * vertices[1][1] + l[2] * vertices[2][1],
+            ]
+        };
+        if !(1.0 + jm1 > 0.0) {
+            return Err((1.0 + jm1, position()));
+        }
+        let p = l[0] * pe[0] + l[1] * pe[1] + l[2] * pe[2];
+        let ta = l[0] * tae[0] + l[1] * tae[1] + l[2] * tae[2];
+        let cof = cofactor(&f);
+        let (pm, mut a) = model
+            .material
+            .pk1_and_tangent(&f)
+            .map_err(|e| (e.j, position()))?;
+        let stress = pm + model.active.pk1(&f, ta) - cof * p;
+        let body = body_force.map(|bf| {
+            let b = bf(position());
+            Vector2::new(b[0], b[1])
+        });
+        let n = if body.is_some() {
+            p2_values(*l)
+        } else {
+            [0.0; 6]
+        };
+        for aa in 0..6 {
+            let pg = stress * g[aa];
+            r[2 * aa] += w * pg.x;
+            r[2 * aa + 1] += w * pg.y;
+            if let Some(b) = body {
+                r[2 * aa] -= w * b.x * n[aa];
+                r[2 * aa + 1] -= w * b.y * n[aa];
+            }
+        }
+        let c_res = jm1 + (p - p0) * inv_kappa;
+        for b in 0..3 {
+            r[12 + b] -= w * l[b] * c_res;
+        }
+        let Some(k) = k.as_deref_mut() else {
+            continue;
+        };
+        model.active.add_tangent(ta, &mut a);
+        for rr in 0..4 {
+            for ss in 0..4 {
+                a[rr][ss] -= p * COFACTOR_DERIVATIVE[rr][ss];
+            }
+        }
+        // t[a][i][kk][ll] = Σ_j A[2i+j][2kk+ll] G_a,j
+        let mut t = [[[0.0f64; 4]; 2]; 6];
+        for aa in 0..6 {
+            for i in 0..2 {
+                for s in 0..4 {
+                    t[aa][i][s] = a[2 * i][s] * g[aa].x + a[2 * i + 1][s] * g[aa].y;
+                }
+            }
+        }
+        const M: usize = ELEMENT_DOFS;
+        for aa in 0..6 {
+            for i in 0..2 {
+                let row = 2 * aa + i;
+                let tr = &t[aa][i];
+                for cc in 0..6 {
+                    let gc = g[cc];
+                    k[row * M + 2 * cc] += w * (tr[0] * gc.x + tr[1] * gc.y);
+                    k[row * M + 2 * cc + 1] += w * (tr[2] * gc.x + tr[3] * gc.y);
+                }
+            }
+            let cg = cof * g[aa];
+            for b in 0..3 {
+                let v0 = -w * l[b] * cg.x;
+                let v1 = -w * l[b] * cg.y;
+                k[(2 * aa) * M + 12 + b] += v0;
+                k[(2 * aa + 1) * M + 12 + b] += v1;
+                k[(12 + b) * M + 2 * aa] += v0;
+                k[(12 + b) * M + 2 * aa + 1] += v1;
+            }
+        }
+        if inv_kappa > 0.0 {
+            for b in 0..3 {
+                for c in 0..3 {
+                    k[(12 + b) * M + 12 + c] -= w * l[b] * l[c] * inv_kappa;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Scaled residual: sqrt(‖R_u‖²/(μL)² + ‖R_p‖²/|Ω|²) over the free dofs, μ = 2(c₁ + c₂),
+/// L = |Ω|^½ — dimensionless, so one tolerance serves every mesh and stiffness.
+fn scaled_norm(problem: &TaylorHood, model: &MechanicsModel, r: &[f64]) -> f64 {
+    let mu = 2.0 * (model.material.c1 + model.material.c2);
+    let l = problem.area.sqrt();
+    let off = problem.pressure_offset();
+    let (mut su, mut sp) = (0.0, 0.0);
+    for (i, &v) in r.iter().enumerate() {
+        if problem.constrained[i] != u32::MAX {
+            continue;
+        }
+        if i < off {
+            su += v * v;
+        } else {
+            sp += v * v;
+        }
+    }
+    (su / (mu * l).powi(2) + sp / problem.area.powi(2)).sqrt()
+}
+
+/// Linear-solver settings for the Newton systems: `method`, refinement to 1e-10 relative
+/// residual (Newton needs far less; the remaining error is below the Newton tolerances used).
+pub fn newton_linear_params(method: super::saddle::SaddleMethod) -> SaddleParams {
+    SaddleParams {
+        method,
+        refinement_rel_tol: 1e-10,
+        ..SaddleParams::default()
+    }
+}
+
+/// Newton solver of the Taylor–Hood problem with a reusable saddle-point factorisation.
+pub struct MechanicsSolver {
+    /// The discrete problem.
+    pub problem: TaylorHood,
+    /// Constitutive model.
+    pub model: MechanicsModel,
+    /// Newton settings.
+    pub params: NewtonParams,
+    /// Optional body force (manufactured solutions).
+    pub body_force: Option<BodyForce>,
+    values: Vec<f64>,
+    rhs: Vec<f64>,
+    trial: Vec<f64>,
+    residual: Vec<f64>,
+    linear: SaddlePointSolver,
+    element_buffer: Vec<ElementOut>,
+}
+
+impl std::fmt::Debug for MechanicsSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MechanicsSolver")
+            .field("problem", &self.problem)
+            .field("model", &self.model)
+            .finish()
+    }
+}
+
+const CHUNK: usize = 4096;
+
+impl MechanicsSolver {
+    /// Symbolic analysis of the saddle-point pattern.
+    ///
+    /// # Errors
+    /// [`SaddleError`] if the symbolic analysis fails.
+    pub fn new(
+        problem: TaylorHood,
+        model: MechanicsModel,
+        params: NewtonParams,
+        linear: SaddleParams,
+    ) -> Result<Self, SaddleError> {
+        let n = problem.n_dofs();
+        let off = problem.pressure_offset();
+        let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
+        let p = &problem.pattern;
+        let linear = SaddlePointSolver::new(n, &p.row_ptr, &p.col_idx, &signs, linear)?;
+        let nnz = problem.pattern.nnz();
+        let chunk = CHUNK.min(problem.triangles.len());
+        Ok(Self {
+            values: vec![0.0; nnz],
+            rhs: vec![0.0; n],
+            trial: vec![0.0; n],
+            residual: vec![0.0; n],
+            element_buffer: (0..chunk)
+                .map(|_| ElementOut {
+                    r: [0.0; ELEMENT_DOFS],
+                    k: [0.0; ELEMENT_DOFS * ELEMENT_DOFS],
+                })
+                .collect(),
+            linear,
+            problem,
+            model,
+            params,
+            body_force: None,
+        })
+    }
+
+    /// Number of stored entries of the saddle-point factor.
+    pub fn nnz_factor(&self) -> usize {
+        self.linear.nnz_factor()
+    }
+
+    /// Assembles the residual R(x) into `out` (constrained rows zero) and, when `matrix`, the
+    /// Jacobian (identity on constrained rows/columns) into `self.values`, adding −K_fc·gap to
+    /// `out`'s free rows when `gap` is given.
+    fn assemble(
+        &mut self,
+        x: &[f64],
+        ta: &[f64],
+        matrix: bool,
+        gap: Option<&[f64]>,
+        which: Target,
+    ) -> Result<(), Inversion> {
+        let pb = &self.problem;
+        let out: &mut Vec<f64> = match which {
+            Target::Rhs => &mut self.rhs,
+            Target::Residual => &mut self.residual,
+        };
+        out.fill(0.0);
+        if matrix {
+            self.values.fill(0.0);
+        }
+        let nn = pb.n_nodes();
+        let n_el = pb.triangles.len();
+        let m = ELEMENT_DOFS;
+        let model = self.model;
+        let body = self.body_force.clone();
+        for start in (0..n_el).step_by(CHUNK) {
+            let end = (start + CHUNK).min(n_el);
+            let buf = &mut self.element_buffer[..end - start];
+            let failed: Option<Inversion> = buf
+                .par_iter_mut()
+                .enumerate()
+                .filter_map(|(i, eo)| {
+                    let e = start + i;
+                    let nodes = &pb.space.elements[e];
+                    let tri = pb.triangles[e];
+                    let mut ue = [0.0; 12];
+                    for (a, &nd) in nodes.iter().enumerate() {
+                        ue[2 * a] = x[2 * nd];
+                        ue[2 * a + 1] = x[2 * nd + 1];
+                    }
+                    let pe = [x[2 * nn + tri[0]], x[2 * nn + tri[1]], x[2 * nn + tri[2]]];
+                    let tae = [ta[tri[0]], ta[tri[1]], ta[tri[2]]];
+                    let verts = [
+                        pb.space.points[tri[0]],
+                        pb.space.points[tri[1]],
+                        pb.space.points[tri[2]],
+                    ];
+                    element_kernel(
+                        &pb.geometry[e],
+                        verts,
+                        &pb.rule,
+                        &model,
+                        &ue,
+                        &pe,
+                        &tae,
+                        body.as_ref(),
+                        &mut eo.r,
+                        if matrix { Some(&mut eo.k) } else { None },
+                    )
+                    .err()
+                    .map(|(j, position)| Inversion {
+                        element: e,
+                        position,
+                        j,
+                    })
+                })
+                .min_by_key(|inv| inv.element);
+            if let Some(inv) = failed {
+                return Err(inv);
+            }
+            for (i, eo) in buf.iter().enumerate() {
+                let e = start + i;
+                let dofs = pb.pattern.dofs(e);
+                let slots = &pb.pattern.slots[e * m * m..(e + 1) * m * m];
+                for a in 0..m {
+                    let ra = dofs[a] as usize;
+                    let a_free = pb.constrained[ra] == u32::MAX;
+                    if a_free {
+                        out[ra] += eo.r[a];
+                    }
+                    if !matrix {
+                        continue;
+                    }
+                    for b in 0..m {
+                        let cb = dofs[b] as usize;
+                        let b_free = pb.constrained[cb] == u32::MAX;
+                        if a_free && b_free {
+                            self.values[slots[a * m + b] as usize] += eo.k[a * m + b];
+                        } else if a_free {
+                            if let Some(g) = gap {
+                                out[ra] += eo.k[a * m + b] * g[cb];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if matrix {
+            for c in &pb.constraints {
+                self.values[pb.diag[c.dof] as usize] = 1.0;
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves the equilibrium at time `t` and load factor `s` from the state `x` (updated in
+    /// place; on error `x` is left at the last accepted iterate), with the active tension `ta`
+    /// at the mesh vertices. One Newton solve, no step cuts (see [`Self::solve_increment`]).
+    ///
+    /// # Errors
+    /// [`MechanicsError`] on non-convergence, inversion at every line-search step, a non-finite
+    /// residual or a linear-solver failure.
+    pub fn solve(
+        &mut self,
+        x: &mut [f64],
+        ta: &[f64],
+        t: f64,
+        s: f64,
+    ) -> Result<NewtonInfo, MechanicsError> {
+        let n = self.problem.n_dofs();
+        assert!(x.len() == n && ta.len() == self.problem.space.n_vertices);
+        let mut info = NewtonInfo::default();
+        let mut gap = vec![0.0; n];
+        let mut rho_ref: f64 = 0.0;
+        for it in 0..=self.params.max_iter {
+            let mut has_gap = false;
+            for c in &self.problem.constraints {
+                let gv = c.law.value(t, s) - x[c.dof];
+                gap[c.dof] = gv;
+                has_gap |= gv != 0.0;
+            }
+            let t0 = Instant::now();
+            let inverted = self.assemble(x, ta, true, Some(&gap), Target::Rhs);
+            info.assembly_seconds += t0.elapsed().as_secs_f64();
+            if let Err(at) = inverted {
+                return Err(MechanicsError::Inverted {
+                    at,
+                    time: t,
+                    cuts: 0,
+                });
+            }
+            // rhs currently holds R + K_fc·gap on free rows; residual norm from R alone would
+            // need a second pass, so the lifted term is included (it vanishes once gap = 0).
+            let rho = scaled_norm(&self.problem, &self.model, &self.rhs);
+            if !rho.is_finite() {
+                return Err(MechanicsError::NonFinite { time: t });
+            }
+            info.residual_history.push(rho);
+            rho_ref = rho_ref.max(rho);
+            if !has_gap && rho <= self.params.abs_tol.max(self.params.rel_tol * rho_ref) {
+                info.iterations = it;
+                return Ok(info);
+            }
+            if it == self.params.max_iter {
+                break;
+            }
+            // Newton system: J δ = −(R + K_fc gap) on free rows, δ = gap on constrained rows.
+            for (i, v) in self.rhs.iter_mut().enumerate() {
+                *v = if self.problem.constrained[i] == u32::MAX {
+                    -*v
+                } else {
+                    gap[i]
+                };
+            }
+            let t1 = Instant::now();
+            self.linear
+                .factorize(&self.values)
+                .map_err(|source| MechanicsError::Linear { time: t, source })?;
+            let t2 = Instant::now();
+            info.factor_seconds += (t2 - t1).as_secs_f64();
+            self.linear
+                .solve_in_place(&mut self.rhs)
+                .map_err(|source| MechanicsError::Linear { time: t, source })?;
+            info.solve_seconds += t2.elapsed().as_secs_f64();
+            // Backtracking line search on the scaled residual; steps that invert are rejected.
+            let mut alpha = 1.0;
+            let mut last_inversion = None;
+            let mut accepted = false;
+            for ls in 0..=self.params.max_line_search {
+                for i in 0..n {
+                    self.trial[i] = x[i] + alpha * self.rhs[i];
+                }
+                let trial = std::mem::take(&mut self.trial);
+                let t3 = Instant::now();
+                let res = self.assemble(&trial, ta, false, None, Target::Residual);
+                info.assembly_seconds += t3.elapsed().as_secs_f64();
+                self.trial = trial;
+                match res {
+                    Err(at) => last_inversion = Some(at),
+                    Ok(()) => {
+                        let rho_t = scaled_norm(&self.problem, &self.model, &self.residual);
+                        let last = ls == self.params.max_line_search;
+                        if has_gap
+                            || rho_t <= (1.0 - self.params.armijo * alpha) * rho
+                            || (last && rho_t.is_finite())
+                        {
+                            accepted = true;
+                        }
+                    }
+                }
+                if accepted {
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                let at = last_inversion.expect("rejected only for inversion");
+                return Err(MechanicsError::Inverted {
+                    at,
+                    time: t,
+                    cuts: 0,
+                });
+            }
+            x.copy_from_slice(&self.trial);
+            info.step_lengths.push(alpha);
+        }
+        Err(MechanicsError::NoConvergence {
+            time: t,
+            iterations: self.params.max_iter,
+            residual: *info.residual_history.last().unwrap_or(&f64::NAN),
+            history: info.residual_history,
+            cuts: 0,
+        })
+    }
+
+    /// Advances the load factor from `s0` to `s1` (at time `t`), or the time from `t0` to `t1`
+    /// for time-dependent data, cutting the increment in half (up to `max_step_cuts` times)
+    /// when a Newton solve fails; `x` is the converged state at the start and is updated to the
+    /// converged state at the end (on error it is restored to the start state).
+    ///
+    /// # Errors
+    /// The last [`MechanicsError`] once the cuts are exhausted (with `cuts` filled in).
+    pub fn solve_increment(
+        &mut self,
+        x: &mut [f64],
+        ta: &[f64],
+        (t0, s0): (f64, f64),
+        (t1, s1): (f64, f64),
+    ) -> Result<Vec<NewtonInfo>, MechanicsError> {
+        let start = x.to_vec();
+        let mut infos = Vec::new();
+        let mut cuts = 0;
+        let mut from: f64 = 0.0; // fraction of the increment done
+        let mut step: f64 = 1.0;
+        while from < 1.0 {
+            let to = (from + step).min(1.0);
+            let (t, s) = (t0 + to * (t1 - t0), s0 + to * (s1 - s0));
+            let saved = x.to_vec();
+            match self.solve(x, ta, t, s) {
+                Ok(info) => {
+                    infos.push(info);
+                    from = to;
+                }
+                Err(e) => {
+                    x.copy_from_slice(&saved);
+                    if cuts >= self.params.max_step_cuts {
+                        x.copy_from_slice(&start);
+                        return Err(with_cuts(e, cuts));
+                    }
+                    cuts += 1;
+                    step *= 0.5;
+                }
+            }
+        }
+        Ok(infos)
+    }
+
+    /// Residual R(x) at (t, s) with constrained rows zeroed, for tests and diagnostics.
+    ///
+    /// # Errors
+    /// The inverted quadrature point, if any.
+    pub fn residual(&mut self, x: &[f64], ta: &[f64]) -> Result<Vec<f64>, Inversion> {
+        self.assemble(x, ta, false, None, Target::Residual)?;
+        Ok(self.residual.clone())
+    }
+
+    /// Assembled Jacobian values (pattern `self.problem.pattern`) at x, for tests.
+    ///
+    /// # Errors
+    /// The inverted quadrature point, if any.
+    pub fn jacobian(&mut self, x: &[f64], ta: &[f64]) -> Result<Vec<f64>, Inversion> {
+        self.assemble(x, ta, true, None, Target::Rhs)?;
+        Ok(self.values.clone())
+    }
+}
+
+/// Kinematics and stresses at one point of the body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointStress {
+    /// Deformation gradient F.
+    pub f: Matrix2<f64>,
+    /// J = det F.
+    pub j: f64,
+    /// Pressure p.
+    pub p: f64,
+    /// Active tension Tₐ.
+    pub ta: f64,
+    /// Total Cauchy stress σ = P Fᵀ/J (eq. 2.4 when J = 1).
+    pub cauchy: Matrix2<f64>,
+    /// Second Piola–Kirchhoff stress S = F⁻¹P.
+    pub pk2: Matrix2<f64>,
+}
+
+impl MechanicsSolver {
+    /// F, J, p, σ and S at barycentric point `l` of element `e` for the state `x`.
+    ///
+    /// # Errors
+    /// The point, if J ≤ 0 there.
+    pub fn point_stress(
+        &self,
+        x: &[f64],
+        ta: &[f64],
+        e: usize,
+        l: [f64; 3],
+    ) -> Result<PointStress, Inversion> {
+        let pb = &self.problem;
+        let nn = pb.n_nodes();
+        let g = p2_gradients(&pb.geometry[e], l);
+        let mut grad_u = Matrix2::zeros();
+        for (a, &nd) in pb.space.elements[e].iter().enumerate() {
+            for i in 0..2 {
+                grad_u[(i, 0)] += x[2 * nd + i] * g[a].x;
+                grad_u[(i, 1)] += x[2 * nd + i] * g[a].y;
+            }
+        }
+        let tri = pb.triangles[e];
+        let p: f64 = (0..3).map(|b| l[b] * x[2 * nn + tri[b]]).sum();
+        let t: f64 = (0..3).map(|b| l[b] * ta[tri[b]]).sum();
+        let f = Matrix2::identity() + grad_u;
+        let j = 1.0 + jacobian_minus_one(&grad_u);
+        let position = [
+            (0..3).map(|b| l[b] * pb.space.points[tri[b]][0]).sum(),
+            (0..3).map(|b| l[b] * pb.space.points[tri[b]][1]).sum(),
+        ];
+        let inv = Inversion {
+            element: e,
+            position,
+            j,
+        };
+        if !(j > 0.0) {
+            return Err(inv);
+        }
+        let pm = self.model.material.pk1(&f).map_err(|_| inv)?;
+        let pk1 = pm + self.model.active.pk1(&f, t) - cofactor(&f) * p;
+        let cauchy = pk1 * f.transpose() / j;
+        let pk2 = cofactor(&f).transpose() * pk1 / j;
+        Ok(PointStress {
+            f,
+            j,
+            p,
+            ta: t,
+            cauchy,
+            pk2,
+        })
+    }
+
+    /// Quadrature-point averages of F, J, p, σ, S per element (cell data).
+    ///
+    /// # Errors
+    /// The first inverted point, if any.
+    pub fn element_means(&self, x: &[f64], ta: &[f64]) -> Result<Vec<PointStress>, Inversion> {
+        (0..self.problem.triangles.len())
+            .into_par_iter()
+            .map(|e| {
+                let rule = &self.problem.rule;
+                let mut acc = PointStress {
+                    f: Matrix2::zeros(),
+                    j: 0.0,
+                    p: 0.0,
+                    ta: 0.0,
+                    cauchy: Matrix2::zeros(),
+                    pk2: Matrix2::zeros(),
+                };
+                for (l, &w) in rule.points.iter().zip(&rule.weights) {
+                    let s = self.point_stress(x, ta, e, *l)?;
+                    acc.f += s.f * w;
+                    acc.j += s.j * w;
+                    acc.p += s.p * w;
+                    acc.ta += s.ta * w;
+                    acc.cauchy += s.cauchy * w;
+                    acc.pk2 += s.pk2 * w;
+                }
+                Ok(acc)
+            })
+            .collect()
+    }
+
+    /// Area-weighted average of per-element values at the mesh vertices (lumped L² projection of
+    /// a piecewise-constant field onto P1).
+    pub fn project_to_vertices<T>(&self, per_element: &[T]) -> Vec<T>
+    where
+        T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T> + Default,
+    {
+        let nv = self.problem.space.n_vertices;
+        let mut acc = vec![T::default(); nv];
+        let mut weight = vec![0.0; nv];
+        for (e, tri) in self.problem.triangles.iter().enumerate() {
+            let a = self.problem.geometry[e].area;
+            for &v in tri {
+                acc[v] = acc[v] + per_element[e] * a;
+                weight[v] += a;
+            }
+        }
+        for (v, w) in acc.iter_mut().zip(&weight) {
+            *v = *v * (1.0 / w);
+        }
+        acc
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Target {
+    Rhs,
+    Residual,
+}
+
+fn fmt_history(h: &[f64]) -> String {
+    h.iter()
+        .map(|v| format!("{v:.2e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn with_cuts(e: MechanicsError, n: usize) -> MechanicsError {
+    match e {
+        MechanicsError::NoConvergence {
+            time,
+            iterations,
+            residual,
+            history,
+            ..
+        } => MechanicsError::NoConvergence {
+            time,
+            iterations,
+            residual,
+            history,
+            cuts: n,
+        },
+        MechanicsError::Inverted { at, time, .. } => MechanicsError::Inverted { at, time, cuts: n },
+        other => other,
+    }
+}
