@@ -3,7 +3,8 @@
 use clap::{Parser, Subcommand};
 use mefsim::app::{bench, mechanics_run, run, AppError};
 use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
-use mefsim::solvers::MassKind;
+use mefsim::solvers::mechanics::EliminationOrder;
+use mefsim::solvers::{MassKind, SaddleMethod};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -63,8 +64,22 @@ enum Command {
         #[arg(long)]
         default: bool,
     },
-    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain.
+    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain, or with
+    /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1).
     Bench {
+        /// Benchmark the mechanics instead: one Newton solve on a structured side × side grid.
+        #[arg(long)]
+        mechanics: bool,
+        /// Mechanics: cells per side of the structured grid (249 → 62,500 vertices, 560,502 dofs).
+        #[arg(long, default_value_t = 249)]
+        side: usize,
+        /// Mechanics: saddle-point solver, ldlt or lu (comma-separated to compare).
+        #[arg(long, value_delimiter = ',', default_value = "ldlt")]
+        linear: Vec<String>,
+        /// Mechanics: LDLᵀ elimination order, nd (geometric nested dissection) or amd
+        /// (comma-separated to compare).
+        #[arg(long, value_delimiter = ',', default_value = "nd")]
+        ordering: Vec<String>,
         /// Approximate node counts of the meshes.
         #[arg(long, value_delimiter = ',', default_value = "62500,250000")]
         nodes: Vec<usize>,
@@ -209,11 +224,81 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Bench {
+            mechanics: true,
+            side,
+            linear,
+            ordering,
+            json,
+            ..
+        } => {
+            let mut rows = Vec::new();
+            let mut orders = Vec::new();
+            for o in &ordering {
+                orders.push(match o.as_str() {
+                    "nd" => EliminationOrder::NestedDissection,
+                    "amd" => EliminationOrder::Amd,
+                    other => {
+                        return fail(&AppError::Input(format!(
+                            "--ordering {other}: expected nd or amd"
+                        )))
+                    }
+                });
+            }
+            for (k, (l, order)) in linear
+                .iter()
+                .flat_map(|l| orders.iter().map(move |o| (l, *o)))
+                .enumerate()
+            {
+                // LU uses faer's column ordering whatever --ordering says: run it once.
+                if l == "lu" && k % orders.len() != 0 {
+                    continue;
+                }
+                let method = match l.as_str() {
+                    "ldlt" => SaddleMethod::Ldlt,
+                    "lu" => SaddleMethod::Lu,
+                    other => {
+                        return fail(&AppError::Input(format!(
+                            "--linear {other}: expected ldlt or lu"
+                        )))
+                    }
+                };
+                match bench::run_mechanics_bench(side, method, order) {
+                    Ok(r) => {
+                        println!(
+                            "mechanics bench ({} threads): {} vertices, {} dofs, {} ({}): {} Newton its; setup {:.2} s, symbolic {:.2} s, assembly {:.2} s, factorisation {:.2} s (first {:.2} s, refactorisation {:.2} s each), solves {:.2} s; Newton {:.2} s, total {:.2} s; factor nnz {:.3e}; sigma11 error {:.2e}",
+                            r.threads, r.vertices, r.dofs, r.linear, r.ordering, r.newton_iterations, r.setup_s,
+                            r.symbolic_s, r.assembly_s, r.factorization_s, r.first_factorization_s,
+                            r.refactorization_s, r.solve_s, r.newton_s, r.total_s, r.factor_nnz as f64,
+                            r.sigma11_error
+                        );
+                        rows.push(r);
+                    }
+                    Err(e) => return fail(&AppError::Numerical(format!("mechanics bench: {e}"))),
+                }
+            }
+            if let Some(path) = json {
+                let text = if rows.len() == 1 {
+                    serde_json::to_string_pretty(&rows[0])
+                } else {
+                    serde_json::to_string_pretty(&rows)
+                }
+                .unwrap_or_default();
+                if let Err(e) = std::fs::write(&path, text) {
+                    return fail(&AppError::Output(format!(
+                        "cannot write {}: {e}",
+                        path.display()
+                    )));
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Bench {
             nodes,
             steps,
             dt,
             mass,
             json,
+            ..
         } => {
             let mass = match mass.as_str() {
                 "lumped" => MassKind::Lumped,

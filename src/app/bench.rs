@@ -152,3 +152,147 @@ pub fn run_bench(
 fn stepper_factor_nnz(s: &MonodomainStepper, fallback: f64) -> f64 {
     s.factor_nnz().map_or(fallback, |x| x as f64)
 }
+
+/// One mechanics benchmark: a full Newton solve of the 20% uniaxial stretch.
+#[derive(Debug, Clone, Serialize)]
+pub struct MechanicsBenchRow {
+    /// Mesh vertices (structured (side+1)² grid on 250²).
+    pub vertices: usize,
+    /// Total dofs (2 × P2 nodes + vertices).
+    pub dofs: usize,
+    /// `ldlt` or `lu`.
+    pub linear: String,
+    /// Elimination order: `nested-dissection` or `amd` (LDLᵀ), `colamd` (LU, faer's own).
+    pub ordering: String,
+    /// rayon threads.
+    pub threads: usize,
+    /// Newton iterations.
+    pub newton_iterations: usize,
+    /// Mesh, P2 numbering, sparsity pattern (s).
+    pub setup_s: f64,
+    /// Symbolic analysis of the saddle-point pattern (s).
+    pub symbolic_s: f64,
+    /// Residual + Jacobian assembly, all iterations (s).
+    pub assembly_s: f64,
+    /// Numeric factorisations, all iterations (s).
+    pub factorization_s: f64,
+    /// First numeric factorisation (s).
+    pub first_factorization_s: f64,
+    /// Mean of the later (reused-symbolic) refactorisations (s).
+    pub refactorization_s: f64,
+    /// Triangular solves with refinement, all iterations (s).
+    pub solve_s: f64,
+    /// Whole Newton solve (s), excluding setup and symbolic analysis.
+    pub newton_s: f64,
+    /// setup + symbolic + Newton (s).
+    pub total_s: f64,
+    /// Stored entries of the factor.
+    pub factor_nnz: usize,
+    /// Jacobian entries.
+    pub jacobian_nnz: usize,
+    /// σ₁₁ at (150, 125) against the exact 2(c₁ + c₂)(λ² − λ⁻²).
+    pub sigma11_error: f64,
+    /// Scaled residual history.
+    pub residual_history: Vec<f64>,
+}
+
+/// Times one Newton solve of the 20% uniaxial stretch (left u_x = 0, right u_x = 50, (0, 0)
+/// pinned, top/bottom free) of incompressible Mooney–Rivlin on the structured `side`×`side`
+/// grid of the 250 × 250 slab, Taylor–Hood P2/P1, one load step.
+///
+/// # Errors
+/// A message if the problem cannot be built or the solve fails.
+pub fn run_mechanics_bench(
+    side: usize,
+    method: crate::solvers::SaddleMethod,
+    order: crate::solvers::mechanics::EliminationOrder,
+) -> Result<MechanicsBenchRow, String> {
+    use crate::mesh::{side as tag, structured_rectangle};
+    use crate::solvers::mechanics::{
+        newton_linear_params, Component, DisplacementLaw, EdgeCondition, MechanicsBcs,
+        MechanicsModel, MechanicsSolver, TaylorHood,
+    };
+    use crate::solvers::newton::NewtonParams;
+    let total = Instant::now();
+    let mesh = structured_rectangle(250.0, 250.0, side, side).map_err(|e| e.to_string())?;
+    let model = MechanicsModel::default();
+    let bcs = MechanicsBcs {
+        edges: vec![
+            (
+                tag::LEFT,
+                EdgeCondition::Displacement {
+                    component: Component::X,
+                    law: DisplacementLaw::ZERO,
+                },
+            ),
+            (
+                tag::RIGHT,
+                EdgeCondition::Displacement {
+                    component: Component::X,
+                    law: DisplacementLaw::Ramp { value: 50.0 },
+                },
+            ),
+        ],
+        pinned: vec![([0.0, 0.0], Component::Both)],
+    };
+    let problem = TaylorHood::new(&mesh, &bcs, &model).map_err(|e| e.to_string())?;
+    let setup_s = total.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut solver = MechanicsSolver::with_elimination_order(
+        problem,
+        model,
+        NewtonParams::default(),
+        newton_linear_params(method),
+        order,
+    )
+    .map_err(|e| e.to_string())?;
+    let symbolic_s = t.elapsed().as_secs_f64();
+    let mut x = solver.problem.initial_state(&model);
+    let ta = vec![0.0; mesh.n_nodes()];
+    let t = Instant::now();
+    let info = solver
+        .solve(&mut x, &ta, 0.0, 1.0)
+        .map_err(|e| e.to_string())?;
+    let newton_s = t.elapsed().as_secs_f64();
+    let locator = crate::mesh::PointLocator::new(&mesh);
+    let at = locator
+        .locate(&mesh, [150.0, 125.0])
+        .ok_or("probe outside the mesh")?;
+    let ps = solver
+        .point_stress(&x, &ta, at.triangle, at.barycentric)
+        .map_err(|e| format!("{e:?}"))?;
+    let each = &info.factor_seconds_each;
+    let refactor = if each.len() > 1 {
+        each[1..].iter().sum::<f64>() / (each.len() - 1) as f64
+    } else {
+        f64::NAN
+    };
+    Ok(MechanicsBenchRow {
+        vertices: mesh.n_nodes(),
+        dofs: solver.problem.n_dofs(),
+        linear: format!("{method:?}").to_lowercase(),
+        ordering: match (method, order) {
+            (crate::solvers::SaddleMethod::Lu, _) => "colamd",
+            (_, crate::solvers::mechanics::EliminationOrder::NestedDissection) => {
+                "nested-dissection"
+            }
+            (_, crate::solvers::mechanics::EliminationOrder::Amd) => "amd",
+        }
+        .into(),
+        threads: rayon::current_num_threads(),
+        newton_iterations: info.iterations,
+        setup_s,
+        symbolic_s,
+        assembly_s: info.assembly_seconds,
+        factorization_s: info.factor_seconds,
+        first_factorization_s: each.first().copied().unwrap_or(f64::NAN),
+        refactorization_s: refactor,
+        solve_s: info.solve_seconds,
+        newton_s,
+        total_s: total.elapsed().as_secs_f64(),
+        factor_nnz: solver.nnz_factor(),
+        jacobian_nnz: solver.problem.pattern.nnz(),
+        sigma11_error: ps.cauchy[(0, 0)] - model.material.uniaxial_cauchy_stress(1.2),
+        residual_history: info.residual_history,
+    })
+}

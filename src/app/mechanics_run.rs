@@ -483,9 +483,9 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
         let last = k + 1 == schedule.len();
         let n_time = k + 1 - load_steps.min(k + 1);
         let in_ramp = k < load_steps;
-        let want_vtu = last || in_ramp || vtu_k.is_some_and(|v| n_time % v == 0);
+        let want_vtu = last || in_ramp || vtu_k.is_some_and(|v| n_time.is_multiple_of(v));
         let want_png =
-            last || (time_dependent && !in_ramp && png_k.is_some_and(|v| n_time % v == 0));
+            last || (time_dependent && !in_ramp && png_k.is_some_and(|v| n_time.is_multiple_of(v)));
         if want_vtu || want_png {
             let t_out = Instant::now();
             let r = match recover(&solver, &x, &ta) {

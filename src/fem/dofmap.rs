@@ -32,7 +32,7 @@ impl ElementSparsity {
     /// If `element_dofs.len()` is not a multiple of `m`, a dof is ≥ n, or the pattern exceeds
     /// u32 indexing (more than 4·10⁹ entries).
     pub fn new(n: usize, m: usize, element_dofs: Vec<u32>) -> Self {
-        assert!(m > 0 && element_dofs.len() % m == 0);
+        assert!(m > 0 && element_dofs.len().is_multiple_of(m));
         let n_el = element_dofs.len() / m;
         // Rows collect their column lists from the elements touching them.
         let mut counts = vec![0u32; n + 1];

@@ -318,6 +318,31 @@ impl TaylorHood {
         self.add_constraint(dof, law)
     }
 
+    /// Nested-dissection elimination order of the dofs ([`crate::fem::ordering`]) for the
+    /// saddle-point LDLᵀ. Within each leaf or separator block the displacement dofs come before
+    /// the pressure dofs, so that a pressure pivot is eliminated after the displacements it
+    /// couples to in its block (its diagonal is then −BK⁻¹Bᵀ ≠ 0 rather than the structural 0).
+    pub fn elimination_order(&self) -> Vec<u32> {
+        let flat: Vec<usize> = self.space.elements.iter().flatten().copied().collect();
+        let (order, blocks) =
+            crate::fem::ordering::nested_dissection(&self.space.points, &flat, 6, 8);
+        let nn = self.n_nodes();
+        let mut dofs = Vec::with_capacity(self.n_dofs());
+        for b in 0..blocks.len() - 1 {
+            let block = &order[blocks[b]..blocks[b + 1]];
+            for &k in block {
+                dofs.push((2 * k) as u32);
+                dofs.push((2 * k + 1) as u32);
+            }
+            for &k in block {
+                if k < self.space.n_vertices {
+                    dofs.push((2 * nn + k) as u32);
+                }
+            }
+        }
+        dofs
+    }
+
     /// Number of dofs (2 × P2 nodes + vertices).
     pub fn n_dofs(&self) -> usize {
         self.pattern.n
@@ -543,10 +568,12 @@ pub struct Inversion {
 #[derive(Debug, thiserror::Error)]
 pub enum MechanicsError {
     /// Newton did not reach the tolerance (after the line search and all step cuts).
-    #[error("mechanics Newton did not converge at t = {time}: {iterations} iterations, scaled residual {residual:.3e} after {cuts} step cuts; scaled residual history [{}]", fmt_history(.history))]
+    #[error("mechanics Newton did not converge at t = {time} (load factor {load}): {iterations} iterations, scaled residual {residual:.3e} after {cuts} step cuts; scaled residual history [{}]", fmt_history(.history))]
     NoConvergence {
-        /// Time (or load factor) of the failing increment.
+        /// Time of the failing increment.
         time: f64,
+        /// Load factor of the failing increment.
+        load: f64,
         /// Iterations of the last attempt.
         iterations: usize,
         /// Last scaled residual.
@@ -557,12 +584,14 @@ pub enum MechanicsError {
         cuts: usize,
     },
     /// Every step length of the line search inverts an element.
-    #[error("element {element} inverts (J = {j:.3e} at reference point ({x:.3}, {y:.3})) at t = {time}, even with the smallest line-search step and after {cuts} step cuts", element = at.element, j = at.j, x = at.position[0], y = at.position[1])]
+    #[error("element {element} inverts (J = {j:.3e} at reference point ({x:.3}, {y:.3})) at t = {time} (load factor {load}), even with the smallest line-search step and after {cuts} step cuts", element = at.element, j = at.j, x = at.position[0], y = at.position[1])]
     Inverted {
         /// Where.
         at: Inversion,
-        /// Time (or load factor).
+        /// Time.
         time: f64,
+        /// Load factor.
+        load: f64,
         /// Step cuts performed.
         cuts: usize,
     },
@@ -734,6 +763,15 @@ fn scaled_norm(problem: &TaylorHood, model: &MechanicsModel, r: &[f64]) -> f64 {
     (su / (mu * l).powi(2) + sp / problem.area.powi(2)).sqrt()
 }
 
+/// Fill-reducing elimination order of the saddle-point LDLᵀ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EliminationOrder {
+    /// Geometric nested dissection of the P2 nodes ([`TaylorHood::elimination_order`]).
+    NestedDissection,
+    /// faer's approximate minimum degree on the dof graph.
+    Amd,
+}
+
 /// Linear-solver settings for the Newton systems: `method`, refinement to 1e-10 relative
 /// residual (Newton needs far less; the remaining error is below the Newton tolerances used).
 pub fn newton_linear_params(method: super::saddle::SaddleMethod) -> SaddleParams {
@@ -774,7 +812,7 @@ impl std::fmt::Debug for MechanicsSolver {
 const CHUNK: usize = 4096;
 
 impl MechanicsSolver {
-    /// Symbolic analysis of the saddle-point pattern.
+    /// Symbolic analysis of the saddle-point pattern, eliminated in nested-dissection order.
     ///
     /// # Errors
     /// [`SaddleError`] if the symbolic analysis fails.
@@ -784,11 +822,42 @@ impl MechanicsSolver {
         params: NewtonParams,
         linear: SaddleParams,
     ) -> Result<Self, SaddleError> {
+        Self::with_elimination_order(
+            problem,
+            model,
+            params,
+            linear,
+            EliminationOrder::NestedDissection,
+        )
+    }
+
+    /// As [`Self::new`] with a chosen elimination order (for comparisons).
+    ///
+    /// # Errors
+    /// [`SaddleError`] if the symbolic analysis fails.
+    pub fn with_elimination_order(
+        problem: TaylorHood,
+        model: MechanicsModel,
+        params: NewtonParams,
+        linear: SaddleParams,
+        order: EliminationOrder,
+    ) -> Result<Self, SaddleError> {
         let n = problem.n_dofs();
         let off = problem.pressure_offset();
         let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
         let p = &problem.pattern;
-        let linear = SaddlePointSolver::new(n, &p.row_ptr, &p.col_idx, &signs, linear)?;
+        let order = match order {
+            EliminationOrder::NestedDissection => Some(problem.elimination_order()),
+            EliminationOrder::Amd => None,
+        };
+        let linear = SaddlePointSolver::with_ordering(
+            n,
+            &p.row_ptr,
+            &p.col_idx,
+            &signs,
+            order.as_deref(),
+            linear,
+        )?;
         let nnz = problem.pattern.nnz();
         let chunk = CHUNK.min(problem.triangles.len());
         Ok(Self {
@@ -953,6 +1022,7 @@ impl MechanicsSolver {
                 return Err(MechanicsError::Inverted {
                     at,
                     time: t,
+                    load: s,
                     cuts: 0,
                 });
             }
@@ -985,6 +1055,7 @@ impl MechanicsSolver {
                 .map_err(|source| MechanicsError::Linear { time: t, source })?;
             let t2 = Instant::now();
             info.factor_seconds += (t2 - t1).as_secs_f64();
+            info.factor_seconds_each.push((t2 - t1).as_secs_f64());
             self.linear
                 .solve_in_place(&mut self.rhs)
                 .map_err(|source| MechanicsError::Linear { time: t, source })?;
@@ -1025,6 +1096,7 @@ impl MechanicsSolver {
                 return Err(MechanicsError::Inverted {
                     at,
                     time: t,
+                    load: s,
                     cuts: 0,
                 });
             }
@@ -1033,6 +1105,7 @@ impl MechanicsSolver {
         }
         Err(MechanicsError::NoConvergence {
             time: t,
+            load: s,
             iterations: self.params.max_iter,
             residual: *info.residual_history.last().unwrap_or(&f64::NAN),
             history: info.residual_history,
@@ -1242,18 +1315,25 @@ fn with_cuts(e: MechanicsError, n: usize) -> MechanicsError {
     match e {
         MechanicsError::NoConvergence {
             time,
+            load,
             iterations,
             residual,
             history,
             ..
         } => MechanicsError::NoConvergence {
             time,
+            load,
             iterations,
             residual,
             history,
             cuts: n,
         },
-        MechanicsError::Inverted { at, time, .. } => MechanicsError::Inverted { at, time, cuts: n },
+        MechanicsError::Inverted { at, time, load, .. } => MechanicsError::Inverted {
+            at,
+            time,
+            load,
+            cuts: n,
+        },
         other => other,
     }
 }

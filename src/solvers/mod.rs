@@ -24,4 +24,7 @@ pub use monodomain::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, StepError,
     StepTimings, TimeScheme,
 };
-pub use saddle::{SaddleError, SaddleMethod, SaddleParams, SaddlePointSolver, SaddleSolveInfo};
+pub use saddle::{
+    PivotSigns, SaddleError, SaddleFactorInfo, SaddleMethod, SaddleParams, SaddlePointSolver,
+    SaddleSolveInfo,
+};

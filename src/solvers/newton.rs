@@ -48,6 +48,8 @@ pub struct NewtonInfo {
     pub assembly_seconds: f64,
     /// Seconds spent in numeric factorisations.
     pub factor_seconds: f64,
+    /// Seconds of each numeric factorisation, in order.
+    pub factor_seconds_each: Vec<f64>,
     /// Seconds spent in triangular solves (with iterative refinement).
     pub solve_seconds: f64,
 }

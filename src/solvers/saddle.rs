@@ -21,13 +21,21 @@
 //! * [`SaddleMethod::Ldlt`] (default): faer's supernodal LDLᵀ (AMD ordering) with *dynamic
 //!   regularisation*: a pivot with |d| ≤ ε is replaced by ±δ. The zero pressure pivots that AMD
 //!   eliminates before any of their displacement neighbours become −δ, so the factor is that of a
-//!   matrix within δ of Â, and refinement removes the difference (one step at δ = 1e-8). Each
-//!   regularised pivot is then recomputed from the factor: one that is ≈ 0 only by cancellation
-//!   (|d| ≤ τ Σ|L²d| of its updates), or an isolated zero row, means a singular matrix and is
-//!   reported as [`SaddleError::Singular`], also when the right-hand side would be consistent.
+//!   matrix within δ of Â, and refinement removes the difference (one step at δ = 1e-8). No sign
+//!   is imposed otherwise ([`PivotSigns::Natural`]), so an indefinite K is factorised as it is.
 //! * [`SaddleMethod::Lu`]: faer's supernodal LU with partial pivoting (COLAMD ordering), the
-//!   fallback: no sign assumptions, but several times the fill and time. Singularity shows as a
-//!   breakdown, or as an enormous response to a probe solve done after each factorisation.
+//!   fallback: no assumption on the structure, but about 10× the time and memory of LDLᵀ on
+//!   these systems (measured in `examples/saddle_solver_timing.rs`).
+//!
+//! Singular matrices are reported as [`SaddleError::Singular`] when the factorisation breaks down
+//! or yields non-finite values; when a regularised LDLᵀ pivot, recomputed from the factor, is
+//! zero only by cancellation (|d| ≤ τ Σ|L²d| of its updates) or belongs to an isolated zero row;
+//! and, with [`SaddleParams::singularity_probe`], when one solve with a fixed right-hand side
+//! returns an implausibly large vector. The probe is what catches the common case, a pressure
+//! defined only up to a constant (velocity prescribed on the whole boundary): the regularised
+//! factor of that matrix is nonsingular, and a consistent b would otherwise be solved silently
+//! with an arbitrary pressure level. Without the probe such a b is solved (one of the solutions),
+//! and an inconsistent one ends in [`SaddleError::NotConverged`].
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
@@ -56,9 +64,10 @@ pub enum SaddleMethod {
 /// Which sign the LDLᵀ regularisation gives a pivot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PivotSigns {
-    /// Pivots keep their computed sign; only |d| ≤ ε is replaced, by −δ for a pressure unknown
-    /// whose diagonal entry is zero and by ±δ with the pivot's own sign otherwise. An indefinite K
-    /// is factorised as it is, and [`SaddleFactorInfo::negative_pivots`] is the true inertia.
+    /// Pivots keep their computed sign; only |d| ≤ ε is replaced, by ±δ with the pivot's own
+    /// sign, and by −δ for an exactly zero pressure pivot (a zero diagonal not yet updated). An
+    /// indefinite K is factorised as it is, and [`SaddleFactorInfo::negative_pivots`] is the
+    /// inertia of A (up to the δ perturbation).
     Natural,
     /// Every pivot gets the sign of `signs` (faer's `dynamic_regularization_signs`): a
     /// displacement pivot ≤ ε becomes +δ, a pressure pivot ≥ −ε becomes −δ. Exactly right while
@@ -91,7 +100,7 @@ pub struct SaddleParams {
     /// displacement unknowns) and report [`SaddleError::Singular`] when ‖F⁻¹w‖∞ is implausibly
     /// large: ≥ 10⁻²/δ for LDLᵀ (a singular A is factorised as A + E with ‖E‖ ≤ δ, whose inverse
     /// then has norm ≳ 1/δ; the constant-pressure mode of an all-clamped body gives ≫ 1/δ), ≥
-    /// 10⁻⁴/ε_mach for LU (a rounding-level pivot). Costs one solve (≈ 7 % of an LDLᵀ
+    /// 10⁻⁴/ε_mach for LU (a rounding-level pivot). Costs one solve (6–10 % of an LDLᵀ
     /// factorisation); it is what detects a singular A whose regularised factor is nonsingular.
     pub singularity_probe: bool,
     /// Run the numeric factorisation and the triangular solves on rayon's global pool (refinement
@@ -132,9 +141,10 @@ pub struct SaddleFactorInfo {
     /// Pivots replaced by ±δ.
     pub regularized_pivots: usize,
     /// Negative pivots: by Sylvester's law of inertia the number of negative eigenvalues of the
-    /// factorised (regularised) matrix. With [`PivotSigns::Natural`] and a nonsingular A this is
-    /// n_p + (negative eigenvalues of K on the kernel of Bᵀ): more than the number of pressure
-    /// unknowns signals a loss of stability of the constrained problem.
+    /// factorised (regularised) matrix. With [`PivotSigns::Natural`], a nonsingular A and C = 0
+    /// this is n_p + (negative eigenvalues of K restricted to ker Bᵀ); for C SPD it is n_p +
+    /// (negative eigenvalues of K + B C⁻¹ Bᵀ). More than n_p signals a loss of stability of the
+    /// constrained problem (buckling, a limit point).
     pub negative_pivots: usize,
 }
 
@@ -219,8 +229,6 @@ pub struct SaddlePointSolver {
     r: Vec<f64>,
     y_best: Vec<f64>,
     factorized: bool,
-    /// TEMP
-    pub lu_probe: f64,
 }
 
 impl std::fmt::Debug for SaddlePointSolver {
@@ -251,8 +259,8 @@ fn check_pattern(n: usize, row_ptr: &[u32], col_idx: &[u32]) -> Result<Vec<u32>,
     let mut diag_pos = Vec::with_capacity(n);
     for i in 0..n {
         let (s, e) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
-        if e < s {
-            return Err(format!("row_ptr decreases at row {i}"));
+        if e < s || e > col_idx.len() {
+            return Err(format!("row_ptr decreases or overruns at row {i}"));
         }
         let cols = &col_idx[s..e];
         if cols.windows(2).any(|w| w[0] >= w[1]) {
@@ -364,13 +372,6 @@ fn inspect_pivots(
     for p in (0..n).filter(|&p| marked[p]) {
         let a = diag(p);
         let scale = a.abs() + update_abs[p];
-        if std::env::var("SADDLE_DEBUG").is_ok() && scale > 0.0 {
-            eprintln!(
-                "  reg pivot {p}: a {a:e} orig {:e} scale {scale:e} ratio {:e}",
-                a - update[p],
-                (a - update[p]).abs() / scale
-            );
-        }
         let singular = if scale == 0.0 {
             !coupled_below[p]
         } else {
@@ -398,6 +399,43 @@ impl SaddlePointSolver {
         signs: &[i8],
         params: SaddleParams,
     ) -> Result<Self, SaddleError> {
+        Self::with_ordering(n, row_ptr, col_idx, signs, None, params)
+    }
+
+    /// As [`Self::new`], with a fill-reducing elimination order for LDLᵀ (`ordering[k]` = the
+    /// unknown eliminated k-th, a permutation of 0..n) instead of faer's AMD, e.g. a nested
+    /// dissection computed from the mesh geometry. LU keeps its own column ordering.
+    ///
+    /// # Errors
+    /// As [`Self::new`]; [`SaddleError::InvalidPattern`] if `ordering` is not a permutation.
+    pub fn with_ordering(
+        n: usize,
+        row_ptr: &[u32],
+        col_idx: &[u32],
+        signs: &[i8],
+        ordering: Option<&[u32]>,
+        params: SaddleParams,
+    ) -> Result<Self, SaddleError> {
+        let inverse = match ordering {
+            None => None,
+            Some(fwd) => {
+                let mut inv = vec![u32::MAX; n];
+                if fwd.len() != n {
+                    return Err(SaddleError::InvalidPattern(
+                        "ordering must have length n".into(),
+                    ));
+                }
+                for (k, &d) in fwd.iter().enumerate() {
+                    if d as usize >= n || inv[d as usize] != u32::MAX {
+                        return Err(SaddleError::InvalidPattern(
+                            "ordering is not a permutation of 0..n".into(),
+                        ));
+                    }
+                    inv[d as usize] = k as u32;
+                }
+                Some(inv)
+            }
+        };
         let diag_pos = check_pattern(n, row_ptr, col_idx).map_err(SaddleError::InvalidPattern)?;
         if signs.len() != n || signs.iter().any(|&s| s != 1 && s != -1) {
             return Err(SaddleError::InvalidPattern(
@@ -408,10 +446,16 @@ impl SaddlePointSolver {
         let par = Self::par_of(&params);
         let (factor, factor_req, solve_req) = match params.method {
             SaddleMethod::Ldlt => {
+                let ordering_kind = match (ordering, &inverse) {
+                    (Some(fwd), Some(inv)) => {
+                        SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, inv, n))
+                    }
+                    _ => SymmetricOrdering::Amd,
+                };
                 let symbolic = factorize_symbolic_cholesky(
                     pattern,
                     Side::Lower,
-                    SymmetricOrdering::Amd,
+                    ordering_kind,
                     CholeskySymbolicParams {
                         // One code path (and a supernodal D to inspect) at every size.
                         supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
@@ -471,7 +515,6 @@ impl SaddlePointSolver {
             r: vec![0.0; n],
             y_best: vec![0.0; n],
             factorized: false,
-            lu_probe: 0.0,
         })
     }
 
@@ -589,15 +632,22 @@ impl SaddlePointSolver {
             return Err(SaddleError::NonFiniteValue { entry });
         }
         self.equilibrate(values);
-        match self.params.method {
-            SaddleMethod::Ldlt => self.factorize_ldlt()?,
-            SaddleMethod::Lu => self.factorize_lu()?,
+        let result = match self.params.method {
+            SaddleMethod::Ldlt => self.factorize_ldlt(),
+            SaddleMethod::Lu => self.factorize_lu(),
         }
-        if self.params.singularity_probe {
-            self.probe()?;
+        .and_then(|()| {
+            if self.params.singularity_probe {
+                self.probe()
+            } else {
+                Ok(())
+            }
+        });
+        match result {
+            Ok(()) => self.factorized = true,
+            Err(_) => self.factor_info = None,
         }
-        self.factorized = true;
-        Ok(())
+        result
     }
 
     /// The singularity probe of [`SaddleParams::singularity_probe`].
@@ -615,7 +665,6 @@ impl SaddlePointSolver {
             SaddleMethod::Ldlt => 1e-2 / self.params.regularization_delta,
             SaddleMethod::Lu => 1e-4 / f64::EPSILON,
         };
-        self.lu_probe = growth;
         if !(growth < limit) {
             return Err(SaddleError::Singular { pivot: None });
         }
@@ -636,8 +685,10 @@ impl SaddlePointSolver {
             self.params.regularization_delta,
             self.params.pivot_signs == PivotSigns::Natural,
         );
-        // Natural signs: a zero pressure diagonal is given the sign −0·ε (a subnormal −1e-308, far
-        // below rounding of any update) so that faer regularises it to −δ, not +δ; restored below.
+        // Natural signs: faer regularises an exactly zero pivot to +δ. A zero pressure diagonal is
+        // set to −f64::MIN_POSITIVE (−2.2e-308, below the rounding of any update) so that it
+        // becomes −δ instead, which keeps the regularised matrix quasi-definite while K is SPD;
+        // the exact value is restored below for the refinement.
         let mut biased = Vec::new();
         if natural {
             for (i, &k) in self.diag_pos.iter().enumerate() {
@@ -691,9 +742,7 @@ impl SaddlePointSolver {
             delta,
             self.params.singular_pivot_tol,
         )?;
-        if l_values.iter().any(|v| !v.is_finite()) {
-            return Err(SaddleError::Singular { pivot: None });
-        }
+        // Non-finite entries of L (overflow) surface as a non-finite probe or solve.
         self.factor_info = Some(info);
         Ok(())
     }
@@ -927,6 +976,8 @@ mod tests {
     /// A saddle-point matrix in full symmetric CSR.
     struct System {
         n_u: usize,
+        /// Node of each velocity unknown pair (2k, 2k + 1).
+        coords: Vec<[f64; 2]>,
         row_ptr: Vec<u32>,
         col_idx: Vec<u32>,
         values: Vec<f64>,
@@ -992,11 +1043,12 @@ mod tests {
                 || (o.clamp == Clamp::All && p[0] > lx - tol)
         };
         let mut vel_dof = vec![[usize::MAX; 2]; points.len()];
-        let mut n_u = 0;
+        let (mut n_u, mut coords) = (0, Vec::new());
         for (a, &p) in points.iter().enumerate() {
             if !clamped(p) {
                 vel_dof[a] = [n_u, n_u + 1];
                 n_u += 2;
+                coords.push(p);
             }
         }
         let n = n_u + np;
@@ -1067,6 +1119,7 @@ mod tests {
         let signs = (0..n).map(|i| if i < n_u { 1 } else { -1 }).collect();
         System {
             n_u,
+            coords,
             row_ptr,
             col_idx,
             values,
@@ -1104,93 +1157,315 @@ mod tests {
         Ok((info, rel_diff(&x, &x_true)))
     }
 
+    fn params(method: SaddleMethod) -> SaddleParams {
+        SaddleParams {
+            method,
+            ..Default::default()
+        }
+    }
+
+    const METHODS: [SaddleMethod; 2] = [SaddleMethod::Ldlt, SaddleMethod::Lu];
+
+    // (a) Exactly incompressible Stokes-like system (zero pressure block): both methods, serial
+    // and parallel, recover a manufactured solution. The solver guarantees the relative residual
+    // (≤ 1e-12 by default); the error is at most κ times that, and κ ≲ 1e3 here (h = 1/24, unit
+    // coefficients; the probe measures ‖Â⁻¹‖∞ ≈ 50), so 1e-10 is a safe bound (observed ≈ 1e-14).
+    // LDLᵀ regularises the zero pressure pivots that AMD eliminates first, so it takes one
+    // refinement step.
     #[test]
-    #[ignore]
-    fn experiment() {
-        let cases: Vec<(&str, Opts)> = vec![
-            ("zero C", Opts::default()),
-            (
-                "-C",
-                Opts {
-                    c: 1e-2,
-                    ..Default::default()
-                },
-            ),
-            (
-                "-C big",
-                Opts {
-                    c: 1e2,
-                    ..Default::default()
-                },
-            ),
-            (
-                "indef K",
-                Opts {
-                    shift: 60.0,
-                    ..Default::default()
-                },
-            ),
-            (
-                "indef K2",
-                Opts {
-                    shift: 200.0,
-                    ..Default::default()
-                },
-            ),
-            (
-                "units",
-                Opts {
-                    mu: 1e4,
-                    length: 1e-2,
-                    ..Default::default()
-                },
-            ),
-            (
-                "singular",
-                Opts {
-                    clamp: Clamp::All,
-                    ..Default::default()
-                },
-            ),
-            (
-                "sing -C",
-                Opts {
-                    clamp: Clamp::All,
-                    c: 1e-30,
-                    ..Default::default()
-                },
-            ),
-            (
-                "sing ind",
-                Opts {
-                    clamp: Clamp::All,
-                    shift: 60.0,
-                    ..Default::default()
-                },
-            ),
-        ];
-        for (name, o) in cases {
-            let sys = stokes(24, o);
-            for (label, method, signs) in [
-                ("ldlt enforce", SaddleMethod::Ldlt, PivotSigns::Enforce),
-                ("ldlt natural", SaddleMethod::Ldlt, PivotSigns::Natural),
-                ("lu", SaddleMethod::Lu, PivotSigns::Natural),
-            ] {
+    fn zero_pressure_block_is_solved_by_both_methods() {
+        let sys = stokes(24, Opts::default());
+        for method in METHODS {
+            for parallel in [false, true] {
                 let mut s = sys.solver(SaddleParams {
-                    method,
-                    pivot_signs: signs,
-                    ..Default::default()
+                    parallel,
+                    ..params(method)
                 });
-                let f = s.factorize(&sys.values);
-                let r = f.clone().and_then(|_| recover(&mut s, &sys, 7));
-                println!(
-                    "{name:>9} n={} {label:>14}: {:?} {:?} probe {:e}",
-                    sys.n(),
-                    r,
-                    s.factor_info(),
-                    s.lu_probe
+                assert_eq!(s.method(), method);
+                s.factorize(&sys.values).unwrap();
+                let (info, err) = recover(&mut s, &sys, 1).unwrap();
+                assert!(info.relative_residual <= 1e-12, "{method:?}: {info:?}");
+                assert!(err < 1e-10, "{method:?}: error {err:e}");
+                if method == SaddleMethod::Ldlt {
+                    let f = s.factor_info().unwrap();
+                    assert!(f.regularized_pivots > 0, "{f:?}");
+                    // Inertia of a stable saddle matrix with K SPD: exactly n_p negative pivots.
+                    assert_eq!(f.negative_pivots, sys.n() - sys.n_u);
+                    assert!(info.refinement_iterations >= 1);
+                    assert!(s.nnz_factor() > sys.col_idx.len() / 2);
+                }
+            }
+        }
+    }
+
+    // (b) Nearly incompressible variant, pressure block −C with C = M_p/κ SPD: the matrix is
+    // quasi-definite, no pivot needs regularisation and the first solve is already at rounding
+    // level. Same error bound as (a), with the same κ estimate.
+    #[test]
+    fn negative_definite_pressure_block_needs_no_regularisation() {
+        let sys = stokes(
+            24,
+            Opts {
+                c: 1e-2,
+                ..Default::default()
+            },
+        );
+        for method in METHODS {
+            let mut s = sys.solver(params(method));
+            s.factorize(&sys.values).unwrap();
+            let (info, err) = recover(&mut s, &sys, 2).unwrap();
+            assert!(
+                info.relative_residual <= 1e-12 && err < 1e-10,
+                "{method:?}: {info:?} {err:e}"
+            );
+            if method == SaddleMethod::Ldlt {
+                assert_eq!(s.factor_info().unwrap().regularized_pivots, 0);
+                assert_eq!(info.refinement_iterations, 0);
+            }
+        }
+    }
+
+    // (c) K = ∫ 2με:ε − σ ∫ u·v with σ = 60 above its lowest eigenvalues (shown by a smooth field
+    // of negative energy), the saddle matrix still nonsingular. Natural-sign LDLᵀ and LU recover
+    // the solution (bound as in (a); the probe's ‖Â⁻¹‖∞ grows only to ≈ 140); the LDLᵀ
+    // inertia counts the extra negative directions of K on ker Bᵀ. Forcing displacement pivots
+    // positive (`PivotSigns::Enforce`) replaces genuinely negative pivots, and that failure must
+    // be reported, not returned as a solution.
+    #[test]
+    fn indefinite_displacement_block_is_handled() {
+        let sys = stokes(
+            24,
+            Opts {
+                shift: 60.0,
+                ..Default::default()
+            },
+        );
+        // v = (sin(πx/4) sin(πy), 0): vᵀ K v < 0.
+        let v: Vec<f64> = (0..sys.n_u)
+            .map(|i| {
+                let p = sys.coords[i / 2];
+                if i % 2 == 0 {
+                    (std::f64::consts::PI * p[0] / 4.0).sin() * (std::f64::consts::PI * p[1]).sin()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let energy: f64 = (0..sys.n_u)
+            .map(|i| {
+                (sys.row_ptr[i] as usize..sys.row_ptr[i + 1] as usize)
+                    .filter(|&k| (sys.col_idx[k] as usize) < sys.n_u)
+                    .map(|k| v[i] * sys.values[k] * v[sys.col_idx[k] as usize])
+                    .sum::<f64>()
+            })
+            .sum();
+        assert!(energy < 0.0, "K should be indefinite: vᵀKv = {energy}");
+        for method in METHODS {
+            let mut s = sys.solver(params(method));
+            s.factorize(&sys.values).unwrap();
+            let (info, err) = recover(&mut s, &sys, 3).unwrap();
+            assert!(
+                info.relative_residual <= 1e-12 && err < 1e-10,
+                "{method:?}: {info:?} {err:e}"
+            );
+        }
+        let mut s = sys.solver(params(SaddleMethod::Ldlt));
+        s.factorize(&sys.values).unwrap();
+        assert!(s.factor_info().unwrap().negative_pivots > sys.n() - sys.n_u);
+        let mut s = sys.solver(SaddleParams {
+            pivot_signs: PivotSigns::Enforce,
+            ..params(SaddleMethod::Ldlt)
+        });
+        let r = s
+            .factorize(&sys.values)
+            .and_then(|_| recover(&mut s, &sys, 3));
+        assert!(
+            matches!(
+                r,
+                Err(SaddleError::Singular { .. } | SaddleError::NotConverged { .. })
+            ),
+            "{r:?}"
+        );
+    }
+
+    // (d) One symbolic analysis, several numeric factorisations on the same pattern: a second
+    // matrix in physical units (μ = 10 kPa in Pa, lengths in m, L = 1 cm, plus a mass shift)
+    // differs from the first by orders of magnitude in every block, which the equilibration
+    // absorbs. The manufactured solution has physical magnitudes too (u ~ 1e-3 L, p ~ 1e-2 μ),
+    // for which κ of the equilibrated system is as in (a); the residual is again asserted at
+    // 1e-12 and the error at 1e-10. Finally the first matrix again, to check no state leaks.
+    #[test]
+    fn refactorisation_reuses_the_symbolic_analysis() {
+        let unit = stokes(24, Opts::default());
+        let physical = stokes(
+            24,
+            Opts {
+                length: 1e-2,
+                mu: 1e4,
+                shift: 1e4 * 30.0 / 1e-4,
+                ..Default::default()
+            },
+        );
+        assert_eq!(unit.col_idx, physical.col_idx);
+        for method in METHODS {
+            let mut s = unit.solver(params(method));
+            for (sys, u_scale, p_scale) in
+                [(&unit, 1.0, 1.0), (&physical, 1e-5, 1e2), (&unit, 1.0, 1.0)]
+            {
+                s.factorize(&sys.values).unwrap();
+                let mut x_true = manufactured(sys.n(), 4);
+                for (i, x) in x_true.iter_mut().enumerate() {
+                    *x *= if i < sys.n_u { u_scale } else { p_scale };
+                }
+                let mut x = sys.mul(&x_true);
+                let info = s.solve_in_place(&mut x).unwrap();
+                let err = rel_diff(&x, &x_true);
+                assert!(
+                    info.relative_residual <= 1e-12 && err < 1e-10,
+                    "{method:?}: {info:?} {err:e}"
                 );
             }
         }
+    }
+
+    // (e) Singular matrices give typed errors. All-clamped velocity leaves the pressure defined up
+    // to a constant: with the default probe, both methods refuse the factorisation (the
+    // regularised LDLᵀ factor is itself nonsingular, so only the probe sees it). Without the
+    // probe, a right-hand side outside the range cannot be matched and refinement reports
+    // NotConverged. A pivot that vanishes by cancellation (C ≈ 0 but nonzero) is caught by the
+    // LDLᵀ pivot inspection without the probe, and so is a zero row (a pressure unknown decoupled
+    // from everything), which LU reports through its breakdown.
+    #[test]
+    fn singular_matrices_give_typed_errors() {
+        let sys = stokes(
+            24,
+            Opts {
+                clamp: Clamp::All,
+                ..Default::default()
+            },
+        );
+        for method in METHODS {
+            let mut s = sys.solver(params(method));
+            assert_eq!(
+                s.factorize(&sys.values),
+                Err(SaddleError::Singular { pivot: None }),
+                "{method:?}"
+            );
+            assert_eq!(
+                s.solve_in_place(&mut vec![1.0; sys.n()]),
+                Err(SaddleError::NotFactorized)
+            );
+        }
+        let no_probe = SaddleParams {
+            singularity_probe: false,
+            ..params(SaddleMethod::Ldlt)
+        };
+        let mut s = sys.solver(no_probe);
+        s.factorize(&sys.values).unwrap();
+        // b with a nonzero mean pressure residual is outside the range (Σ_p (Bᵀu)_p = 0).
+        let mut b = sys.mul(&manufactured(sys.n(), 5));
+        for v in &mut b[sys.n_u..] {
+            *v += 1e-3;
+        }
+        assert!(
+            matches!(
+                s.solve_in_place(&mut b),
+                Err(SaddleError::NotConverged { .. })
+            ),
+            "inconsistent right-hand side"
+        );
+        let tiny_c = stokes(
+            24,
+            Opts {
+                clamp: Clamp::All,
+                c: 1e-30,
+                ..Default::default()
+            },
+        );
+        let mut s = tiny_c.solver(no_probe);
+        assert!(matches!(
+            s.factorize(&tiny_c.values),
+            Err(SaddleError::Singular { pivot: Some(_) })
+        ));
+        // Zero row and column of the last pressure unknown (pattern unchanged).
+        let ok = stokes(24, Opts::default());
+        let last = ok.n() - 1;
+        let mut values = ok.values.clone();
+        for i in 0..ok.n() {
+            for k in ok.row_ptr[i] as usize..ok.row_ptr[i + 1] as usize {
+                if i == last || ok.col_idx[k] as usize == last {
+                    values[k] = 0.0;
+                }
+            }
+        }
+        for method in METHODS {
+            for probe in [true, false] {
+                let mut s = ok.solver(SaddleParams {
+                    singularity_probe: probe,
+                    ..params(method)
+                });
+                let r = s
+                    .factorize(&values)
+                    .and_then(|_| recover(&mut s, &ok, 6).map(|_| ()));
+                assert!(
+                    matches!(r, Err(SaddleError::Singular { .. })),
+                    "{method:?} {probe}: {r:?}"
+                );
+            }
+        }
+    }
+
+    // Malformed input gives typed errors (pattern, signs, non-finite values or right-hand side);
+    // b = 0 returns x = 0 without a solve.
+    #[test]
+    fn invalid_input_is_rejected() {
+        let sys = stokes(4, Opts::default());
+        let n = sys.n();
+        let new = |rp: &[u32], ci: &[u32], signs: &[i8]| {
+            SaddlePointSolver::new(n, rp, ci, signs, SaddleParams::default()).map(|_| ())
+        };
+        assert!(new(&sys.row_ptr, &sys.col_idx, &sys.signs).is_ok());
+        assert!(matches!(
+            new(&sys.row_ptr[..n], &sys.col_idx, &sys.signs),
+            Err(SaddleError::InvalidPattern(_))
+        ));
+        let mut signs = sys.signs.clone();
+        signs[0] = 0;
+        assert!(matches!(
+            new(&sys.row_ptr, &sys.col_idx, &signs),
+            Err(SaddleError::InvalidPattern(_))
+        ));
+        // Unsorted columns, then an unsymmetric pattern (row 0 drops its last neighbour).
+        let mut ci = sys.col_idx.clone();
+        ci.swap(0, 1);
+        assert!(matches!(
+            new(&sys.row_ptr, &ci, &sys.signs),
+            Err(SaddleError::InvalidPattern(_))
+        ));
+        let (mut rp, mut ci) = (sys.row_ptr.clone(), sys.col_idx.clone());
+        ci.remove(rp[1] as usize - 1);
+        for p in &mut rp[1..] {
+            *p -= 1;
+        }
+        assert!(matches!(
+            new(&rp, &ci, &sys.signs),
+            Err(SaddleError::InvalidPattern(_))
+        ));
+        let mut s = sys.solver(SaddleParams::default());
+        let mut values = sys.values.clone();
+        values[3] = f64::NAN;
+        assert_eq!(
+            s.factorize(&values),
+            Err(SaddleError::NonFiniteValue { entry: 3 })
+        );
+        s.factorize(&sys.values).unwrap();
+        let mut b = vec![0.0; n];
+        let info = s.solve_in_place(&mut b).unwrap();
+        assert_eq!(
+            (info.relative_residual, b.iter().all(|&v| v == 0.0)),
+            (0.0, true)
+        );
+        b[1] = f64::INFINITY;
+        assert_eq!(s.solve_in_place(&mut b), Err(SaddleError::NonFiniteRhs));
     }
 }

@@ -1,0 +1,84 @@
+//! Divan benchmarks of the Taylor–Hood mechanics kernels on a structured grid of the 250 × 250
+//! slab in the 20%-stretched state: Jacobian + residual assembly, residual-only assembly (the
+//! line search), and a whole Newton solve from rest (assembly, reused-symbolic factorisations,
+//! solves). `cargo bench --bench mechanics`; `mefsim bench --mechanics` times the full-size
+//! (62,500-vertex, 560k-dof) Newton solve with the split.
+
+use mefsim::mesh::{side, structured_rectangle};
+use mefsim::solvers::mechanics::{
+    newton_linear_params, Component, DisplacementLaw, EdgeCondition, MechanicsBcs, MechanicsModel,
+    MechanicsSolver, TaylorHood,
+};
+use mefsim::solvers::newton::NewtonParams;
+use mefsim::solvers::SaddleMethod;
+
+fn main() {
+    divan::main();
+}
+
+/// Cells per side: 60 → 3,721 vertices (33k dofs), 120 → 14,641 vertices (131k dofs).
+const SIDES: [usize; 2] = [60, 120];
+
+fn solver(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
+    let mesh = structured_rectangle(250.0, 250.0, side_cells, side_cells).expect("mesh");
+    let model = MechanicsModel::default();
+    let bcs = MechanicsBcs {
+        edges: vec![
+            (
+                side::LEFT,
+                EdgeCondition::Displacement {
+                    component: Component::X,
+                    law: DisplacementLaw::ZERO,
+                },
+            ),
+            (
+                side::RIGHT,
+                EdgeCondition::Displacement {
+                    component: Component::X,
+                    law: DisplacementLaw::Ramp { value: 50.0 },
+                },
+            ),
+        ],
+        pinned: vec![([0.0, 0.0], Component::Both)],
+    };
+    let problem = TaylorHood::new(&mesh, &bcs, &model).expect("BCs");
+    let s = MechanicsSolver::new(
+        problem,
+        model,
+        NewtonParams::default(),
+        newton_linear_params(SaddleMethod::Ldlt),
+    )
+    .expect("symbolic");
+    let x = s.problem.initial_state(&model);
+    let ta = vec![0.0; mesh.n_nodes()];
+    (s, x, ta)
+}
+
+fn stretched(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
+    let (mut s, mut x, ta) = solver(side_cells);
+    s.solve(&mut x, &ta, 0.0, 1.0).expect("converges");
+    (s, x, ta)
+}
+
+#[divan::bench(args = SIDES, sample_count = 10)]
+fn jacobian_assembly(bencher: divan::Bencher, n: usize) {
+    let (mut s, x, ta) = stretched(n);
+    bencher.bench_local(|| s.jacobian(&x, &ta).expect("no inversion").len());
+}
+
+#[divan::bench(args = SIDES, sample_count = 10)]
+fn residual_assembly(bencher: divan::Bencher, n: usize) {
+    let (mut s, x, ta) = stretched(n);
+    bencher.bench_local(|| s.residual(&x, &ta).expect("no inversion").len());
+}
+
+#[divan::bench(args = SIDES, sample_count = 5)]
+fn newton_solve_20_percent(bencher: divan::Bencher, n: usize) {
+    let (mut s, x0, ta) = solver(n);
+    bencher.bench_local(|| {
+        let mut x = x0.clone();
+        s.solve(&mut x, &ta, 0.0, 1.0)
+            .expect("converges")
+            .iterations
+    });
+}

@@ -1,0 +1,244 @@
+//! End-to-end tests of `mefsim run` / `mefsim check` for mechanics scenarios (issue 3).
+//!
+//! Goal: the bundled `uniaxial-stretch.toml` runs and writes VTU/PVD with the displacement and
+//! stress fields, the σ₁₁ PNG and `summary.json` with `probes.<name>.cauchy_stress` and
+//! `deformed`; bad mechanics input is refused with the key (and line) and exit code 2; a load
+//! that cannot be reached stops with a distinct exit code, names the element or the residual
+//! history, and leaves the outputs of the converged increments valid. Runs use a coarse mesh
+//! (`--set mesh.h=12.5`: the solution is homogeneous, so any mesh reproduces it exactly).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mefsim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mefsim"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the mefsim binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scenario() -> String {
+    format!(
+        "{}/scenarios/uniaxial-stretch.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("temp file");
+    p
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The quick-start mechanics scenario on a coarse mesh: every output, and the homogeneous
+/// stretch σ₁₁ = 2(c₁+c₂)(1.2² − 1.2⁻²) = 11.92889 at every probe (to 1e-8: Newton tolerance),
+/// deformed X0 = (150·1.2, 125) since the pin sits on the centre line.
+#[test]
+fn uniaxial_stretch_writes_outputs_and_probe_stresses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("us");
+    let sc = scenario();
+    let o = mefsim(&[
+        "run",
+        &sc,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "mesh.h=12.5",
+        "--set",
+        "mechanics.load_steps=2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "state.pvd",
+        "vtu/state_000000.vtu",
+        "vtu/state_000002.vtu",
+        "png/sigma11_load1.000.png",
+        "summary.json",
+    ] {
+        assert!(out.join(f).exists(), "missing {f}");
+    }
+    let vtu = std::fs::read_to_string(out.join("vtu/state_000002.vtu")).unwrap_or_else(|_| {
+        String::from_utf8_lossy(&std::fs::read(out.join("vtu/state_000002.vtu")).unwrap())
+            .into_owned()
+    });
+    for name in [
+        "displacement",
+        "cauchy_stress",
+        "pk2_stress",
+        "pressure",
+        "J",
+    ] {
+        assert!(
+            vtu.contains(&format!("Name=\"{name}\"")),
+            "VTU lacks {name}"
+        );
+    }
+    let s = summary(&out);
+    assert_eq!(s["status"], "completed");
+    assert_eq!(s["increments"].as_array().unwrap().len(), 2);
+    let exact = 2.0 * (6.0 + 2.0) * (1.44 - 1.0 / 1.44);
+    for name in ["X0", "X1", "Y0", "Y1"] {
+        let c = &s["probes"][name]["cauchy_stress"];
+        let c: Vec<f64> = c
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert!((c[0] - exact).abs() < 1e-8 * exact, "{name}: {c:?}");
+        assert!(c[1].abs() < 1e-8 && c[2].abs() < 1e-8, "{name}: {c:?}");
+    }
+    let d = &s["probes"]["X0"]["deformed"];
+    assert!((d[0].as_f64().unwrap() - 180.0).abs() < 1e-8);
+    assert!((d[1].as_f64().unwrap() - 125.0).abs() < 1e-8);
+    let d = &s["probes"]["Y1"]["deformed"];
+    assert!((d[1].as_f64().unwrap() - (125.0 + 75.0 / 1.2)).abs() < 1e-8);
+}
+
+/// Bad mechanics input: exit code 2, the key or entry named, nothing solved.
+#[test]
+fn bad_mechanics_input_is_refused_with_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["mechanics.c1=-6".into()],
+            "mechanics.c1 = -6 must be > 0",
+        ),
+        (vec!["mechanics.c3=1".into()], "did you mean `c1`"),
+        (
+            vec!["mechanics.pin=[]".into()],
+            "rigid-body translation in y",
+        ),
+        (
+            vec!["mechanics.boundary.1.type=\"clamped\"".into()],
+            "`component` applies only to type = \"displacement\"",
+        ),
+        (
+            vec!["mechanics.boundary.1.law=\"sin2-pulse\"".into()],
+            "`value` applies only to law = \"ramp\"",
+        ),
+        (
+            vec!["mechanics.pin.0.position=[0.0, 124.0]".into()],
+            "is not a mesh vertex",
+        ),
+        (
+            vec!["mechanics.active_stress=\"fiber\"".into()],
+            "unknown value",
+        ),
+    ];
+    for (sets, expect) in cases {
+        let mut args = vec!["check".to_string(), sc.clone()];
+        for s in &sets {
+            args.push("--set".into());
+            args.push(s.clone());
+        }
+        args.push("--set".into());
+        args.push("mesh.h=25".into());
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = mefsim(&a);
+        assert_eq!(o.status.code(), Some(2), "{sets:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{sets:?}: {}", stderr(&o));
+    }
+    // Keys in the file are reported with their line.
+    let text = std::fs::read_to_string(&sc).unwrap().replace(
+        "side = \"right\"\ntype = \"displacement\"",
+        "side = \"right\"\ntype = \"roller\"",
+    );
+    let p = write(tmp.path(), "bad.toml", &text);
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let line = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim() == "[[mechanics.boundary]]")
+        .nth(1)
+        .unwrap()
+        .0
+        + 1;
+    assert!(
+        stderr(&o).contains(&format!(":{line}")),
+        "line {line} not named: {}",
+        stderr(&o)
+    );
+    // All sides clamped: the pressure is undetermined.
+    let mut all = std::fs::read_to_string(&sc).unwrap();
+    for side in ["top", "bottom"] {
+        all.push_str(&format!(
+            "\n[[mechanics.boundary]]\nside = \"{side}\"\ntype = \"clamped\"\n"
+        ));
+    }
+    let all = all
+        .replace(
+            "type = \"displacement\"\ncomponent = \"x\"\nvalue = 0.0",
+            "type = \"clamped\"",
+        )
+        .replace(
+            "component = \"x\"\nvalue = 50.0",
+            "component = \"both\"\nvalue = 0.0",
+        );
+    let p = write(tmp.path(), "all.toml", &all);
+    let o = mefsim(&["check", p.to_str().unwrap(), "--set", "mesh.h=25"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("pressure is then undetermined"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Pulling the right edge back past the left one (u_x = −300 on a 250-wide slab) cannot be
+/// reached: the run stops with exit 6 (inversion) or 5 (Newton), the message names the element
+/// or the residual history, summary.json says failed, and the PVD of the converged increments
+/// stays readable.
+#[test]
+fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("inv");
+    let sc = scenario();
+    let o = mefsim(&[
+        "run",
+        &sc,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "mesh.h=25",
+        "--set",
+        "mechanics.boundary.1.value=-300.0",
+        "--set",
+        "mechanics.load_steps=4",
+        "--set",
+        "mechanics.max_step_cuts=3",
+    ]);
+    let code = o.status.code();
+    let e = stderr(&o);
+    assert!(code == Some(6) || code == Some(5), "exit {code:?}: {e}");
+    assert!(
+        e.contains("element") || e.contains("residual history"),
+        "{e}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["status"], "failed");
+    let pvd = std::fs::read_to_string(out.join("state.pvd")).unwrap();
+    assert!(pvd.trim_end().ends_with("</VTKFile>"));
+    for line in pvd.lines().filter(|l| l.contains("file=")) {
+        let f = line
+            .split("file=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap();
+        assert!(out.join(f).exists(), "PVD names missing {f}");
+    }
+}
