@@ -7,20 +7,23 @@
 //!
 //! ## Module map (each layer uses only the ones above it)
 //! - [`mesh`]: reference-configuration triangle meshes, generators, Gmsh import, point location.
-//! - [`fem`]: quadrature, P1 elements, sparse assembly into a fixed pattern with a
-//!   per-quadrature-point diffusion tensor.
+//! - [`fem`]: quadrature, P1 and P2 elements, sparse assembly into a fixed pattern with a
+//!   per-quadrature-point diffusion tensor, mixed-element sparsity, nested-dissection orders.
 //! - [`physics`]: ionic kinetics (eq. 2.3), active tension (eq. 2.2), diffusion law (eq. 2.5),
-//!   stimuli.
-//! - [`solvers`]: sparse Cholesky / CG, the semi-implicit monodomain step.
+//!   incompressible Mooney–Rivlin with active stress (eq. 2.4), stimuli.
+//! - [`solvers`]: sparse Cholesky / CG, the semi-implicit monodomain step, the saddle-point
+//!   LDLᵀ, Newton for the Taylor–Hood finite-strain mechanics.
 //! - [`analysis`]: activation times, probes, conduction velocities.
 //! - [`io`]: scenario configuration, VTU/PVD, PNG, CSV/JSON.
 //! - [`app`]: the scenario runner and benchmarks behind the `mefsim` command.
 //!
 //! ## Limitations (this version)
-//! The body is fixed (no mechanics yet): the deformed configuration equals the reference one and
-//! the diffusion tensor is D0·A with a constant anisotropy A. In an exactly incompressible
-//! isotropic material a purely hydrostatic active stress Ta·I is absorbed by the pressure, so Ta
-//! is computed and written but does not deform the body.
+//! Electrophysiology and mechanics run as separate models: the excitable medium lives on the
+//! fixed reference body with D = D0·A (constant anisotropy A), and the mechanics takes a uniform
+//! Ta; the stress-assisted coupling comes next. In an exactly incompressible isotropic material a
+//! purely hydrostatic active stress Ta·I is absorbed by the pressure (u and σ unchanged, p → p +
+//! Ta; tested), so only the fibre active-stress option or the penalty variant lets Ta deform the
+//! body.
 #![deny(missing_docs)]
 // Index loops mirror the formulas (k_e[i][j] = …) in element kernels, and `!(x > 0.0)` is the
 // NaN-aware test (it is true for NaN, which `x <= 0.0` is not): both are intended.

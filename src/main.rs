@@ -34,7 +34,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario and write VTU/PVD, PNG, probes.csv and summary.json.
+    /// Run a scenario and write VTU/PVD, PNG, CSV and summary.json: the excitable medium
+    /// (`scenario.model = "electrophysiology"`, the default) or the finite-strain mechanics
+    /// (`scenario.model = "mechanics"`).
     Run {
         /// Scenario file (TOML); see `mefsim config --default` for every key.
         scenario: PathBuf,

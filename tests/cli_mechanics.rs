@@ -242,3 +242,48 @@ fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
         assert!(out.join(f).exists(), "PVD names missing {f}");
     }
 }
+
+/// The paper's pacing law on the right edge (u_x = A sin²(π(t − t*)/T), t ≥ t*), time-stepped:
+/// with A = 25, T = 4, t* = 1 and Δt = 0.5 up to t = 3, the right edge is at u_x = 25 at t = 3
+/// (the pulse maximum), so σ₁₁ at the probes is the homogeneous value for λ = 1.1; one VTU per
+/// time step, increments at t = 0.5 … 3.
+#[test]
+fn pacing_law_is_time_stepped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("pace");
+    let text = std::fs::read_to_string(scenario()).unwrap().replace(
+        "component = \"x\"\nvalue = 50.0",
+        "component = \"x\"\nlaw = \"sin2-pulse\"\namplitude = 25.0\nperiod = 4.0\nstart = 1.0",
+    );
+    assert!(text.contains("sin2-pulse"));
+    let sc = write(tmp.path(), "pace.toml", &text);
+    let o = mefsim(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "mesh.h=25",
+        "--set",
+        "time.dt=0.5",
+        "--set",
+        "time.t_end=3.0",
+        "--set",
+        "output.vtu_every=0.5",
+        "--set",
+        "output.png_every=1.0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    let incs = s["increments"].as_array().unwrap();
+    // One load step at t = 0 (nothing ramped here), then 6 time steps.
+    assert_eq!(incs.len(), 7, "{incs:?}");
+    assert_eq!(incs.last().unwrap()["t"].as_f64().unwrap(), 3.0);
+    let exact = 2.0 * (6.0 + 2.0) * (1.1f64.powi(2) - 1.1f64.powi(-2));
+    let c = s["probes"]["X0"]["cauchy_stress"][0].as_f64().unwrap();
+    assert!((c - exact).abs() < 1e-8 * exact, "{c} vs {exact}");
+    assert!(out.join("vtu/state_000007.vtu").exists());
+    assert!(out.join("png/sigma11_t00003.000.png").exists());
+    let pvd = std::fs::read_to_string(out.join("state.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 8, "{pvd}");
+}

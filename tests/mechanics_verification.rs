@@ -521,6 +521,23 @@ fn bad_boundary_conditions_are_rejected() {
         TaylorHood::new(&mesh, &conflict, &model),
         Err(BcError::Conflict { .. })
     ));
+    // A roller on a side that is not straight: move one right-side vertex off the line x = 4.
+    let mut bent = mesh.clone();
+    let k = (0..bent.n_nodes())
+        .find(|&k| bent.points[k][0] == 4.0 && bent.points[k][1] == 1.0)
+        .unwrap();
+    bent.points[k][0] = 4.1;
+    let roller = MechanicsBcs {
+        edges: vec![
+            (side::LEFT, EdgeCondition::Clamped),
+            (side::RIGHT, EdgeCondition::Roller),
+        ],
+        pinned: vec![],
+    };
+    match TaylorHood::new(&bent, &roller, &model) {
+        Err(e @ BcError::RollerNotAxisAligned { .. }) => println!("{e}"),
+        other => panic!("expected a roller error, got {other:?}"),
+    }
     let pin_off = MechanicsBcs {
         edges: vec![(side::LEFT, EdgeCondition::Roller)],
         pinned: vec![([0.5, 0.5], Component::Both)],
@@ -565,4 +582,49 @@ fn impossible_compression_reports_inversion() {
     }
     assert_eq!(x, x0, "state restored to the last converged one");
     let _ = MooneyRivlin::default().energy(&Matrix2::identity());
+}
+
+/// Nearly incompressible variant → the incompressible limit: for the homogeneous roller stretch
+/// with λ = 1.2, the penalty model's σ₁₁ and J − 1 approach the exact incompressible values as
+/// O(1/κ). Asserted: |J − 1| and |σ₁₁ − exact| shrink by ≥ 50× when κ grows 100× (first-order
+/// perturbation in 1/κ gives exactly 100×; higher-order terms and the solver tolerance leave
+/// a margin), and the rest state of the penalty model is stress free (σ = 0 at u = 0).
+#[test]
+fn penalty_variant_converges_to_incompressible_limit() {
+    let mesh = unstructured_rectangle(10.0, 6.0, 2.0).unwrap();
+    let exact = MooneyRivlin::default().uniaxial_cauchy_stress(1.2);
+    let mut errs = Vec::new();
+    for kappa in [1e2, 1e4] {
+        let model = MechanicsModel {
+            incompressibility: Incompressibility::Penalty {
+                bulk_modulus: kappa,
+            },
+            ..MechanicsModel::default()
+        };
+        let mut s = solver(&mesh, &roller_stretch(10.0, 1.2), model);
+        let ta = vec![0.0; mesh.n_nodes()];
+        let x0 = s.problem.initial_state(&model);
+        let rest = s.element_means(&x0, &ta).unwrap();
+        assert!(
+            rest.iter().all(|c| c.cauchy.norm() < 1e-12),
+            "rest state not stress free"
+        );
+        let mut x = x0;
+        s.solve(&mut x, &ta, 0.0, 1.0).expect("converges");
+        let c = s.point_stress(&x, &ta, 0, [1.0 / 3.0; 3]).unwrap();
+        let (dj, ds) = ((c.j - 1.0).abs(), (c.cauchy[(0, 0)] - exact).abs());
+        println!(
+            "κ = {kappa:e}: |J − 1| = {dj:.3e}, |σ11 − exact| = {ds:.3e}, σ22 = {:.2e}",
+            c.cauchy[(1, 1)]
+        );
+        assert!(
+            c.cauchy[(1, 1)].abs() < 1e-8 * exact,
+            "lateral faces are free"
+        );
+        errs.push((dj, ds));
+    }
+    assert!(
+        errs[0].0 > 50.0 * errs[1].0 && errs[0].1 > 50.0 * errs[1].1,
+        "{errs:?}"
+    );
 }

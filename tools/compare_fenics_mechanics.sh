@@ -5,9 +5,8 @@
 # on the same machine state.
 #
 # Usage: tools/compare_fenics_mechanics.sh [N=250]
-#   N: FEniCS cells per side (even, so that the pin (0, 125) is a vertex; 250 -> 63,001 vertices,
-#   565,003 dofs). mefsim runs `bench --mechanics --side 249` (62,500 vertices), the mesh of its
-#   own benchmark, which has no vertex at y = 125; the two meshes differ by 1% in vertex count.
+#   N: cells per side of both structured meshes (even, so that FEniCS's pin (0, 125) is a vertex;
+#   mefsim's bench pins (0, 0)); 250 -> 63,001 vertices, 565,003 dofs for both.
 # Prints both JSON objects, then FEniCS solve_s / mefsim total_s (Newton solve, JIT and setup
 # excluded on the FEniCS side) and the same per Newton iteration.
 # Env: MEFSIM=path/to/binary (default ./target/release/mefsim), NO_BUILD=1 skips cargo build.
@@ -18,7 +17,7 @@ n=${1:-250}
 mefsim=${MEFSIM:-./target/release/mefsim}
 [[ -n "${NO_BUILD:-}" ]] || cargo build --release -q
 fen=$(/usr/bin/python3 tools/fenics_mechanics.py "$n")
-mef=$("$mefsim" bench --mechanics --side 249 --json /dev/stdout)
+mef=$("$mefsim" bench --mechanics --side "$n" --json /dev/stdout)
 python3 - "$fen" "$mef" <<'PY'
 import json, sys
 

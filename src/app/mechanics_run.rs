@@ -232,6 +232,27 @@ struct Recovered {
     grad: Vec<[f64; 4]>,
     principal: [Vec<f64>; 2],
     direction: Vec<[f64; 2]>,
+    pk2_principal: [Vec<f64>; 2],
+    pk2_direction: Vec<[f64; 2]>,
+}
+
+/// Principal values (larger first) and the direction of the larger one of symmetric 2×2
+/// tensors: θ with tan 2θ = 2a₁₂/(a₁₁ − a₂₂).
+fn principal(tensors: &[Matrix2<f64>]) -> ([Vec<f64>; 2], Vec<[f64; 2]>) {
+    let mut values = [
+        Vec::with_capacity(tensors.len()),
+        Vec::with_capacity(tensors.len()),
+    ];
+    let mut direction = Vec::with_capacity(tensors.len());
+    for m in tensors {
+        let sym = (m + m.transpose()) * 0.5;
+        let [l1, l2] = symmetric_eigenvalues(&sym);
+        values[0].push(l1.max(l2));
+        values[1].push(l1.min(l2));
+        let theta = 0.5 * (2.0 * sym[(0, 1)]).atan2(sym[(0, 0)] - sym[(1, 1)]);
+        direction.push([theta.cos(), theta.sin()]);
+    }
+    (values, direction)
 }
 
 fn flat(m: &Matrix2<f64>) -> [f64; 4] {
@@ -257,18 +278,8 @@ fn recover(solver: &MechanicsSolver, x: &[f64], ta: &[f64]) -> Result<Recovered,
         solver.project_to_vertices(&cells.iter().map(|c| c.pk2).collect::<Vec<_>>());
     let grad: Vec<Matrix2<f64>> =
         solver.project_to_vertices(&cells.iter().map(|c| c.f).collect::<Vec<_>>());
-    let mut principal = [Vec::with_capacity(nv), Vec::with_capacity(nv)];
-    let mut direction = Vec::with_capacity(nv);
-    for m in &sig {
-        let sym = (m + m.transpose()) * 0.5;
-        let [l1, l2] = symmetric_eigenvalues(&sym);
-        let (hi, lo) = (l1.max(l2), l1.min(l2));
-        principal[0].push(hi);
-        principal[1].push(lo);
-        // Eigenvector of the larger eigenvalue: angle θ with tan 2θ = 2σ12/(σ11 − σ22).
-        let theta = 0.5 * (2.0 * sym[(0, 1)]).atan2(sym[(0, 0)] - sym[(1, 1)]);
-        direction.push([theta.cos(), theta.sin()]);
-    }
+    let (principal_values, direction) = principal(&sig);
+    let (pk2_principal, pk2_direction) = principal(&pk2);
     Ok(Recovered {
         cells,
         displacement,
@@ -277,8 +288,10 @@ fn recover(solver: &MechanicsSolver, x: &[f64], ta: &[f64]) -> Result<Recovered,
         cauchy: sig.iter().map(flat).collect(),
         pk2: pk2.iter().map(flat).collect(),
         grad: grad.iter().map(flat).collect(),
-        principal,
+        principal: principal_values,
         direction,
+        pk2_principal,
+        pk2_direction,
     })
 }
 
@@ -332,6 +345,18 @@ fn write_state(
         Field {
             name: "cauchy_principal_direction_1",
             data: FieldData::Vector2(&r.direction),
+        },
+        Field {
+            name: "pk2_principal_1",
+            data: FieldData::Scalar(&r.pk2_principal[0]),
+        },
+        Field {
+            name: "pk2_principal_2",
+            data: FieldData::Scalar(&r.pk2_principal[1]),
+        },
+        Field {
+            name: "pk2_principal_direction_1",
+            data: FieldData::Vector2(&r.pk2_direction),
         },
     ];
     let cells = [
@@ -453,6 +478,8 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
     let mut failure = None;
     let mut prev = Increment { t: 0.0, s: 0.0 };
     let mut last_recovered = r0;
+    let mut written = 0usize; // index of the last increment written to VTU
+    let mut done = 0usize; // increments converged
     for (k, inc) in schedule.iter().enumerate() {
         bar.set_message(format!("t = {:.2}, load = {:.3}", inc.t, inc.s));
         let res = solver.solve_increment(&mut x, &ta, (prev.t, prev.s), (inc.t, inc.s));
@@ -479,6 +506,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
                 .unwrap_or_default(),
         });
         prev = *inc;
+        done = k + 1;
         bar.inc(1);
         let last = k + 1 == schedule.len();
         let n_time = k + 1 - load_steps.min(k + 1);
@@ -498,6 +526,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
             let time = if time_dependent { inc.t } else { inc.s };
             if want_vtu {
                 write_state(dir, &mesh, &mut pvd, k + 1, time, &r)?;
+                written = k + 1;
             }
             if want_png {
                 let (label, title) = if time_dependent {
@@ -518,6 +547,15 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
         }
     }
     bar.finish_and_clear();
+    // A failed run keeps its last converged state (x was restored to it) in the time series.
+    if failure.is_some() && done > written {
+        if let Ok(r) = recover(&solver, &x, &ta) {
+            let inc = schedule[done - 1];
+            let time = if time_dependent { inc.t } else { inc.s };
+            write_state(dir, &mesh, &mut pvd, done, time, &r)?;
+            last_recovered = r;
+        }
+    }
     let mut probe_map = serde_json::Map::new();
     for p in &probes {
         let loc = p.location;

@@ -688,9 +688,10 @@ impl Scenario {
         s.validate(file).map_err(|mut e| {
             let from_set = e.key.as_ref().is_some_and(|k| {
                 overrides.iter().any(|o| {
-                    o.split('=')
-                        .next()
-                        .is_some_and(|p| p.trim() == k || k.starts_with(&format!("{}.", p.trim())))
+                    o.split('=').next().is_some_and(|p| {
+                        let p = p.trim();
+                        p == k || k.starts_with(&format!("{p}.")) || p.starts_with(&format!("{k}."))
+                    })
                 })
             });
             if from_set {

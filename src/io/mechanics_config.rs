@@ -333,12 +333,8 @@ impl MechanicsConfig {
         }
         for (i, b) in self.boundary.iter().enumerate() {
             let key = format!("mechanics.boundary.{i}");
-            let fail = |m: String| {
-                Err(bad(
-                    &key,
-                    format!("[[mechanics.boundary]] #{} : {m}", i + 1),
-                ))
-            };
+            let fail =
+                |m: String| Err(bad(&key, format!("[[mechanics.boundary]] #{}: {m}", i + 1)));
             match (b.side, b.tag) {
                 (Some(_), Some(_)) => return fail("give either `side` or `tag`, not both".into()),
                 (None, None) => {
@@ -359,9 +355,14 @@ impl MechanicsConfig {
             ];
             if b.kind != BoundaryKind::Displacement {
                 if let Some((k, _)) = law_keys.iter().find(|(_, given)| *given) {
+                    let kind = match b.kind {
+                        BoundaryKind::Clamped => "clamped",
+                        BoundaryKind::Roller => "roller",
+                        BoundaryKind::TractionFree => "traction-free",
+                        BoundaryKind::Displacement => "displacement",
+                    };
                     return fail(format!(
-                        "`{k}` applies only to type = \"displacement\", not to {:?}",
-                        b.kind
+                        "`{k}` applies only to type = \"displacement\", not to \"{kind}\""
                     ));
                 }
                 continue;
