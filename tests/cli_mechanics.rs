@@ -246,7 +246,8 @@ fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
 /// The paper's pacing law on the right edge (u_x = A sin²(π(t − t*)/T), t ≥ t*), time-stepped:
 /// with A = 25, T = 4, t* = 1 and Δt = 0.5 up to t = 3, the right edge is at u_x = 25 at t = 3
 /// (the pulse maximum), so σ₁₁ at the probes is the homogeneous value for λ = 1.1; one VTU per
-/// time step, increments at t = 0.5 … 3.
+/// time step, increments at t = 0.5 … 3, one PVD entry per time. Δt = 0.5 is also above the
+/// electrophysiology's tension-ODE bound (0.2 was the old limit): it must not apply here.
 #[test]
 fn pacing_law_is_time_stepped() {
     let tmp = tempfile::tempdir().unwrap();
@@ -267,6 +268,8 @@ fn pacing_law_is_time_stepped() {
         "--set",
         "time.dt=0.5",
         "--set",
+        "electro.epsilon0=2.0",
+        "--set",
         "time.t_end=3.0",
         "--set",
         "output.vtu_every=0.5",
@@ -285,5 +288,14 @@ fn pacing_law_is_time_stepped() {
     assert!(out.join("vtu/state_000007.vtu").exists());
     assert!(out.join("png/sigma11_t00003.000.png").exists());
     let pvd = std::fs::read_to_string(out.join("state.pvd")).unwrap();
-    assert_eq!(pvd.matches("<DataSet").count(), 8, "{pvd}");
+    // t = 0 (end of the ramp) and the 6 steps, one entry per time.
+    assert_eq!(pvd.matches("<DataSet").count(), 7, "{pvd}");
+    let mut times: Vec<&str> = pvd
+        .lines()
+        .filter_map(|l| l.split("timestep=\"").nth(1))
+        .map(|r| r.split('"').next().unwrap())
+        .collect();
+    let n = times.len();
+    times.dedup();
+    assert_eq!(times.len(), n, "duplicate PVD times: {pvd}");
 }

@@ -581,7 +581,6 @@ fn impossible_compression_reports_inversion() {
         other => panic!("expected a failure, got {other:?}"),
     }
     assert_eq!(x, x0, "state restored to the last converged one");
-    let _ = MooneyRivlin::default().energy(&Matrix2::identity());
 }
 
 /// Nearly incompressible variant → the incompressible limit: for the homogeneous roller stretch

@@ -48,6 +48,50 @@ pub struct Increment {
     pub s: f64,
 }
 
+/// The increments of a run, generated on demand: `load_steps` ramp increments at t = 0, then
+/// `time_steps` steps of `dt` at full load.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Schedule {
+    /// Ramp increments.
+    pub load_steps: usize,
+    /// Time steps after the ramp (0 for time-independent data).
+    pub time_steps: u64,
+    /// Time step.
+    pub dt: f64,
+}
+
+impl Schedule {
+    /// Number of increments.
+    pub fn len(&self) -> usize {
+        self.load_steps + self.time_steps as usize
+    }
+
+    /// Whether there is nothing to solve (never for a validated scenario).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether the run is time-stepped after the ramp.
+    pub fn is_time_dependent(&self) -> bool {
+        self.time_steps > 0
+    }
+
+    /// Increment `k` (0-based).
+    pub fn get(&self, k: usize) -> Increment {
+        if k < self.load_steps {
+            Increment {
+                t: 0.0,
+                s: (k + 1) as f64 / self.load_steps as f64,
+            }
+        } else {
+            Increment {
+                t: (k + 1 - self.load_steps) as f64 * self.dt,
+                s: 1.0,
+            }
+        }
+    }
+}
+
 /// A mechanics scenario made ready to run.
 pub struct MechanicsPrepared {
     /// Reference mesh.
@@ -61,7 +105,7 @@ pub struct MechanicsPrepared {
     /// Located probes.
     pub probes: Vec<Probe>,
     /// Increments to solve, in order.
-    pub schedule: Vec<Increment>,
+    pub schedule: Schedule,
 }
 
 /// Builds mesh, problem, solver, probes and schedule; every input check of a mechanics run.
@@ -96,19 +140,15 @@ pub fn prepare(s: &Scenario) -> Result<MechanicsPrepared, AppError> {
             })?,
         );
     }
-    let mut schedule: Vec<Increment> = (1..=m.load_steps)
-        .map(|k| Increment {
-            t: 0.0,
-            s: k as f64 / m.load_steps as f64,
-        })
-        .collect();
-    if time_dependent {
-        let steps = (s.time.t_end / s.time.dt - 1e-9).ceil().max(1.0) as u64;
-        schedule.extend((1..=steps).map(|n| Increment {
-            t: n as f64 * s.time.dt,
-            s: 1.0,
-        }));
-    }
+    let schedule = Schedule {
+        load_steps: m.load_steps,
+        time_steps: if time_dependent {
+            (s.time.t_end / s.time.dt - 1e-9).ceil().max(1.0) as u64
+        } else {
+            0
+        },
+        dt: s.time.dt,
+    };
     let ta = vec![m.active_tension; mesh.n_nodes()];
     Ok(MechanicsPrepared {
         mesh,
@@ -189,7 +229,8 @@ pub struct IncrementEntry {
     pub newton_iterations: usize,
     /// Sub-increments (1 = no cut).
     pub sub_increments: usize,
-    /// Scaled residual history of the last sub-increment.
+    /// Scaled residual history of the last sub-increment (the first entry is that of the
+    /// lifted system R + K_fc·gap, i.e. of the new boundary data linearised).
     pub residual_history: Vec<f64>,
 }
 
@@ -452,12 +493,19 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
     let model = solver.model;
     let mut x = solver.problem.initial_state(&model);
     solver.problem.apply_constraints(&mut x, 0.0, 0.0);
+    let load_steps = s.mechanics.load_steps;
+    let time_dependent = schedule.is_time_dependent();
     let t_out = Instant::now();
     let r0 = recover(&solver, &x, &ta)?;
-    write_state(dir, &mesh, &mut pvd, 0, 0.0, &r0)?;
+    // The reference state opens the series of a load ramp (time = load factor 0); a
+    // time-stepped run opens with the state at the end of its ramp (t = 0) instead, so that the
+    // PVD has one entry per time.
+    let mut any_written = false;
+    if !time_dependent {
+        write_state(dir, &mesh, &mut pvd, 0, 0.0, &r0)?;
+        any_written = true;
+    }
     timings.output += t_out.elapsed().as_secs_f64();
-    let load_steps = s.mechanics.load_steps;
-    let time_dependent = schedule.len() > load_steps;
     let vtu_k = (s.output.vtu_every > 0.0)
         .then(|| ((s.output.vtu_every / s.time.dt).round() as usize).max(1));
     let png_k = (s.output.png_every > 0.0)
@@ -480,7 +528,8 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
     let mut last_recovered = r0;
     let mut written = 0usize; // index of the last increment written to VTU
     let mut done = 0usize; // increments converged
-    for (k, inc) in schedule.iter().enumerate() {
+    for k in 0..schedule.len() {
+        let inc = schedule.get(k);
         bar.set_message(format!("t = {:.2}, load = {:.3}", inc.t, inc.s));
         let res = solver.solve_increment(&mut x, &ta, (prev.t, prev.s), (inc.t, inc.s));
         let infos: Vec<NewtonInfo> = match res {
@@ -505,13 +554,15 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
                 .map(|i| i.residual_history.clone())
                 .unwrap_or_default(),
         });
-        prev = *inc;
+        prev = inc;
         done = k + 1;
         bar.inc(1);
         let last = k + 1 == schedule.len();
         let n_time = k + 1 - load_steps.min(k + 1);
         let in_ramp = k < load_steps;
-        let want_vtu = last || in_ramp || vtu_k.is_some_and(|v| n_time.is_multiple_of(v));
+        let ramp_vtu = in_ramp && (!time_dependent || k + 1 == load_steps);
+        let want_vtu =
+            last || ramp_vtu || (!in_ramp && vtu_k.is_some_and(|v| n_time.is_multiple_of(v)));
         let want_png =
             last || (time_dependent && !in_ramp && png_k.is_some_and(|v| n_time.is_multiple_of(v)));
         if want_vtu || want_png {
@@ -525,8 +576,12 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
             };
             let time = if time_dependent { inc.t } else { inc.s };
             if want_vtu {
-                write_state(dir, &mesh, &mut pvd, k + 1, time, &r)?;
+                if let Err(e) = write_state(dir, &mesh, &mut pvd, k + 1, time, &r) {
+                    failure = Some(e);
+                    break;
+                }
                 written = k + 1;
+                any_written = true;
             }
             if want_png {
                 let (label, title) = if time_dependent {
@@ -540,7 +595,10 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
                         format!("sigma11 (Cauchy), deformed, load {:.3}", inc.s),
                     )
                 };
-                write_png(dir, &mesh, &r, &label, &title, s.output.png_width)?;
+                if let Err(e) = write_png(dir, &mesh, &r, &label, &title, s.output.png_width) {
+                    failure = Some(e);
+                    break;
+                }
             }
             timings.output += t_out.elapsed().as_secs_f64();
             last_recovered = r;
@@ -548,11 +606,16 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
     }
     bar.finish_and_clear();
     // A failed run keeps its last converged state (x was restored to it) in the time series.
-    if failure.is_some() && done > written {
+    let output_failed = matches!(failure, Some(AppError::Output(_)));
+    if failure.is_some() && !output_failed && (done > written || !any_written) {
         if let Ok(r) = recover(&solver, &x, &ta) {
-            let inc = schedule[done - 1];
-            let time = if time_dependent { inc.t } else { inc.s };
-            write_state(dir, &mesh, &mut pvd, done, time, &r)?;
+            let (index, time) = if done == 0 {
+                (0, 0.0)
+            } else {
+                let inc = schedule.get(done - 1);
+                (done, if time_dependent { inc.t } else { inc.s })
+            };
+            write_state(dir, &mesh, &mut pvd, index, time, &r)?;
             last_recovered = r;
         }
     }

@@ -109,8 +109,17 @@ impl Context<'_> {
         let median = *c.select_nth_unstable_by(mid, f64::total_cmp).1;
         let (a, b, s) = (self.next, self.next + 1, self.next + 2);
         self.next += 3;
+        // Split at the median; when many nodes share the median coordinate and `<` leaves one
+        // side empty, put the median line on the lower side instead.
+        let below = nodes
+            .iter()
+            .filter(|&&v| self.points[v][axis] < median)
+            .count();
+        let inclusive = below == 0;
         for &v in &nodes {
-            self.label[v] = if self.points[v][axis] < median { a } else { b };
+            let x = self.points[v][axis];
+            let lower = if inclusive { x <= median } else { x < median };
+            self.label[v] = if lower { a } else { b };
         }
         let (mut sep_a, mut sep_b) = (Vec::new(), Vec::new());
         for &v in &nodes {

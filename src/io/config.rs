@@ -420,7 +420,7 @@ load_steps = 1             # increments of the ramped boundary data, 1..100000
 newton_rel_tol = 1e-9      # Newton: scaled residual <= rel_tol * largest residual, (0, 1)
 newton_abs_tol = 1e-12     # ... or <= abs_tol, (0, 1)
 newton_max_iter = 25       # Newton iterations per increment, 1..1000
-max_step_cuts = 6          # halvings of a failing increment before the run stops, <= 30
+max_step_cuts = 6          # halvings of a failing increment before the run stops, <= 20
 linear = "ldlt"            # saddle-point solver: "ldlt" (sign-regularised LDL^T + refinement)
                            # or "lu" (sparse LU with partial pivoting)
 # boundary = ...           # none by default: conditions are [[mechanics.boundary]] tables
@@ -503,7 +503,6 @@ fn line_of_offset(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
-/// Line of `key = ` inside `[section]` (or of a whole `[section]` when `key` is empty).
 /// Line of the header of entry `i` of an array of tables, for keys `path.i` (`probe.2`,
 /// `mechanics.boundary.0`): the (i+1)-th `[[path]]` header.
 fn find_array_entry_line(text: &str, key: &str) -> Option<usize> {
@@ -521,6 +520,7 @@ fn find_array_entry_line(text: &str, key: &str) -> Option<usize> {
         .map(|(i, _)| i + 1)
 }
 
+/// Line of `key = ` inside `[section]` (or of a whole `[section]` when `key` is empty).
 fn find_key_line(text: &str, section: &str, key: &str) -> Option<usize> {
     let mut current = String::new();
     for (i, line) in text.lines().enumerate() {
@@ -847,7 +847,8 @@ impl Scenario {
         }
         // Forward Euler of the tension ODE (rate up to 10 ε0) needs Δt · 10 ε0 < 2.
         let ta_bound = 2.0 / (10.0 * el.epsilon0);
-        if t.dt >= ta_bound {
+        let electro = self.scenario.model == ModelKind::Electrophysiology;
+        if electro && t.dt >= ta_bound {
             return e("time.dt", format!(
                 "time.dt = {} exceeds the stability bound {ta_bound:.4e} of the explicit active-tension update (2 / (10 electro.epsilon0))", t.dt));
         }
@@ -993,10 +994,24 @@ impl Scenario {
                 ),
             );
         }
-        self.mechanics.validate().map_err(|mut e| {
-            e.file = file.to_string();
-            e
-        })?;
+        self.mechanics
+            .validate(self.mesh.file.is_some())
+            .map_err(|mut e| {
+                e.file = file.to_string();
+                e
+            })?;
+        if self.scenario.model == ModelKind::Mechanics
+            && self.mechanics.is_time_dependent()
+            && t.t_end / t.dt > 1.0e6
+        {
+            return e(
+                "time.dt",
+                format!(
+                    "a mechanics run with a time-dependent law solves one Newton problem per step: time.t_end / time.dt = {:.2e} steps is more than 1e6",
+                    t.t_end / t.dt
+                ),
+            );
+        }
         if let Some(name) = &self.scenario.name {
             if name.is_empty() || name.contains(['/', '\\', '\0']) || name.starts_with('.') {
                 return e(

@@ -249,7 +249,7 @@ impl MechanicsConfig {
     ///
     /// # Errors
     /// The first problem, keyed `mechanics.<key>` or `mechanics.boundary.<i>`.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self, mesh_from_file: bool) -> Result<(), ConfigError> {
         if !(self.c1 > 0.0 && self.c1.is_finite()) {
             return Err(bad(
                 "mechanics.c1",
@@ -322,11 +322,11 @@ impl MechanicsConfig {
                 ),
             ));
         }
-        if self.max_step_cuts > 30 {
+        if self.max_step_cuts > 20 {
             return Err(bad(
                 "mechanics.max_step_cuts",
                 format!(
-                    "mechanics.max_step_cuts = {} must be <= 30",
+                    "mechanics.max_step_cuts = {} must be <= 20",
                     self.max_step_cuts
                 ),
             ));
@@ -337,6 +337,9 @@ impl MechanicsConfig {
                 |m: String| Err(bad(&key, format!("[[mechanics.boundary]] #{}: {m}", i + 1)));
             match (b.side, b.tag) {
                 (Some(_), Some(_)) => return fail("give either `side` or `tag`, not both".into()),
+                (Some(_), None) if mesh_from_file => {
+                    return fail("`side` names a side of the generated rectangle; with mesh.file use the Gmsh physical tag: `tag = N`".into())
+                }
                 (None, None) => {
                     return fail(
                         "needs `side` (\"left\", \"right\", \"top\", \"bottom\") or a Gmsh `tag`"
@@ -430,6 +433,13 @@ impl MechanicsConfig {
             }
         }
         Ok(())
+    }
+
+    /// Whether a boundary law depends on time (the run is then time-stepped).
+    pub fn is_time_dependent(&self) -> bool {
+        self.boundary
+            .iter()
+            .any(|b| b.kind == BoundaryKind::Displacement && b.law == Some(LawKind::Sin2Pulse))
     }
 
     /// The constitutive model.

@@ -141,7 +141,8 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 impl Mesh {
     /// Builds a mesh from raw arrays: orients every triangle counter-clockwise if all have the
-    /// same orientation, derives boundary edges if `boundary` is empty, and validates.
+    /// same orientation, derives the topological boundary edges (tagged from `boundary` where
+    /// they match, 0 elsewhere; interior tagged edges are kept), and validates.
     ///
     /// # Errors
     /// Any [`MeshError`]: bad indices, non-finite coordinates, degenerate or mixed-orientation
@@ -222,14 +223,26 @@ impl Mesh {
         }
         check_duplicates(&points, 1e-10 * scale)?;
         check_tiling(&points, &triangles, 1e-9 * scale * scale)?;
-        let boundary = if boundary.is_empty() {
-            boundary_edges(&triangles)
-                .into_iter()
-                .map(|e| (e, 0))
-                .collect()
-        } else {
-            boundary
-        };
+        // The topological boundary always; tags from the given edges where they match (a Gmsh
+        // file may tag only some sides: the others stay untagged, tag 0, and traction free).
+        // Given edges that are not on the boundary (interior physical lines) are kept as given.
+        let mut given: std::collections::HashMap<(usize, usize), i32> = boundary
+            .iter()
+            .map(|(e, t)| ((e[0].min(e[1]), e[0].max(e[1])), *t))
+            .collect();
+        let mut all: Vec<([usize; 2], i32)> = boundary_edges(&triangles)
+            .into_iter()
+            .map(|e| {
+                let tag = given.remove(&(e[0].min(e[1]), e[0].max(e[1]))).unwrap_or(0);
+                (e, tag)
+            })
+            .collect();
+        for (e, t) in &boundary {
+            if given.remove(&(e[0].min(e[1]), e[0].max(e[1]))).is_some() {
+                all.push((*e, *t));
+            }
+        }
+        let boundary = all;
         Ok(Self {
             points,
             triangles,
@@ -564,6 +577,27 @@ mod tests {
         // Many nodes on one vertical line are checked for duplicates in linear time.
         let m = crate::mesh::structured_rectangle(0.01, 2000.0, 1, 20000).unwrap();
         assert_eq!(m.n_nodes(), 2 * 20001);
+    }
+
+    /// A file that tags only some boundary edges (Gmsh physical lines on two sides) still gets
+    /// the whole topological boundary: the untagged sides carry tag 0 (traction free for the
+    /// mechanics), so nothing is mistaken for "the whole boundary is prescribed".
+    #[test]
+    fn partially_tagged_boundary_is_completed() {
+        let points = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let triangles = vec![[0, 1, 2], [0, 2, 3]];
+        let m = Mesh::new(points, triangles, vec![([1, 2], 2), ([3, 0], 4)]).unwrap();
+        assert_eq!(m.boundary.len(), 4);
+        let tag_of = |a: usize, b: usize| {
+            m.boundary
+                .iter()
+                .find(|(e, _)| (e[0] == a && e[1] == b) || (e[0] == b && e[1] == a))
+                .map(|(_, t)| *t)
+        };
+        assert_eq!(tag_of(1, 2), Some(2));
+        assert_eq!(tag_of(3, 0), Some(4));
+        assert_eq!(tag_of(0, 1), Some(0));
+        assert_eq!(tag_of(2, 3), Some(0));
     }
 
     #[test]

@@ -212,8 +212,8 @@ pub enum BcError {
         /// "translation in x", "translation in y", "rotation", or a combination.
         mode: String,
     },
-    /// Exactly incompressible with every boundary node fully constrained: p is undetermined.
-    #[error("every boundary node has both displacement components prescribed: with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant")]
+    /// Exactly incompressible and a constant pressure invisible to the free dofs: p undetermined.
+    #[error("a constant pressure does no work on the free displacements (the boundary is fully prescribed, or confined by rollers and prescribed normal displacements): with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant")]
     PressureUndetermined,
 }
 
@@ -410,7 +410,8 @@ impl TaylorHood {
                     let (a0, b0) = (p[first[0]], p[first[1]]);
                     let horizontal = (a0[1] - b0[1]).abs() <= (a0[0] - b0[0]).abs();
                     let (axis, coord) = if horizontal { (1, a0[1]) } else { (0, a0[0]) };
-                    let scale = 1e-9 * (1.0 + coord.abs());
+                    let (lo, hi) = bounds(p);
+                    let scale = 1e-9 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(coord.abs());
                     for e in &edges {
                         for &v in &e[..2] {
                             if (p[v][axis] - coord).abs() > scale {
@@ -460,17 +461,42 @@ impl TaylorHood {
             }
         }
         self.check_rigid_motions()?;
-        if model.incompressibility == Incompressibility::Exact {
-            let all_fixed = self.space.boundary.iter().all(|(e, _)| {
-                e.iter().all(|&n| {
-                    self.constrained[2 * n] != u32::MAX && self.constrained[2 * n + 1] != u32::MAX
-                })
-            });
-            if all_fixed {
-                return Err(BcError::PressureUndetermined);
-            }
+        if model.incompressibility == Incompressibility::Exact && self.pressure_is_undetermined() {
+            return Err(BcError::PressureUndetermined);
         }
         Ok(())
+    }
+
+    /// Whether a constant pressure is invisible to the equilibrium: the coupling of p ≡ 1 to the
+    /// free displacement dofs at the reference state, g_{a,i} = ∫ ∂N_a/∂X_i dX (= ∮ N_a n_i ds),
+    /// vanishes. True when every boundary component is prescribed, and also for confined bodies
+    /// (rollers on straight sides plus prescribed normal displacements: the free tangential
+    /// components have n_i = 0). Then the exactly incompressible problem is singular.
+    fn pressure_is_undetermined(&self) -> bool {
+        let mut g = vec![0.0; 2 * self.n_nodes()];
+        for (e, nodes) in self.space.elements.iter().enumerate() {
+            let geo = &self.geometry[e];
+            for (l, &w) in self.rule.points.iter().zip(&self.rule.weights) {
+                let grads = p2_gradients(geo, *l);
+                for (a, &nd) in nodes.iter().enumerate() {
+                    g[2 * nd] += w * geo.area * grads[a].x;
+                    g[2 * nd + 1] += w * geo.area * grads[a].y;
+                }
+            }
+        }
+        // Scale: the boundary length times a typical basis value, ~ perimeter.
+        let scale: f64 = g
+            .iter()
+            .map(|v| v.abs())
+            .sum::<f64>()
+            .max(f64::MIN_POSITIVE);
+        let free: f64 = g
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| self.constrained[*i] == u32::MAX)
+            .map(|(_, v)| v.abs())
+            .sum();
+        free <= 1e-10 * scale
     }
 
     /// The rigid motions (1,0), (0,1), (−y, x) must be excluded by the constrained components:
@@ -1007,7 +1033,9 @@ impl MechanicsSolver {
         assert!(x.len() == n && ta.len() == self.problem.space.n_vertices);
         let mut info = NewtonInfo::default();
         let mut gap = vec![0.0; n];
-        let mut rho_ref: f64 = 0.0;
+        // Reference of the relative test: the first residual with the boundary data in place
+        // (never raised later, so a diverging excursion cannot loosen the tolerance).
+        let mut rho_ref: Option<f64> = None;
         for it in 0..=self.params.max_iter {
             let mut has_gap = false;
             for c in &self.problem.constraints {
@@ -1033,8 +1061,14 @@ impl MechanicsSolver {
                 return Err(MechanicsError::NonFinite { time: t });
             }
             info.residual_history.push(rho);
-            rho_ref = rho_ref.max(rho);
-            if !has_gap && rho <= self.params.abs_tol.max(self.params.rel_tol * rho_ref) {
+            if !has_gap && rho_ref.is_none() {
+                rho_ref = Some(rho);
+            }
+            let tol = self
+                .params
+                .abs_tol
+                .max(self.params.rel_tol * rho_ref.unwrap_or(0.0));
+            if !has_gap && rho <= tol {
                 info.iterations = it;
                 return Ok(info);
             }
@@ -1078,9 +1112,10 @@ impl MechanicsSolver {
                     Ok(()) => {
                         let rho_t = scaled_norm(&self.problem, &self.model, &self.residual);
                         let last = ls == self.params.max_line_search;
-                        if has_gap
-                            || rho_t <= (1.0 - self.params.armijo * alpha) * rho
-                            || (last && rho_t.is_finite())
+                        if rho_t.is_finite()
+                            && (has_gap
+                                || rho_t <= (1.0 - self.params.armijo * alpha) * rho
+                                || last)
                         {
                             accepted = true;
                         }
@@ -1092,7 +1127,9 @@ impl MechanicsSolver {
                 alpha *= 0.5;
             }
             if !accepted {
-                let at = last_inversion.expect("rejected only for inversion");
+                let Some(at) = last_inversion else {
+                    return Err(MechanicsError::NonFinite { time: t });
+                };
                 return Err(MechanicsError::Inverted {
                     at,
                     time: t,
@@ -1101,6 +1138,12 @@ impl MechanicsSolver {
                 });
             }
             x.copy_from_slice(&self.trial);
+            if alpha == 1.0 {
+                // x + (g − x) may differ from g by an ulp: set the data exactly.
+                for c in &self.problem.constraints {
+                    x[c.dof] = c.law.value(t, s);
+                }
+            }
             info.step_lengths.push(alpha);
         }
         Err(MechanicsError::NoConvergence {
@@ -1140,6 +1183,9 @@ impl MechanicsSolver {
                 Ok(info) => {
                     infos.push(info);
                     from = to;
+                    // Grow back after a success, so that one hard spot does not make the rest
+                    // of the increment take 2^cuts solves.
+                    step = (2.0 * step).min(1.0);
                 }
                 Err(e) => {
                     x.copy_from_slice(&saved);
