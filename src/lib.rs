@@ -13,6 +13,8 @@
 //!   incompressible Mooney–Rivlin with active stress (eq. 2.4), stimuli.
 //! - [`solvers`]: sparse Cholesky / CG, the semi-implicit monodomain step, the saddle-point
 //!   LDLᵀ, Newton for the Taylor–Hood finite-strain mechanics.
+//! - [`coupling`]: the EP ↔ mechanics transfers (potential → tension, stress → diffusion) and
+//!   the ellipticity check of d(σ).
 //! - [`analysis`]: activation times, probes, conduction velocities.
 //! - [`io`]: scenario configuration, VTU/PVD, PNG, CSV/JSON.
 //! - [`app`]: the scenario runner and benchmarks behind the `mefsim` command.
@@ -31,6 +33,7 @@
 
 pub mod analysis;
 pub mod app;
+pub mod coupling;
 pub mod fem;
 pub mod io;
 pub mod mesh;

@@ -66,6 +66,23 @@ enum Command {
         #[arg(long)]
         default: bool,
     },
+    /// Eigenvalues of d(σ) = D0 (I + D1 σ + D2 σσ) for principal stresses (s1, s2), the
+    /// ellipticity verdict and the predicted planar-front ratio CV_x / CV_y = √(d_xx / d_yy).
+    Ellipticity {
+        /// D1 (1/stress).
+        #[arg(long, allow_hyphen_values = true)]
+        d1: f64,
+        /// D2 (1/stress²).
+        #[arg(long, allow_hyphen_values = true)]
+        d2: f64,
+        /// D0.
+        #[arg(long, default_value_t = 1.0)]
+        d0: f64,
+        /// Principal stresses s1,s2 [default: the 20 % uniaxial stretch of incompressible
+        /// Mooney–Rivlin with c1 = 6, c2 = 2: σ11 = 2(c1+c2)(1.2² − 1.2⁻²) = 11.9289, σ22 = 0].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        stress: Option<Vec<f64>>,
+    },
     /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain, or with
     /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1).
     Bench {
@@ -216,6 +233,44 @@ fn main() -> ExitCode {
                 }
                 Err(e) => fail(&e),
             }
+        }
+        Command::Ellipticity { d1, d2, d0, stress } => {
+            use mefsim::analysis::ellipticity::{diffusion_eigenvalues, predicted_cv_ratio};
+            let s = match stress.as_deref() {
+                Some([a, b]) => [*a, *b],
+                Some(other) => {
+                    return fail(&AppError::Input(format!(
+                        "--stress takes two principal stresses s1,s2, got {} values",
+                        other.len()
+                    )))
+                }
+                None => [
+                    mefsim::physics::hyperelastic::MooneyRivlin::default()
+                        .uniaxial_cauchy_stress(1.2),
+                    0.0,
+                ],
+            };
+            if ![d0, d1, d2, s[0], s[1]].iter().all(|v| v.is_finite()) || d0 <= 0.0 {
+                return fail(&AppError::Input(
+                    "ellipticity: D0 must be > 0 and every value finite".into(),
+                ));
+            }
+            let [e1, e2] = diffusion_eigenvalues(d0, d1, d2, s);
+            println!(
+                "stress (s1, s2) = ({}, {}), D0 = {d0}, D1 = {d1}, D2 = {d2}",
+                s[0], s[1]
+            );
+            println!("eigenvalues of d: {e1:.6} (along s1), {e2:.6} (along s2)");
+            match predicted_cv_ratio(d1, d2, s) {
+                Some(r) => println!(
+                    "elliptic (d positive definite); planar-front CV ratio along s1 / s2 = sqrt({:.6} / {:.6}) = {r:.4}",
+                    e1, e2
+                ),
+                None => println!(
+                    "NOT elliptic: d has a non-positive eigenvalue; the monodomain problem is ill-posed (mefsim refuses such runs or marks them as propagation faults)"
+                ),
+            }
+            ExitCode::SUCCESS
         }
         Command::Config { default } => {
             if default {

@@ -299,3 +299,55 @@ fn pacing_law_is_time_stepped() {
     times.dedup();
     assert_eq!(times.len(), n, "duplicate PVD times: {pvd}");
 }
+
+/// Electromechanics input: (D1, D2) that make d(σ) indefinite at the initial loaded state
+/// (σ11 = 11.93: 1 − 0.5·11.93 + 0.01·11.93² < 0) are refused by `mefsim check` with exit 2,
+/// the eigenvalues and the place; `mefsim ellipticity` gives the same verdict; a coupling
+/// interval that is not a whole number of steps is refused.
+#[test]
+fn electromechanics_refuses_non_elliptic_parameters() {
+    let sc = format!(
+        "{}/scenarios/target-pattern-stretched.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let coarse = ["--set", "mesh.h=5", "--set", "mechanics.mesh_h=5"];
+    let mut args = vec![
+        "check",
+        sc.as_str(),
+        "--set",
+        "diffusion.d1=-0.5",
+        "--set",
+        "diffusion.d2=0.01",
+    ];
+    args.extend(coarse);
+    let o = mefsim(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("loss of ellipticity at t = 0") && e.contains("eigenvalues"),
+        "{e}"
+    );
+    let mut args = vec!["check", sc.as_str()];
+    args.extend(coarse);
+    let o = mefsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = mefsim(&["ellipticity", "--d1", "-0.5", "--d2", "0.01"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("NOT elliptic"));
+    let o = mefsim(&["ellipticity", "--d1", "-0.01", "--d2", "0.01"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("= 1.5178"));
+    let mut args = vec![
+        "check",
+        sc.as_str(),
+        "--set",
+        "coupling.mechanics_every=0.015",
+    ];
+    args.extend(coarse);
+    let o = mefsim(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("coupling.mechanics_every"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -5,6 +5,9 @@
 //! * [`Probe`]: a named point, located once in the reference mesh, interpolated with P1.
 //! * [`conduction_velocity`]: distance between two probes' (deformed) positions over the
 //!   difference of their activation times.
+//! * [`ellipticity`]: eigenvalues and admissible (D1, D2) of the stress-assisted diffusion law.
+
+pub mod ellipticity;
 
 use crate::mesh::{Mesh, PointLocation, PointLocator};
 use serde::Serialize;

@@ -253,7 +253,8 @@ fn io_err(what: &Path, e: impl std::fmt::Display) -> AppError {
     AppError::Output(format!("cannot write {}: {e}", what.display()))
 }
 
-fn classify(e: MechanicsError) -> AppError {
+/// The exit-code class of a mechanics failure.
+pub(crate) fn classify(e: MechanicsError) -> AppError {
     match e {
         MechanicsError::NoConvergence { .. } => AppError::Nonlinear(e.to_string()),
         MechanicsError::Inverted { .. } => AppError::Inverted(e.to_string()),

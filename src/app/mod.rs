@@ -13,8 +13,10 @@
 //! | 4 | linear-solver failure (matrix not positive definite, CG not converged, singular saddle point) |
 //! | 5 | mechanics Newton did not converge (after line search and step cuts; residual history reported) |
 //! | 6 | an element inverts (J ≤ 0; element, position and J reported) |
+//! | 7 | loss of ellipticity of d(σ) during a coupled run (time, element, position, σ, eigenvalues) |
 
 pub mod bench;
+pub mod coupled;
 pub mod mechanics_run;
 pub mod run;
 
@@ -45,6 +47,9 @@ pub enum AppError {
     /// An element inverted (J ≤ 0).
     #[error("{0}")]
     Inverted(String),
+    /// d(σ) lost positive definiteness during a coupled run.
+    #[error("{0}")]
+    Ellipticity(String),
 }
 
 impl AppError {
@@ -57,6 +62,7 @@ impl AppError {
             AppError::LinearSolver(_) => 4,
             AppError::Nonlinear(_) => 5,
             AppError::Inverted(_) => 6,
+            AppError::Ellipticity(_) => 7,
         }
     }
 }

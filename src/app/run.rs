@@ -14,11 +14,12 @@
 //! On a numerical failure the outputs written so far stay valid (the PVD is rewritten atomically
 //! after each snapshot) and `summary.json` records the failure.
 
+use super::coupled::{self, CoupledSetup, CouplingSummary};
 use super::AppError;
 use crate::analysis::{conduction_velocity, ActivationTimes, ConductionVelocity, Probe};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::io::atomic_write;
-use crate::io::config::{MeshKind, Scenario};
+use crate::io::config::{EllipticityPolicy, MeshKind, ModelKind, Scenario};
 use crate::io::png::{write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, FieldData, PvdWriter};
 use crate::mesh::{
@@ -48,6 +49,8 @@ pub struct Prepared {
     pub steps: u64,
     /// How the mesh was obtained.
     pub mesh_source: String,
+    /// The mechanics and transfers of an electromechanics run (solved at t = 0).
+    pub coupled: Option<CoupledSetup>,
 }
 
 /// Builds the mesh of a scenario (generator or Gmsh file), renumbered for locality.
@@ -109,12 +112,20 @@ fn step_error(e: StepError, t: f64, mesh: &Mesh) -> AppError {
 /// unstable Δt; [`AppError::LinearSolver`] if the operator cannot be factorised.
 pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
     let (mesh, mesh_source) = build_mesh(s)?;
+    let coupled = if s.scenario.model == ModelKind::Electromechanics {
+        Some(coupled::build(s, &mesh)?)
+    } else {
+        None
+    };
     let [axx, ayy, axy] = s.diffusion.anisotropy;
-    let d = TensorField::constant(
-        &mesh,
-        QuadratureRule::triangle(1),
-        Matrix2::new(axx, axy, axy, ayy) * s.diffusion.d0,
-    );
+    let d = match &coupled {
+        Some(c) => c.field.clone(),
+        None => TensorField::constant(
+            &mesh,
+            QuadratureRule::triangle(1),
+            Matrix2::new(axx, axy, axy, ayy) * s.diffusion.d0,
+        ),
+    };
     let params = MonodomainParams {
         dt: s.time.dt,
         scheme: s.time.scheme,
@@ -181,6 +192,7 @@ pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
         current_nodes,
         steps,
         mesh_source,
+        coupled,
     })
 }
 
@@ -244,6 +256,9 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// Wall-clock split (seconds; varies between runs).
     pub timings: TimingSummary,
+    /// Electromechanics: mechanics mesh, updates, Newton iterations, ellipticity, cost.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<CouplingSummary>,
 }
 
 /// `summary.json`, mesh entry.
@@ -300,12 +315,47 @@ fn cadence(every: f64, dt: f64) -> Option<u64> {
 struct Outputs<'a> {
     dir: &'a Path,
     mesh: &'a Mesh,
+    /// Electromechanics: displacement at the nodes, deformed positions, and the reference
+    /// diffusion tensor per triangle (for the VTU and the pictures on the deformed body).
+    deformation: Option<Deformation>,
     pvd: PvdWriter,
     probes_csv: std::io::BufWriter<std::fs::File>,
     png_width: u32,
     /// Decimals of t in picture file names: enough to tell two snapshots apart.
     time_decimals: usize,
     seconds: f64,
+}
+
+struct Deformation {
+    displacement: Vec<[f64; 2]>,
+    deformed: Vec<[f64; 2]>,
+    diffusion: Vec<[f64; 4]>,
+}
+
+impl Deformation {
+    fn new(mesh: &Mesh, c: &CoupledSetup) -> Self {
+        let (ux, uy) = &c.displacement;
+        let displacement: Vec<[f64; 2]> = ux.iter().zip(uy).map(|(a, b)| [*a, *b]).collect();
+        let deformed = mesh
+            .points
+            .iter()
+            .zip(&displacement)
+            .map(|(p, u)| [p[0] + u[0], p[1] + u[1]])
+            .collect();
+        let nq = c.field.rule.len();
+        let diffusion = (0..mesh.n_triangles())
+            .map(|t| {
+                let d = c.field.element_mean(t);
+                let _ = nq;
+                [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]]
+            })
+            .collect();
+        Self {
+            displacement,
+            deformed,
+            diffusion,
+        }
+    }
 }
 
 impl Outputs<'_> {
@@ -342,8 +392,26 @@ impl Outputs<'_> {
                 data: FieldData::Scalar(&at),
             },
         ];
-        write_vtu(&path, &self.mesh.points, &self.mesh.triangles, &fields, &[])
-            .map_err(|e| io_err(&path, e))?;
+        let mut point_fields = fields.to_vec();
+        let mut cell_fields = Vec::new();
+        if let Some(d) = &self.deformation {
+            point_fields.push(Field {
+                name: "displacement",
+                data: FieldData::Vector2(&d.displacement),
+            });
+            cell_fields.push(Field {
+                name: "diffusion_tensor_reference",
+                data: FieldData::Tensor2(&d.diffusion),
+            });
+        }
+        write_vtu(
+            &path,
+            &self.mesh.points,
+            &self.mesh.triangles,
+            &point_fields,
+            &cell_fields,
+        )
+        .map_err(|e| io_err(&path, e))?;
         self.pvd
             .push(t, &name)
             .map_err(|e| io_err(&self.dir.join("state.pvd"), e))?;
@@ -364,7 +432,10 @@ impl Outputs<'_> {
             let title = format!("{name}   t = {t:.2}");
             let (lo, hi) = values.iter().fold(range, |(a, b), &v| (a.min(v), b.max(v)));
             let image = FieldImage {
-                points: &self.mesh.points,
+                points: self
+                    .deformation
+                    .as_ref()
+                    .map_or(&self.mesh.points, |d| &d.deformed),
                 triangles: &self.mesh.triangles,
                 values,
                 range: Some((lo, hi)),
@@ -440,6 +511,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         current_nodes,
         steps,
         mesh_source,
+        mut coupled,
     } = prepare(s)?;
     let setup_seconds = wall.elapsed().as_secs_f64();
     let dir = opts.out_dir.as_path();
@@ -458,6 +530,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     let mut out = Outputs {
         dir,
         mesh: &mesh,
+        deformation: coupled.as_ref().map(|c| Deformation::new(&mesh, c)),
         pvd: PvdWriter::new(&dir.join("state.pvd")),
         probes_csv: csv,
         png_width: s.output.png_width,
@@ -497,6 +570,8 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     let mut i_stim = vec![0.0; mesh.n_nodes()];
     let mut active: Vec<bool> = vec![false; current_nodes.len()];
     let mut failure: Option<AppError> = None;
+    let mut propagation_fault: Option<String> = None;
+    let mech_k = cadence(s.coupling.mechanics_every, dt);
     let mut n_done = 0u64;
     for n in 0..steps {
         let t = n as f64 * dt;
@@ -523,6 +598,36 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         }
         n_done = n + 1;
         let t_next = n_done as f64 * dt;
+        if let (Some(c), Some(k)) = (coupled.as_mut(), mech_k) {
+            if n_done.is_multiple_of(k) {
+                match c.update(&mesh, &state.ta, t_next) {
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
+                    Ok(record) if !(record.min_eigenvalue > 0.0) => {
+                        let msg = coupled::ellipticity_message(
+                            t_next,
+                            &record,
+                            s.diffusion.d1,
+                            s.diffusion.d2,
+                        );
+                        match s.coupling.ellipticity {
+                            EllipticityPolicy::Stop => failure = Some(AppError::Ellipticity(msg)),
+                            EllipticityPolicy::PropagationFault => propagation_fault = Some(msg),
+                        }
+                        break;
+                    }
+                    Ok(_) => {
+                        if let Err(e) = stepper.set_diffusion(&mesh, &c.field) {
+                            failure = Some(step_error(e, t_next, &mesh));
+                            break;
+                        }
+                        out.deformation = Some(Deformation::new(&mesh, c));
+                    }
+                }
+            }
+        }
         act.update(t, t_next, &state.v);
         for (v, p) in probe_values.iter_mut().zip(&probes) {
             *v = p.value(&mesh, &state.v);
@@ -545,10 +650,13 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     }
     bar.finish_and_clear();
     out.probes_csv.flush().map_err(|e| io_err(&csv_path, e))?;
-    if failure.is_none() {
+    if failure.is_none() || propagation_fault.is_some() {
         let path = dir.join("png/activation_time.png");
         let image = FieldImage {
-            points: &mesh.points,
+            points: out
+                .deformation
+                .as_ref()
+                .map_or(&mesh.points, |d| &d.deformed),
             triangles: &mesh.triangles,
             values: &act.times,
             range: None,
@@ -559,11 +667,14 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         };
         write_field_png(&path, &image).map_err(|e| io_err(&path, e))?;
     }
+    let disp = coupled
+        .as_ref()
+        .map(|c| (c.displacement.0.as_slice(), c.displacement.1.as_slice()));
     let mut probe_map = serde_json::Map::new();
     for (k, p) in probes.iter().enumerate() {
         let entry = ProbeSummary {
             reference: p.reference,
-            deformed: p.deformed(&mesh, None),
+            deformed: p.deformed(&mesh, disp),
             activation_time: probe_act.get(k),
         };
         probe_map.insert(
@@ -580,8 +691,8 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
                 let m = conduction_velocity(
                     [a, b],
                     [
-                        probes[ia].deformed(&mesh, None),
-                        probes[ib].deformed(&mesh, None),
+                        probes[ia].deformed(&mesh, disp),
+                        probes[ib].deformed(&mesh, disp),
                     ],
                     [probe_act.get(ia), probe_act.get(ib)],
                 );
@@ -601,13 +712,19 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     let timings = stepper.timings();
     let summary = Summary {
         scenario: s.name().to_string(),
-        status: if failure.is_none() {
-            "completed"
-        } else {
+        status: if failure.is_some() {
             "failed"
+        } else if propagation_fault.is_some() {
+            "propagation-fault"
+        } else {
+            "completed"
         }
         .into(),
-        error: failure.as_ref().map(|e| e.to_string()),
+        error: failure
+            .as_ref()
+            .map(|e| e.to_string())
+            .or_else(|| propagation_fault.clone()),
+        coupling: coupled.as_ref().map(|c| c.summary.clone()),
         version: env!("CARGO_PKG_VERSION").into(),
         mesh: MeshSummary {
             source: mesh_source,

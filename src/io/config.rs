@@ -60,6 +60,9 @@ pub enum ModelKind {
     Electrophysiology,
     /// Quasi-static finite-strain mechanics alone (`[mechanics]`), uniform Tₐ.
     Mechanics,
+    /// The coupled problem: the excitable medium on the deforming body with stress-assisted
+    /// diffusion (eq. 2.5), `[mechanics]` on its own (possibly coarser) mesh, `[coupling]`.
+    Electromechanics,
 }
 
 /// Mesh generator for a rectangle.
@@ -325,8 +328,41 @@ pub struct Scenario {
     pub analysis: AnalysisConfig,
     /// `[output]`.
     pub output: OutputConfig,
-    /// `[mechanics]` (used when `scenario.model = "mechanics"`).
+    /// `[mechanics]` (used when `scenario.model` is `"mechanics"` or `"electromechanics"`).
     pub mechanics: MechanicsConfig,
+    /// `[coupling]` (used when `scenario.model = "electromechanics"`).
+    pub coupling: CouplingConfig,
+}
+
+/// What to do when d(σ) loses positive definiteness somewhere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EllipticityPolicy {
+    /// Stop with an error naming time, element, position, σ and the eigenvalues (exit 7).
+    Stop,
+    /// Stop the simulation but finish the run as a "propagation-fault" result (exit 0), with
+    /// not-reached probes reported as not activated: for parameter sweeps.
+    PropagationFault,
+}
+
+/// `[coupling]`: how the excitable medium and the mechanics exchange Tₐ and σ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CouplingConfig {
+    /// Time between mechanics updates (time units, a whole number of steps, > 0): potential →
+    /// tension, mechanics solve, stress → diffusion. The mechanics is also solved at t = 0.
+    pub mechanics_every: f64,
+    /// Policy when d(σ) is not positive definite at some EP quadrature point.
+    pub ellipticity: EllipticityPolicy,
+}
+
+impl Default for CouplingConfig {
+    fn default() -> Self {
+        Self {
+            mechanics_every: 1.0,
+            ellipticity: EllipticityPolicy::Stop,
+        }
+    }
 }
 
 /// The commented default scenario (`mefsim config --default`): every key, unit, valid range and
@@ -337,8 +373,9 @@ pub const DEFAULT_SCENARIO: &str = r#"# mefsim scenario: every key with its unit
 
 [scenario]
 # name = "my-run"          # output folder out/<name>/ (default: the scenario file's stem)
-model = "electrophysiology" # "electrophysiology" (excitable medium, fixed body) or
-                           # "mechanics" (quasi-static finite-strain mechanics, [mechanics])
+model = "electrophysiology" # "electrophysiology" (excitable medium, fixed body),
+                           # "mechanics" (quasi-static finite-strain mechanics, [mechanics]) or
+                           # "electromechanics" (both, coupled through Ta and d(sigma), [coupling])
 description = ""           # what the scenario shows
 
 [mesh]
@@ -416,6 +453,7 @@ active_stress = "isotropic" # "isotropic": +Ta I in sigma (paper eq. 2.4; with e
                            # or "fibre": S_act = Ta f0 (x) f0 along `fibre` (deforms the body)
 fibre = [1.0, 0.0]         # reference fibre direction (normalised), fibre active stress only
 active_tension = 0.0       # uniform Ta of a model = "mechanics" run, stress units
+# mesh_h = 5.0             # electromechanics: element size of the mechanics mesh (default: the EP mesh)
 load_steps = 1             # increments of the ramped boundary data, 1..100000
 newton_rel_tol = 1e-9      # Newton: scaled residual <= rel_tol * largest residual, (0, 1)
 newton_abs_tol = 1e-12     # ... or <= abs_tol, (0, 1)
@@ -443,6 +481,12 @@ linear = "ldlt"            # saddle-point solver: "ldlt" (sign-regularised LDL^T
 # [[mechanics.pin]]
 # position = [0.0, 125.0]  # a mesh vertex
 # component = "both"       # "x" | "y" | "both"
+
+[coupling]                 # used by model = "electromechanics"
+mechanics_every = 1.0      # time between mechanics updates (Ta -> mechanics -> d(sigma) -> D),
+                           # a whole number of steps, > 0; the mechanics is also solved at t = 0
+ellipticity = "stop"       # d(sigma) not positive definite somewhere: "stop" (error, exit 7) or
+                           # "propagation-fault" (end the run as a propagation-fault result, exit 0)
 "#;
 
 fn err(file: &str, key: &str, message: String) -> ConfigError {
@@ -1000,6 +1044,27 @@ impl Scenario {
                 e.file = file.to_string();
                 e
             })?;
+        if self.scenario.model == ModelKind::Electromechanics {
+            let c = &self.coupling;
+            if !(c.mechanics_every > 0.0
+                && c.mechanics_every.is_finite()
+                && multiple(c.mechanics_every))
+            {
+                return e(
+                    "coupling.mechanics_every",
+                    format!(
+                        "coupling.mechanics_every = {} must be > 0 and a whole number of steps of time.dt = {}",
+                        c.mechanics_every, t.dt
+                    ),
+                );
+            }
+            if self.mechanics.mesh_h.is_some() && self.mesh.file.is_some() {
+                return e(
+                    "mechanics.mesh_h",
+                    "mechanics.mesh_h builds a coarser rectangle mesh; with mesh.file the mechanics uses the file's mesh: remove mechanics.mesh_h".into(),
+                );
+            }
+        }
         if self.scenario.model == ModelKind::Mechanics
             && self.mechanics.is_time_dependent()
             && t.t_end / t.dt > 1.0e6

@@ -191,6 +191,10 @@ pub struct MechanicsConfig {
     pub fibre: [f64; 2],
     /// Uniform active tension of a `model = "mechanics"` run (stress units).
     pub active_tension: f64,
+    /// Electromechanics: target element size of the mechanics mesh (a generated rectangle of
+    /// `mesh.size`); `None`: the EP mesh itself.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_h: Option<f64>,
     /// Load increments of the ramped boundary data (≥ 1).
     pub load_steps: usize,
     /// Newton relative tolerance on the scaled residual.
@@ -222,6 +226,7 @@ impl Default for MechanicsConfig {
             active_stress: ActiveStressKind::Isotropic,
             fibre: [1.0, 0.0],
             active_tension: 0.0,
+            mesh_h: None,
             load_steps: 1,
             newton_rel_tol: n.rel_tol,
             newton_abs_tol: n.abs_tol,
@@ -295,6 +300,14 @@ impl MechanicsConfig {
                     self.active_tension
                 ),
             ));
+        }
+        if let Some(h) = self.mesh_h {
+            if !(h > 0.0 && h.is_finite()) {
+                return Err(bad(
+                    "mechanics.mesh_h",
+                    format!("mechanics.mesh_h = {h} must be > 0 (length units)"),
+                ));
+            }
         }
         if !(1..=100_000).contains(&self.load_steps) {
             return Err(bad(

@@ -1,0 +1,163 @@
+//! Verification of the stress-assisted coupling (issue 4): conduction-velocity anisotropy
+//! under the 20 % uniaxial stretch against the planar-front scaling CV ∝ √(eigenvalue of d).
+//!
+//! Set-up (both tests): `scenarios/target-pattern-stretched.toml` on a 150 × 150 slab (h = 1,
+//! ≈ 41k EP nodes; mechanics h = 5), stretched by u_x = 30 on the right edge (λ = 1.2), left
+//! edge u_x = 0, (0, 75) pinned; central disc stimulus of radius 5 at (75, 75); probes on the
+//! centre lines at the same physical distances 18 and 48 from the centre in the stretched body:
+//! reference (90, 75), (115, 75), (75, 96.6), (75, 132.6) (x stretched by 1.2, y compressed by
+//! 1/1.2; equal distances make the target pattern's early transient bias both axes alike).
+//! Δt = 0.02, t_end = 90.
+//! The homogeneous Cauchy stress is σ = diag(s, 0), s = 2(c1 + c2)(λ² − λ⁻²) = 11.9289, so
+//! d = D0 diag(q(s), 1) with q(s) = 1 + D1 s + D2 s², and planar fronts run at CV_x / CV_y =
+//! √q(s) in the physical body.
+
+use mefsim::analysis::ellipticity::predicted_cv_ratio;
+use mefsim::app::run::{run, RunOptions};
+use mefsim::io::config::Scenario;
+
+fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let o: Vec<String> = [
+        "mesh.size=[150.0, 150.0]",
+        "mechanics.boundary.1.value=30.0",
+        "mechanics.pin.0.position=[0.0, 75.0]",
+        "stimulus.0.region.center=[75.0, 75.0]",
+        "probe.0.position=[90.0, 75.0]",
+        "probe.1.position=[115.0, 75.0]",
+        "probe.2.position=[75.0, 96.6]",
+        "probe.3.position=[75.0, 132.6]",
+        "time.dt=0.02",
+        "time.t_end=90.0",
+        "output.vtu_every=0",
+        "output.png_every=0",
+        "output.png_width=64",
+        "output.probe_every=0",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")])
+    .collect();
+    let s = Scenario::load(
+        std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
+        &o,
+    )
+    .expect("scenario loads");
+    let tmp = tempfile::tempdir().unwrap();
+    let summary = run(
+        &s,
+        &RunOptions {
+            out_dir: tmp.path().to_path_buf(),
+            progress: false,
+        },
+    )
+    .expect("run completes");
+    let v = serde_json::to_value(&summary).unwrap();
+    let ratio = summary
+        .conduction_velocity
+        .ratio
+        .expect("both CVs measured");
+    (ratio, v)
+}
+
+/// (D1, D2) = (0, 0): only the pull-back D0 C⁻¹ acts; the physical wave stays circular.
+/// Asserted: |CV_x / CV_y − 1| ≤ 2 % (issue 4's tolerance; the reference-configuration tensor is
+/// diag(1/λ², λ²), anisotropy 2.07, which the h = 1 mesh resolves to about 1 %).
+#[test]
+fn pull_back_alone_keeps_the_wave_isotropic() {
+    let (r, v) = cv_ratio(0.0, 0.0);
+    println!("(0, 0): CV ratio {r:.4}; cv = {}", v["conduction_velocity"]);
+    assert!((r - 1.0).abs() <= 0.02, "ratio {r}");
+}
+
+/// Planar-front conduction velocity along `axis` (0 = x, 1 = y) on a strip of the stretched
+/// body: 150 × 20 (x) or 20 × 150 (y), h = 0.5, stretched by 20 % along x (right edge
+/// u_x = 0.2·Lx, left u_x = 0, corner (0, 0) pinned: the same homogeneous state as the slab),
+/// a half-plane stimulus at the near end (reference coordinate ≤ 5), probes at reference
+/// coordinates 50 and 100 on the strip's centre line. Returns the physical CV.
+fn planar_cv(d1: f64, d2: f64, axis: usize) -> f64 {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let (size, right, stim, p0, p1, q0, q1) = if axis == 0 {
+        (
+            "[150.0, 20.0]",
+            30.0,
+            "{shape=\"half-plane\", point=[5.0, 0.0], normal=[1.0, 0.0]}",
+            "[50.0, 10.0]",
+            "[100.0, 10.0]",
+            "[60.0, 5.0]",
+            "[90.0, 5.0]",
+        )
+    } else {
+        (
+            "[20.0, 150.0]",
+            4.0,
+            "{shape=\"half-plane\", point=[0.0, 5.0], normal=[0.0, 1.0]}",
+            "[5.0, 60.0]",
+            "[5.0, 90.0]",
+            "[10.0, 50.0]",
+            "[10.0, 100.0]",
+        )
+    };
+    let o: Vec<String> = vec![
+        format!("mesh.size={size}"),
+        "mesh.h=0.5".into(),
+        "mechanics.mesh_h=2.5".into(),
+        format!("mechanics.boundary.1.value={right}"),
+        "mechanics.pin.0.position=[0.0, 0.0]".into(),
+        format!("stimulus.0.region={stim}"),
+        format!("probe.0.position={p0}"),
+        format!("probe.1.position={p1}"),
+        format!("probe.2.position={q0}"),
+        format!("probe.3.position={q1}"),
+        "time.t_end=90.0".into(),
+        "time.dt=0.02".into(),
+        "output.vtu_every=0".into(),
+        "output.png_every=0".into(),
+        "output.png_width=64".into(),
+        "output.probe_every=0".into(),
+        format!("diffusion.d1={d1}"),
+        format!("diffusion.d2={d2}"),
+    ];
+    let s = Scenario::load(
+        std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
+        &o,
+    )
+    .expect("scenario loads");
+    let tmp = tempfile::tempdir().unwrap();
+    let summary = run(
+        &s,
+        &RunOptions {
+            out_dir: tmp.path().to_path_buf(),
+            progress: false,
+        },
+    )
+    .expect("run completes");
+    let cv = &summary.conduction_velocity;
+    if axis == 0 { cv.x } else { cv.y }.expect("front reached both probes")
+}
+
+/// Planar-front scaling (issue 4): for four admissible (D1, D2) and (0, 0), CV_x / CV_y from
+/// planar fronts on strips of the stretched body against √q(s), s = σ11 = 11.9289. Asserted
+/// within 3 % (issue 4's tolerance); the h = 0.5 fronts are resolved to well under 1 % in each
+/// direction (the pulled-back tensor diag(q/λ², λ²) has entries 0.69 … 1.6).
+#[test]
+fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
+    let s = 2.0 * (6.0 + 2.0) * (1.44 - 1.0 / 1.44);
+    for (d1, d2) in [
+        (0.0, 0.0),
+        (0.02, 0.0),
+        (0.0, 0.005),
+        (0.1, -0.005),
+        (-0.01, 0.01),
+    ] {
+        let predicted = predicted_cv_ratio(d1, d2, [s, 0.0]).unwrap();
+        let (cx, cy) = (planar_cv(d1, d2, 0), planar_cv(d1, d2, 1));
+        let r = cx / cy;
+        let err = r / predicted - 1.0;
+        println!(
+            "(D1, D2) = ({d1}, {d2}): planar CV_x {cx:.4}, CV_y {cy:.4}, ratio {r:.4}, predicted sqrt(q) {predicted:.4}, error {:+.2} %",
+            100.0 * err
+        );
+        assert!(err.abs() <= 0.03, "({d1}, {d2}): {r} vs {predicted}");
+    }
+}
