@@ -342,11 +342,9 @@ impl Deformation {
             .zip(&displacement)
             .map(|(p, u)| [p[0] + u[0], p[1] + u[1]])
             .collect();
-        let nq = c.field.rule.len();
         let diffusion = (0..mesh.n_triangles())
             .map(|t| {
                 let d = c.field.element_mean(t);
-                let _ = nq;
                 [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]]
             })
             .collect();
