@@ -26,7 +26,7 @@ use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::io::mechanics_config::MechanicsLinearSolver;
 use crate::io::png::{write_field_png, Colormap, FieldImage};
-use crate::io::vtu::{write_vtu, Field, FieldData, PvdWriter};
+use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{Mesh, MeshQuality, PointLocator};
 use crate::physics::diffusion::symmetric_eigenvalues;
 use crate::solvers::mechanics::{
@@ -352,72 +352,24 @@ fn write_state(
     let cell_j: Vec<f64> = r.cells.iter().map(|c| c.j).collect();
     let cell_p: Vec<f64> = r.cells.iter().map(|c| c.p).collect();
     let points = [
-        Field {
-            name: "displacement",
-            data: FieldData::Vector2(&r.displacement),
-        },
-        Field {
-            name: "pressure",
-            data: FieldData::Scalar(&r.pressure),
-        },
-        Field {
-            name: "J",
-            data: FieldData::Scalar(&r.j),
-        },
-        Field {
-            name: "cauchy_stress",
-            data: FieldData::Tensor2(&r.cauchy),
-        },
-        Field {
-            name: "pk2_stress",
-            data: FieldData::Tensor2(&r.pk2),
-        },
-        Field {
-            name: "deformation_gradient",
-            data: FieldData::Tensor2(&r.grad),
-        },
-        Field {
-            name: "cauchy_principal_1",
-            data: FieldData::Scalar(&r.principal[0]),
-        },
-        Field {
-            name: "cauchy_principal_2",
-            data: FieldData::Scalar(&r.principal[1]),
-        },
-        Field {
-            name: "cauchy_principal_direction_1",
-            data: FieldData::Vector2(&r.direction),
-        },
-        Field {
-            name: "pk2_principal_1",
-            data: FieldData::Scalar(&r.pk2_principal[0]),
-        },
-        Field {
-            name: "pk2_principal_2",
-            data: FieldData::Scalar(&r.pk2_principal[1]),
-        },
-        Field {
-            name: "pk2_principal_direction_1",
-            data: FieldData::Vector2(&r.pk2_direction),
-        },
+        Field::vector2("displacement", &r.displacement),
+        Field::scalar("pressure", &r.pressure),
+        Field::scalar("J", &r.j),
+        Field::tensor2("cauchy_stress", &r.cauchy),
+        Field::tensor2("pk2_stress", &r.pk2),
+        Field::tensor2("deformation_gradient", &r.grad),
+        Field::scalar("cauchy_principal_1", &r.principal[0]),
+        Field::scalar("cauchy_principal_2", &r.principal[1]),
+        Field::vector2("cauchy_principal_direction_1", &r.direction),
+        Field::scalar("pk2_principal_1", &r.pk2_principal[0]),
+        Field::scalar("pk2_principal_2", &r.pk2_principal[1]),
+        Field::vector2("pk2_principal_direction_1", &r.pk2_direction),
     ];
     let cells = [
-        Field {
-            name: "cauchy_stress",
-            data: FieldData::Tensor2(&cell_sig),
-        },
-        Field {
-            name: "pk2_stress",
-            data: FieldData::Tensor2(&cell_pk2),
-        },
-        Field {
-            name: "J",
-            data: FieldData::Scalar(&cell_j),
-        },
-        Field {
-            name: "pressure",
-            data: FieldData::Scalar(&cell_p),
-        },
+        Field::tensor2("cauchy_stress", &cell_sig),
+        Field::tensor2("pk2_stress", &cell_pk2),
+        Field::scalar("J", &cell_j),
+        Field::scalar("pressure", &cell_p),
     ];
     write_vtu(&path, &mesh.points, &mesh.triangles, &points, &cells)
         .map_err(|e| io_err(&path, e))?;

@@ -21,7 +21,7 @@ use crate::fem::{QuadratureRule, TensorField};
 use crate::io::atomic_write;
 use crate::io::config::{EllipticityPolicy, MeshKind, ModelKind, Scenario};
 use crate::io::png::{write_field_png, Colormap, FieldImage};
-use crate::io::vtu::{write_vtu, Field, FieldData, PvdWriter};
+use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{
     gmsh, structured_rectangle, unstructured_rectangle, Mesh, MeshQuality, PointLocator,
 };
@@ -373,34 +373,16 @@ impl Outputs<'_> {
             .map(|&x| if x.is_nan() { -1.0 } else { x })
             .collect();
         let fields = [
-            Field {
-                name: "V",
-                data: FieldData::Scalar(&state.v),
-            },
-            Field {
-                name: "r",
-                data: FieldData::Scalar(&state.r),
-            },
-            Field {
-                name: "Ta",
-                data: FieldData::Scalar(&state.ta),
-            },
-            Field {
-                name: "activation_time",
-                data: FieldData::Scalar(&at),
-            },
+            Field::scalar("V", &state.v),
+            Field::scalar("r", &state.r),
+            Field::scalar("Ta", &state.ta),
+            Field::scalar("activation_time", &at),
         ];
         let mut point_fields = fields.to_vec();
         let mut cell_fields = Vec::new();
         if let Some(d) = &self.deformation {
-            point_fields.push(Field {
-                name: "displacement",
-                data: FieldData::Vector2(&d.displacement),
-            });
-            cell_fields.push(Field {
-                name: "diffusion_tensor_reference",
-                data: FieldData::Tensor2(&d.diffusion),
-            });
+            point_fields.push(Field::vector2("displacement", &d.displacement));
+            cell_fields.push(Field::tensor2("diffusion_tensor_reference", &d.diffusion));
         }
         write_vtu(
             &path,

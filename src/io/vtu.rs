@@ -65,6 +65,32 @@ pub struct Field<'a> {
     pub data: FieldData<'a>,
 }
 
+impl<'a> Field<'a> {
+    /// A scalar field.
+    pub fn scalar(name: &'a str, values: &'a [f64]) -> Self {
+        Self {
+            name,
+            data: FieldData::Scalar(values),
+        }
+    }
+
+    /// A 2D vector field (written with z = 0).
+    pub fn vector2(name: &'a str, values: &'a [[f64; 2]]) -> Self {
+        Self {
+            name,
+            data: FieldData::Vector2(values),
+        }
+    }
+
+    /// A 2×2 tensor field `[xx, xy, yx, yy]` (written as a 9-component VTK tensor).
+    pub fn tensor2(name: &'a str, values: &'a [[f64; 4]]) -> Self {
+        Self {
+            name,
+            data: FieldData::Tensor2(values),
+        }
+    }
+}
+
 /// Errors of `.vtu` / `.pvd` writing.
 #[derive(Debug, thiserror::Error)]
 pub enum VtuError {
