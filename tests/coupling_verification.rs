@@ -161,3 +161,86 @@ fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
         assert!(err.abs() <= 0.03, "({d1}, {d2}): {r} vs {predicted}");
     }
 }
+
+/// Coupling strategies (issue 4): the paper's per-step fixed point against the staggered
+/// (multirate) mode, on a case where σ changes in time: fibre active stress along x (Tₐ up to
+/// ≈ 9.6 in the excited tissue), D1 = 0.02, the 100 × 100 slab stretched 20 %, EP h = 2,
+/// Δt = 0.05, mechanics h = 10. The fixed point converges in 2 iterations per step (the tension
+/// update is explicit, so the second iteration only confirms D). Asserted: staggered updates
+/// every step agree with the fixed point to 0.2 % in the CV ratio (a one-step lag), and the
+/// staggered error is first order in the update interval (halving the interval from 1.0 to 0.5
+/// divides it by 1.5–2.5).
+#[test]
+fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let ratio = |mode: &str, every: f64| -> (f64, serde_json::Value) {
+        let o: Vec<String> = [
+            "mesh.size=[100.0, 100.0]",
+            "mesh.h=2",
+            "mechanics.mesh_h=10",
+            "mechanics.boundary.1.value=20.0",
+            "mechanics.pin.0.position=[0.0, 0.0]",
+            "mechanics.active_stress=\"fibre\"",
+            "stimulus.0.region.center=[50.0, 50.0]",
+            "probe.0.position=[60.0, 50.0]",
+            "probe.1.position=[85.0, 50.0]",
+            "probe.2.position=[50.0, 62.0]",
+            "probe.3.position=[50.0, 92.0]",
+            "time.dt=0.05",
+            "time.t_end=40.0",
+            "diffusion.d1=0.02",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "output.png_width=64",
+            "output.probe_every=0",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([
+            format!("coupling.mode=\"{mode}\""),
+            format!("coupling.mechanics_every={every}"),
+        ])
+        .collect();
+        let s = Scenario::load(
+            std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
+            &o,
+        )
+        .expect("scenario loads");
+        let tmp = tempfile::tempdir().unwrap();
+        let summary = run(
+            &s,
+            &RunOptions {
+                out_dir: tmp.path().to_path_buf(),
+                progress: false,
+            },
+        )
+        .expect("run completes");
+        let v = serde_json::to_value(&summary).unwrap();
+        (summary.conduction_velocity.ratio.expect("measured"), v)
+    };
+    let (fp, v) = ratio("fixed-point", 0.05);
+    let c = &v["coupling"];
+    println!(
+        "fixed point: ratio {fp:.4}, iterations {} (max {} per step), largest final increment {}",
+        c["fixed_point_iterations"],
+        c["fixed_point_max_iterations"],
+        c["fixed_point_max_final_increment"]
+    );
+    assert_eq!(c["fixed_point_max_iterations"], 2);
+    let mut errs = Vec::new();
+    for every in [0.05, 0.5, 1.0] {
+        let (r, _) = ratio("staggered", every);
+        let e = r / fp - 1.0;
+        println!(
+            "staggered every {every}: ratio {r:.4}, relative to fixed point {:+.3} %",
+            100.0 * e
+        );
+        errs.push(e.abs());
+    }
+    assert!(errs[0] < 0.002, "{errs:?}");
+    let order = errs[2] / errs[1];
+    assert!(
+        (1.5..=2.5).contains(&order),
+        "error ratio {order} ({errs:?})"
+    );
+}

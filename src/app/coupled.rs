@@ -11,13 +11,15 @@ use super::mechanics_run::classify;
 use super::AppError;
 use crate::coupling::{CouplingError, EllipticityRecord, MechanicsCoupling};
 use crate::fem::{QuadratureRule, TensorField};
-use crate::io::config::Scenario;
+use crate::io::config::{CouplingMode, Scenario};
 use crate::io::mechanics_config::MechanicsLinearSolver;
 use crate::mesh::{unstructured_rectangle, Mesh};
 use crate::physics::diffusion::StressAssistedDiffusion;
 use crate::solvers::mechanics::{newton_linear_params, MechanicsSolver, TaylorHood};
 use crate::solvers::SaddleMethod;
+use crate::solvers::{EpState, MonodomainStepper};
 use nalgebra::Matrix2;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -32,6 +34,10 @@ pub struct CoupledSetup {
     /// Bookkeeping for summary.json.
     pub summary: CouplingSummary,
     last_time: f64,
+    previous: Vec<Matrix2<f64>>,
+    saved: Option<EpState>,
+    scratch: Vec<f64>,
+    last_record: EllipticityRecord,
 }
 
 /// `summary.json`, `coupling` entry.
@@ -59,6 +65,23 @@ pub struct CouplingSummary {
     pub mechanics_seconds: f64,
     /// Seconds in the transfers and the reassembly of the diffusion operator.
     pub transfer_seconds: f64,
+    /// Fixed-point mode: iterations over all steps.
+    pub fixed_point_iterations: usize,
+    /// Fixed-point mode: most iterations in one step.
+    pub fixed_point_max_iterations: usize,
+    /// Fixed-point mode: largest final increment (max ‖ΔD‖_F/‖D‖_F) of any step.
+    pub fixed_point_max_final_increment: f64,
+}
+
+/// One fixed-point time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedPointStep {
+    /// Iterations (EP step + mechanics solve each).
+    pub iterations: usize,
+    /// max over EP quadrature points of ‖D^{k+1} − D^k‖_F / ‖D^k‖_F at the last iteration.
+    pub increment: f64,
+    /// Least elliptic point after the last iteration.
+    pub record: EllipticityRecord,
 }
 
 fn coupling_err(e: CouplingError) -> AppError {
@@ -145,7 +168,11 @@ pub fn build(s: &Scenario, ep_mesh: &Mesh) -> Result<CoupledSetup, AppError> {
     Ok(CoupledSetup {
         displacement,
         summary: CouplingSummary {
-            strategy: "staggered".into(),
+            strategy: match s.coupling.mode {
+                CouplingMode::Staggered => "staggered",
+                CouplingMode::FixedPoint => "fixed-point",
+            }
+            .into(),
             mechanics_every: s.coupling.mechanics_every,
             mechanics_vertices: n_vertices,
             mechanics_dofs: dofs,
@@ -156,10 +183,17 @@ pub fn build(s: &Scenario, ep_mesh: &Mesh) -> Result<CoupledSetup, AppError> {
             min_ellipticity: record,
             mechanics_seconds,
             transfer_seconds: start.elapsed().as_secs_f64(),
+            fixed_point_iterations: 0,
+            fixed_point_max_iterations: 0,
+            fixed_point_max_final_increment: 0.0,
         },
         coupling,
+        previous: field.values.clone(),
         field,
         last_time: 0.0,
+        saved: None,
+        scratch: vec![0.0; n_vertices],
+        last_record: record,
     })
 }
 
@@ -177,7 +211,15 @@ impl CoupledSetup {
         t: f64,
     ) -> Result<EllipticityRecord, AppError> {
         let start = Instant::now();
+        self.scratch.copy_from_slice(&self.coupling.tension);
         self.coupling.potential_to_tension(ep_mesh, ta_ep);
+        if t == self.last_time && self.scratch == self.coupling.tension {
+            // Same time, same tension (a fixed-point iteration after the first: with the
+            // explicit tension update Tₐⁿ⁺¹ does not depend on the new D): the mechanics state,
+            // and so D, cannot change.
+            self.summary.transfer_seconds += start.elapsed().as_secs_f64();
+            return Ok(self.last_record);
+        }
         let infos = self
             .coupling
             .solve_mechanics(self.last_time, t)
@@ -191,11 +233,84 @@ impl CoupledSetup {
             .coupling
             .stress_to_diffusion(&mut self.field)
             .map_err(coupling_err)?;
+        self.last_record = record;
         if record.min_eigenvalue < self.summary.min_ellipticity.min_eigenvalue {
             self.summary.min_ellipticity = record;
         }
-        self.displacement = self.coupling.displacement_at_ep_nodes();
+        let (ux, uy) = &mut self.displacement;
+        self.coupling.displacement_at_ep_nodes_into(ux, uy);
         self.summary.transfer_seconds += mid.elapsed().as_secs_f64();
         Ok(record)
     }
+
+    /// The paper's coupled time step (fixed point): repeat { EP step from the saved state with
+    /// the current D; potential → tension; mechanics solve; stress → diffusion; reassemble }
+    /// until the largest relative change of D at an EP quadrature point is ≤ `tol`. The first
+    /// iteration uses D of the previous step, so a mechanics state that does not change (e.g.
+    /// isotropic Tₐ in the incompressible body) costs one iteration.
+    ///
+    /// # Errors
+    /// EP step and mechanics failures; [`AppError::Nonlinear`] if `max_iter` iterations do not
+    /// reach `tol` (the increments are reported).
+    #[allow(clippy::too_many_arguments)]
+    pub fn fixed_point_step(
+        &mut self,
+        stepper: &mut MonodomainStepper,
+        ep_mesh: &Mesh,
+        state: &mut EpState,
+        i_stim: &[f64],
+        t: f64,
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<FixedPointStep, AppError> {
+        match &mut self.saved {
+            Some(saved) => saved.clone_from(state),
+            None => self.saved = Some(state.clone()),
+        }
+        let mut increments = Vec::new();
+        for k in 1..=max_iter {
+            if k > 1 {
+                state.clone_from(self.saved.as_ref().expect("saved above"));
+            }
+            stepper
+                .step(state, i_stim)
+                .map_err(|e| super::run::step_error(e, t - stepper_dt(stepper), ep_mesh))?;
+            self.previous.copy_from_slice(&self.field.values);
+            let record = self.update(ep_mesh, &state.ta, t)?;
+            let increment = self
+                .previous
+                .par_iter()
+                .zip(&self.field.values)
+                .map(|(a, b)| (b - a).norm() / a.norm().max(f64::MIN_POSITIVE))
+                .reduce(|| 0.0, f64::max);
+            stepper
+                .set_diffusion(ep_mesh, &self.field)
+                .map_err(|e| super::run::step_error(e, t, ep_mesh))?;
+            increments.push(increment);
+            if increment <= tol {
+                self.summary.fixed_point_iterations += k;
+                self.summary.fixed_point_max_iterations =
+                    self.summary.fixed_point_max_iterations.max(k);
+                self.summary.fixed_point_max_final_increment =
+                    self.summary.fixed_point_max_final_increment.max(increment);
+                return Ok(FixedPointStep {
+                    iterations: k,
+                    increment,
+                    record,
+                });
+            }
+        }
+        Err(AppError::Nonlinear(format!(
+            "coupled fixed point did not reach coupling.fixed_point_tol = {tol} at t = {t} in {max_iter} iterations; relative changes of D: {}",
+            increments
+                .iter()
+                .map(|v| format!("{v:.2e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )))
+    }
+}
+
+fn stepper_dt(s: &MonodomainStepper) -> f64 {
+    s.params().dt
 }

@@ -19,7 +19,7 @@ use super::AppError;
 use crate::analysis::{conduction_velocity, ActivationTimes, ConductionVelocity, Probe};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::io::atomic_write;
-use crate::io::config::{EllipticityPolicy, MeshKind, ModelKind, Scenario};
+use crate::io::config::{CouplingMode, EllipticityPolicy, MeshKind, ModelKind, Scenario};
 use crate::io::png::{write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{
@@ -89,7 +89,7 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), AppError> {
     }
 }
 
-fn step_error(e: StepError, t: f64, mesh: &Mesh) -> AppError {
+pub(crate) fn step_error(e: StepError, t: f64, mesh: &Mesh) -> AppError {
     match e {
         StepError::NonFinite {
             variable,
@@ -460,7 +460,7 @@ pub fn prepare_output_dir(dir: &Path) -> Result<(), AppError> {
         }
     }
     // A previous run's summary (and probe table) must not outlive the outputs it describes.
-    for name in ["summary.json", "probes.csv"] {
+    for name in ["summary.json", "probes.csv", "coupling.csv"] {
         let stale = dir.join(name);
         if stale.exists() {
             std::fs::remove_file(&stale).map_err(|e| io_err(&stale, e))?;
@@ -552,6 +552,24 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     let mut failure: Option<AppError> = None;
     let mut propagation_fault: Option<String> = None;
     let mech_k = cadence(s.coupling.mechanics_every, dt);
+    let fixed_point = coupled.is_some() && s.coupling.mode == CouplingMode::FixedPoint;
+    // coupling.csv: one row per mechanics update (staggered: t, Newton iterations, 0, min
+    // eigenvalue of d) or per step (fixed point: t, iterations, final increment, min eigenvalue).
+    let mut coupling_csv = match &coupled {
+        None => None,
+        Some(_) => {
+            let p = dir.join("coupling.csv");
+            let mut w =
+                std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io_err(&p, e))?);
+            let header = if fixed_point {
+                "t,fixed_point_iterations,final_increment,min_eigenvalue_d"
+            } else {
+                "t,newton_iterations,fixed_point_iterations,min_eigenvalue_d"
+            };
+            writeln!(w, "{header}").map_err(|e| io_err(&p, e))?;
+            Some(w)
+        }
+    };
     let mut n_done = 0u64;
     for n in 0..steps {
         let t = n as f64 * dt;
@@ -572,15 +590,70 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
                 }
             }
         }
-        if let Err(e) = stepper.step(&mut state, &i_stim) {
+        let t_next = (n + 1) as f64 * dt;
+        let mut fixed_point_record = None;
+        if let (true, Some(c)) = (fixed_point, coupled.as_mut()) {
+            match c.fixed_point_step(
+                &mut stepper,
+                &mesh,
+                &mut state,
+                &i_stim,
+                t_next,
+                s.coupling.fixed_point_tol,
+                s.coupling.fixed_point_max_iter,
+            ) {
+                Ok(fp) => {
+                    if let Some(w) = coupling_csv.as_mut() {
+                        writeln!(
+                            w,
+                            "{t_next},{},{:e},{:e}",
+                            fp.iterations, fp.increment, fp.record.min_eigenvalue
+                        )
+                        .map_err(|e| io_err(&dir.join("coupling.csv"), e))?;
+                    }
+                    fixed_point_record = Some(fp.record);
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    break;
+                }
+            }
+        } else if let Err(e) = stepper.step(&mut state, &i_stim) {
             failure = Some(step_error(e, t, &mesh));
             break;
         }
         n_done = n + 1;
-        let t_next = n_done as f64 * dt;
-        if let (Some(c), Some(k)) = (coupled.as_mut(), mech_k) {
+        if let (Some(c), Some(record)) = (coupled.as_ref(), fixed_point_record) {
+            if !(record.min_eigenvalue > 0.0) {
+                let msg =
+                    coupled::ellipticity_message(t_next, &record, s.diffusion.d1, s.diffusion.d2);
+                match s.coupling.ellipticity {
+                    EllipticityPolicy::Stop => failure = Some(AppError::Ellipticity(msg)),
+                    EllipticityPolicy::PropagationFault => propagation_fault = Some(msg),
+                }
+                break;
+            }
+            if vtu_k.is_some_and(|k| n_done.is_multiple_of(k))
+                || png_k.is_some_and(|k| n_done.is_multiple_of(k))
+                || n_done == steps
+            {
+                out.deformation = Some(Deformation::new(&mesh, c));
+            }
+        }
+        if let (Some(c), Some(k), false) = (coupled.as_mut(), mech_k, fixed_point) {
             if n_done.is_multiple_of(k) {
-                match c.update(&mesh, &state.ta, t_next) {
+                let newton_before = c.summary.newton_iterations;
+                let res = c.update(&mesh, &state.ta, t_next);
+                if let (Ok(r), Some(w)) = (&res, coupling_csv.as_mut()) {
+                    writeln!(
+                        w,
+                        "{t_next},{},0,{:e}",
+                        c.summary.newton_iterations - newton_before,
+                        r.min_eigenvalue
+                    )
+                    .map_err(|e| io_err(&dir.join("coupling.csv"), e))?;
+                }
+                match res {
                     Err(e) => {
                         failure = Some(e);
                         break;
@@ -630,6 +703,10 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
     }
     bar.finish_and_clear();
     out.probes_csv.flush().map_err(|e| io_err(&csv_path, e))?;
+    if let Some(mut w) = coupling_csv.take() {
+        w.flush()
+            .map_err(|e| io_err(&dir.join("coupling.csv"), e))?;
+    }
     if failure.is_none() || propagation_fault.is_some() {
         let path = dir.join("png/activation_time.png");
         let image = FieldImage {

@@ -178,18 +178,20 @@ impl MechanicsCoupling {
         field: &mut TensorField,
     ) -> Result<EllipticityRecord, CouplingError> {
         let nq = self.rule.len();
-        let records: Result<Vec<EllipticityRecord>, CouplingError> = field
+        let none = EllipticityRecord {
+            min_eigenvalue: f64::INFINITY,
+            max_eigenvalue: f64::INFINITY,
+            element: 0,
+            position: [0.0; 2],
+            stress: [0.0; 3],
+        };
+        // A parallel reduction: no per-element allocation.
+        field
             .values
             .par_chunks_mut(nq)
             .enumerate()
             .map(|(t, out)| {
-                let mut worst = EllipticityRecord {
-                    min_eigenvalue: f64::INFINITY,
-                    max_eigenvalue: f64::INFINITY,
-                    element: t,
-                    position: [0.0; 2],
-                    stress: [0.0; 3],
-                };
+                let mut worst = EllipticityRecord { element: t, ..none };
                 for (q, d_out) in out.iter_mut().enumerate() {
                     let loc = self.qp_in_mechanics[t * nq + q];
                     let ps = self
@@ -218,11 +220,34 @@ impl MechanicsCoupling {
                 }
                 Ok(worst)
             })
-            .collect();
-        Ok(records?
-            .into_iter()
-            .min_by(|a, b| a.min_eigenvalue.total_cmp(&b.min_eigenvalue))
-            .expect("the EP mesh has triangles"))
+            .try_reduce(
+                || none,
+                |a, b| {
+                    // Deterministic tie-break by element index.
+                    let b_wins = b.min_eigenvalue < a.min_eigenvalue
+                        || (b.min_eigenvalue == a.min_eigenvalue && b.element < a.element);
+                    Ok(if b_wins { b } else { a })
+                },
+            )
+    }
+
+    /// Displacement (u_x, u_y) at the EP nodes, written into `ux`, `uy` (no allocation).
+    pub fn displacement_at_ep_nodes_into(&self, ux: &mut [f64], uy: &mut [f64]) {
+        let pb = &self.solver.problem;
+        ux.par_iter_mut()
+            .zip(uy.par_iter_mut())
+            .zip(&self.nodes_in_mechanics)
+            .for_each(|((x, y), loc)| {
+                let n = crate::fem::p2::p2_values(loc.barycentric);
+                let nodes = pb.space.elements[loc.triangle];
+                let (mut a, mut b) = (0.0, 0.0);
+                for (k, &nd) in nodes.iter().enumerate() {
+                    a += n[k] * self.state[2 * nd];
+                    b += n[k] * self.state[2 * nd + 1];
+                }
+                *x = a;
+                *y = b;
+            });
     }
 
     /// Displacement (u_x, u_y) at the EP nodes (P2 interpolation in the mechanics mesh).

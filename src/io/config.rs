@@ -345,11 +345,28 @@ pub enum EllipticityPolicy {
     PropagationFault,
 }
 
+/// Coupling strategy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CouplingMode {
+    /// Mechanics every `mechanics_every` time units, explicit in between (multirate).
+    Staggered,
+    /// The paper's loop: per time step, iterate EP step ↔ mechanics solve until the diffusion
+    /// tensor changes by less than `fixed_point_tol`.
+    FixedPoint,
+}
+
 /// `[coupling]`: how the excitable medium and the mechanics exchange Tₐ and σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CouplingConfig {
-    /// Time between mechanics updates (time units, a whole number of steps, > 0): potential →
+    /// Strategy.
+    pub mode: CouplingMode,
+    /// Fixed point: stop when max over EP quadrature points of ‖ΔD‖_F / ‖D‖_F ≤ this, (0, 1).
+    pub fixed_point_tol: f64,
+    /// Fixed point: iterations per step before the run stops, 1..=100.
+    pub fixed_point_max_iter: usize,
+    /// Staggered: time between mechanics updates (time units, a whole number of steps, > 0): potential →
     /// tension, mechanics solve, stress → diffusion. The mechanics is also solved at t = 0.
     pub mechanics_every: f64,
     /// Policy when d(σ) is not positive definite at some EP quadrature point.
@@ -359,6 +376,9 @@ pub struct CouplingConfig {
 impl Default for CouplingConfig {
     fn default() -> Self {
         Self {
+            mode: CouplingMode::Staggered,
+            fixed_point_tol: 1e-6,
+            fixed_point_max_iter: 10,
             mechanics_every: 1.0,
             ellipticity: EllipticityPolicy::Stop,
         }
@@ -483,7 +503,11 @@ linear = "ldlt"            # saddle-point solver: "ldlt" (sign-regularised LDL^T
 # component = "both"       # "x" | "y" | "both"
 
 [coupling]                 # used by model = "electromechanics"
-mechanics_every = 1.0      # time between mechanics updates (Ta -> mechanics -> d(sigma) -> D),
+mode = "staggered"         # "staggered" (mechanics every `mechanics_every`) or "fixed-point"
+                           # (the paper's: per step, EP step <-> mechanics until D settles)
+fixed_point_tol = 1e-6     # fixed point: max relative change of D per iteration, (0, 1)
+fixed_point_max_iter = 10  # fixed point: iterations per step before the run stops, 1..100
+mechanics_every = 1.0      # staggered: time between mechanics updates (Ta -> mechanics -> D),
                            # a whole number of steps, > 0; the mechanics is also solved at t = 0
 ellipticity = "stop"       # d(sigma) not positive definite somewhere: "stop" (error, exit 7) or
                            # "propagation-fault" (end the run as a propagation-fault result, exit 0)
@@ -1055,6 +1079,24 @@ impl Scenario {
                     format!(
                         "coupling.mechanics_every = {} must be > 0 and a whole number of steps of time.dt = {}",
                         c.mechanics_every, t.dt
+                    ),
+                );
+            }
+            if !(c.fixed_point_tol > 0.0 && c.fixed_point_tol < 1.0) {
+                return e(
+                    "coupling.fixed_point_tol",
+                    format!(
+                        "coupling.fixed_point_tol = {} must lie in (0, 1)",
+                        c.fixed_point_tol
+                    ),
+                );
+            }
+            if !(1..=100).contains(&c.fixed_point_max_iter) {
+                return e(
+                    "coupling.fixed_point_max_iter",
+                    format!(
+                        "coupling.fixed_point_max_iter = {} must lie in 1..=100",
+                        c.fixed_point_max_iter
                     ),
                 );
             }
