@@ -1,7 +1,7 @@
 //! `mefsim`: command-line front end. All work is done by the library (`mefsim::app`).
 
 use clap::{Parser, Subcommand};
-use mefsim::app::{bench, mechanics_run, run, AppError};
+use mefsim::app::{bench, mechanics_run, reproduce, run, sweep, AppError};
 use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
 use mefsim::solvers::mechanics::EliminationOrder;
 use mefsim::solvers::{MassKind, SaddleMethod};
@@ -65,6 +65,37 @@ enum Command {
         /// default.
         #[arg(long)]
         default: bool,
+    },
+    /// Reproduce a figure of the paper as PNG + CSV: fig2a (ellipticity map for unit stress),
+    /// fig2b (stresses at the probes under 20 % stretch and the admissible (D1, D2) region),
+    /// fig3 (target patterns under stretch for three (D1, D2), CV ratios).
+    Reproduce {
+        /// fig2a, fig2b or fig3.
+        figure: String,
+        /// Output folder [default: out/<figure>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Coarser grids and meshes (seconds instead of minutes; for CI).
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Run a (D1, D2) sweep of a scenario (Figure 2c): points in parallel, one result file each
+    /// as it finishes, resumable, shardable; then merge into sweep.csv and fig2c.png.
+    Sweep {
+        /// Sweep file (TOML): scenario, set = [...], d1 = {from, to, steps}, d2 = {...}.
+        sweep: PathBuf,
+        /// Output folder [default: out/<sweep file stem>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only the points with index ≡ i (mod n), e.g. `--shard 3/16` in a job array.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Parallel points [default: number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Only merge the results found (e.g. after all shards finished).
+        #[arg(long)]
+        merge: bool,
     },
     /// Eigenvalues of d(σ) = D0 (I + D1 σ + D2 σσ) for principal stresses (s1, s2), the
     /// ellipticity verdict and the predicted planar-front ratio CV_x / CV_y = √(d_xx / d_yy).
@@ -229,6 +260,72 @@ fn main() -> ExitCode {
                         s.time.dt,
                         p.probes.len()
                     );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            }
+        }
+        Command::Sweep {
+            sweep: file,
+            out,
+            shard,
+            jobs,
+            merge,
+        } => {
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(
+                    file.file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| "sweep".into()),
+                )
+            });
+            let shard = match shard.as_deref().map(|s| s.split_once('/')) {
+                None => (0, 1),
+                Some(Some((i, n))) => {
+                    match (i.trim().parse::<usize>(), n.trim().parse::<usize>()) {
+                        (Ok(i), Ok(n)) if n >= 1 && i < n => (i, n),
+                        _ => {
+                            return fail(&AppError::Input(
+                                "--shard I/N needs integers with 0 <= I < N".into(),
+                            ))
+                        }
+                    }
+                }
+                Some(None) => return fail(&AppError::Input("--shard takes I/N, e.g. 0/4".into())),
+            };
+            let res = if merge {
+                sweep::merge(&file, &out)
+            } else {
+                sweep::sweep(
+                    &file,
+                    &sweep::SweepOptions {
+                        out: out.clone(),
+                        shard,
+                        jobs: jobs.unwrap_or_else(rayon::current_num_threads),
+                    },
+                )
+            };
+            match res {
+                Ok(lines) => {
+                    for l in lines {
+                        println!("{l}");
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            }
+        }
+        Command::Reproduce { figure, out, quick } => {
+            let fig: reproduce::Figure = match figure.parse() {
+                Ok(f) => f,
+                Err(e) => return fail(&AppError::Input(e)),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&figure));
+            match reproduce::reproduce(fig, &out, quick) {
+                Ok(lines) => {
+                    for l in lines {
+                        println!("{l}");
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => fail(&e),

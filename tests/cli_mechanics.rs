@@ -351,3 +351,78 @@ fn electromechanics_refuses_non_elliptic_parameters() {
         stderr(&o)
     );
 }
+
+/// `mefsim reproduce … --quick` writes each figure's PNG and CSV: fig2a's grid has the
+/// analytic admissible count (1 + D1 + D2 > 0 on the 41 × 41 grid of [−1, 1]²: every point
+/// with i + j > 19, i.e. 1681 − 210 − 11 = 1460), fig2b's stresses are the homogeneous
+/// uniaxial ones, fig3's CSV has the three ratios (all measured) and the picture is a 3 × 2
+/// panel.
+#[test]
+fn reproduce_quick_writes_figures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("figs");
+    let o_str = out.to_str().unwrap();
+    let o = mefsim(&["reproduce", "fig2a", "--out", o_str, "--quick"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("at 1460 of 1681 points"));
+    let o = mefsim(&["reproduce", "fig2b", "--out", o_str, "--quick"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let st = std::fs::read_to_string(out.join("fig2b_stresses.csv")).unwrap();
+    assert_eq!(st.lines().count(), 5, "{st}");
+    for line in st.lines().skip(1) {
+        let s11: f64 = line.split(',').nth(5).unwrap().parse().unwrap();
+        assert!((s11 - 11.928888888888).abs() < 1e-6, "{line}");
+    }
+    let o = mefsim(&["reproduce", "fig3", "--out", o_str, "--quick"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("fig3.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(!csv.contains("null"), "{csv}");
+    for f in [
+        "fig2a.png",
+        "fig2a.csv",
+        "fig2b.png",
+        "fig2b.csv",
+        "fig3.png",
+    ] {
+        assert!(out.join(f).exists(), "missing {f}");
+    }
+    let o = mefsim(&["reproduce", "fig9", "--out", o_str]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// `mefsim sweep` (Figure 2c, quick grid): two shards cover the grid, `--merge` joins them into
+/// sweep.csv (one row per point, non-elliptic points recorded as propagation faults with the
+/// reason, never dropped) and fig2c.png; deleting one result and rerunning resumes exactly that
+/// point.
+#[test]
+fn sweep_shards_merge_and_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sw");
+    let o_str = out.to_str().unwrap();
+    let file = format!("{}/sweeps/fig2c-quick.toml", env!("CARGO_MANIFEST_DIR"));
+    for shard in ["0/2", "1/2"] {
+        let o = mefsim(&[
+            "sweep", &file, "--out", o_str, "--shard", shard, "--jobs", "2",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = mefsim(&["sweep", &file, "--out", o_str, "--merge"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("16 of 16 points have results"));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 17);
+    assert!(csv.contains("propagation-fault") && csv.contains("loss of ellipticity"));
+    assert!(!csv.contains("missing"));
+    assert!(out.join("fig2c.png").exists());
+    std::fs::remove_file(out.join("results/5.json")).unwrap();
+    let o = mefsim(&["sweep", &file, "--out", o_str]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("ran 1 points, 15 already done"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let o = mefsim(&["sweep", &file, "--out", o_str, "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+}

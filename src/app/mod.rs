@@ -18,7 +18,9 @@
 pub mod bench;
 pub mod coupled;
 pub mod mechanics_run;
+pub mod reproduce;
 pub mod run;
+pub mod sweep;
 
 use crate::io::config::ConfigError;
 

@@ -20,7 +20,7 @@ use crate::analysis::{conduction_velocity, ActivationTimes, ConductionVelocity, 
 use crate::fem::{QuadratureRule, TensorField};
 use crate::io::atomic_write;
 use crate::io::config::{CouplingMode, EllipticityPolicy, MeshKind, ModelKind, Scenario};
-use crate::io::png::{write_field_png, Colormap, FieldImage};
+use crate::io::png::{render_field_with_markers, write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{
     gmsh, structured_rectangle, unstructured_rectangle, Mesh, MeshQuality, PointLocator,
@@ -318,12 +318,27 @@ struct Outputs<'a> {
     /// Electromechanics: displacement at the nodes, deformed positions, and the reference
     /// diffusion tensor per triangle (for the VTU and the pictures on the deformed body).
     deformation: Option<Deformation>,
+    /// Probe positions (deformed when coupled) and names, marked on the V and r pictures.
+    markers: Vec<([f64; 2], String)>,
     pvd: PvdWriter,
     probes_csv: std::io::BufWriter<std::fs::File>,
     png_width: u32,
     /// Decimals of t in picture file names: enough to tell two snapshots apart.
     time_decimals: usize,
     seconds: f64,
+}
+
+/// Probe names at their (deformed) positions.
+fn probe_markers(
+    mesh: &Mesh,
+    probes: &[Probe],
+    coupled: Option<&CoupledSetup>,
+) -> Vec<([f64; 2], String)> {
+    let disp = coupled.map(|c| (c.displacement.0.as_slice(), c.displacement.1.as_slice()));
+    probes
+        .iter()
+        .map(|p| (p.deformed(mesh, disp), p.name.clone()))
+        .collect()
 }
 
 struct Deformation {
@@ -424,7 +439,9 @@ impl Outputs<'_> {
                 width: self.png_width,
                 draw_edges: false,
             };
-            write_field_png(&path, &image).map_err(|e| io_err(&path, e))?;
+            render_field_with_markers(&image, &self.markers)
+                .and_then(|c| c.save(&path))
+                .map_err(|e| io_err(&path, e))?;
         }
         self.seconds += start.elapsed().as_secs_f64();
         Ok(())
@@ -511,6 +528,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         dir,
         mesh: &mesh,
         deformation: coupled.as_ref().map(|c| Deformation::new(&mesh, c)),
+        markers: probe_markers(&mesh, &probes, coupled.as_ref()),
         pvd: PvdWriter::new(&dir.join("state.pvd")),
         probes_csv: csv,
         png_width: s.output.png_width,
@@ -638,6 +656,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
                 || n_done == steps
             {
                 out.deformation = Some(Deformation::new(&mesh, c));
+                out.markers = probe_markers(&mesh, &probes, Some(c));
             }
         }
         if let (Some(c), Some(k), false) = (coupled.as_mut(), mech_k, fixed_point) {
@@ -677,6 +696,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
                             break;
                         }
                         out.deformation = Some(Deformation::new(&mesh, c));
+                        out.markers = probe_markers(&mesh, &probes, Some(c));
                     }
                 }
             }

@@ -587,6 +587,58 @@ pub fn render_field(image: &FieldImage) -> Result<Canvas, PngError> {
     Ok(canvas)
 }
 
+/// As [`render_field`], with labelled markers (a cross and the label) at physical positions,
+/// e.g. probe points on the deformed body.
+///
+/// # Errors
+/// As [`render_field`].
+pub fn render_field_with_markers(
+    image: &FieldImage,
+    markers: &[([f64; 2], String)],
+) -> Result<Canvas, PngError> {
+    let plan = Plan::new(image)?;
+    let mut canvas = render_field(image)?;
+    let l = &plan.layout;
+    let origin = [f64::from(l.plot_x), f64::from(l.plot_y)];
+    let arm = 4.0 * f64::from(l.scale);
+    for (p, label) in markers {
+        let [x, y] = plan.view.map(*p, origin);
+        // A white cross with a dark shadow one pixel to the right: visible on any colour.
+        for (dx, c) in [(1.0, INK), (0.0, [255, 255, 255])] {
+            canvas.line([x - arm + dx, y - arm], [x + arm + dx, y + arm], c);
+            canvas.line([x - arm + dx, y + arm], [x + arm + dx, y - arm], c);
+        }
+        canvas.text(
+            (x + arm + 2.0) as i32,
+            (y - arm - 8.0 * f64::from(l.scale)) as i32,
+            label,
+            [255, 255, 255],
+            l.scale,
+        );
+    }
+    Ok(canvas)
+}
+
+/// Tiles canvases in a grid of `columns` (row-major), on white, each cell as large as the
+/// largest canvas.
+pub fn tile(canvases: &[Canvas], columns: usize) -> Canvas {
+    let columns = columns.max(1);
+    let rows = canvases.len().div_ceil(columns);
+    let w = canvases.iter().map(|c| c.width).max().unwrap_or(1);
+    let h = canvases.iter().map(|c| c.height).max().unwrap_or(1);
+    let mut out = Canvas::new(w * columns as u32, h * rows.max(1) as u32);
+    for (k, c) in canvases.iter().enumerate() {
+        let (ox, oy) = ((k % columns) as u32 * w, (k / columns) as u32 * h);
+        for y in 0..c.height {
+            let src = (y * c.width * 3) as usize;
+            let dst = (((oy + y) * out.width + ox) * 3) as usize;
+            out.rgb[dst..dst + (c.width * 3) as usize]
+                .copy_from_slice(&c.rgb[src..src + (c.width * 3) as usize]);
+        }
+    }
+    out
+}
+
 /// Everything decided before drawing: colour range, mapping, ticks, layout.
 struct Plan {
     range: (f64, f64),

@@ -1,0 +1,322 @@
+//! `mefsim sweep SWEEP.toml`: a (D1, D2) parameter sweep of a scenario (the paper's Figure 2c).
+//!
+//! A sweep file names a scenario and a grid:
+//!
+//! ```toml
+//! scenario = "../scenarios/target-pattern-stretched.toml"   # relative to the sweep file
+//! set = ["mesh.h=2.5", "time.dt=0.02"]                      # overrides for every point
+//! d1 = { from = -0.3, to = 0.3, steps = 7 }
+//! d2 = { from = -0.3, to = 0.3, steps = 7 }
+//! ```
+//!
+//! Every grid point runs the scenario with `diffusion.d1`, `diffusion.d2` set and
+//! `coupling.ellipticity = "propagation-fault"`, its complete outputs in
+//! `OUT/points/<index>/`, and writes its result atomically to `OUT/results/<index>.json` as it
+//! finishes: `status` (`completed`, `propagation-fault`, or `failed` with the reason),
+//! conduction velocities and the ratio. A killed sweep resumes where it stopped (points with a
+//! result are skipped); `--shard i/n` runs only the points with index ≡ i (mod n), so a cluster
+//! job array can split one sweep over machines; `--merge` (also done at the end of every sweep)
+//! joins all results found into `OUT/sweep.csv` and `OUT/fig2c.png`, the CV_x/CV_y map with
+//! non-admissible, non-propagating and failed points left grey. Points run in parallel over
+//! `--jobs` threads (default: the number of cores).
+
+use super::run::{run, RunOptions};
+use super::AppError;
+use crate::io::atomic_write;
+use crate::io::config::Scenario;
+use crate::io::png::{render_field, Colormap, FieldImage};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A range of values: `steps` equally spaced from `from` to `to` (inclusive).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    /// First value.
+    pub from: f64,
+    /// Last value.
+    pub to: f64,
+    /// Number of values (≥ 1).
+    pub steps: usize,
+}
+
+impl Range {
+    fn values(&self) -> Vec<f64> {
+        if self.steps == 1 {
+            return vec![self.from];
+        }
+        (0..self.steps)
+            .map(|k| {
+                let v = self.from + (self.to - self.from) * k as f64 / (self.steps - 1) as f64;
+                // 0.1 rather than 0.09999999999999998 in file names and tables.
+                (v * 1e12).round() / 1e12
+            })
+            .collect()
+    }
+}
+
+/// A sweep file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    /// Scenario, relative to the sweep file.
+    pub scenario: PathBuf,
+    /// Overrides applied to every point.
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// D1 values.
+    pub d1: Range,
+    /// D2 values.
+    pub d2: Range,
+}
+
+/// One point's result (`OUT/results/<index>.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointResult {
+    /// Grid index (d2-major: index = j·n1 + i).
+    pub index: usize,
+    /// D1.
+    pub d1: f64,
+    /// D2.
+    pub d2: f64,
+    /// `completed`, `propagation-fault` or `failed`.
+    pub status: String,
+    /// Reason of a fault or failure.
+    pub reason: Option<String>,
+    /// CV along x (deformed configuration), if measured.
+    pub cv_x: Option<f64>,
+    /// CV along y, if measured.
+    pub cv_y: Option<f64>,
+    /// CV_x / CV_y, if both measured.
+    pub ratio: Option<f64>,
+    /// Wall time of the point (seconds).
+    pub wall_seconds: f64,
+}
+
+/// Sweep options.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// `(i, n)`: run only indices ≡ i (mod n).
+    pub shard: (usize, usize),
+    /// Worker threads.
+    pub jobs: usize,
+}
+
+fn io_err(p: &Path, e: impl std::fmt::Display) -> AppError {
+    AppError::Output(format!("cannot write {}: {e}", p.display()))
+}
+
+/// A loaded sweep: the file, its grid points (D1, D2) in index order, the scenario path.
+pub type LoadedSweep = (SweepFile, Vec<(f64, f64)>, PathBuf);
+
+/// Reads and checks a sweep file; returns it with the grid and the scenario path.
+///
+/// # Errors
+/// [`AppError::Input`] for unreadable or malformed files, empty grids, a bad scenario.
+pub fn load(path: &Path) -> Result<LoadedSweep, AppError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| AppError::Input(format!("cannot read {}: {e}", path.display())))?;
+    let sweep: SweepFile = toml::from_str(&text)
+        .map_err(|e| AppError::Input(format!("{}: {}", path.display(), e.message())))?;
+    for (k, r) in [("d1", &sweep.d1), ("d2", &sweep.d2)] {
+        if r.steps == 0 || r.steps > 1000 || !r.from.is_finite() || !r.to.is_finite() {
+            return Err(AppError::Input(format!(
+                "{}: {k} needs finite from/to and 1..=1000 steps",
+                path.display()
+            )));
+        }
+    }
+    let scenario = path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(&sweep.scenario);
+    // Validate the scenario (and the overrides) once, before any run.
+    Scenario::load(&scenario, &sweep.set)?;
+    let (d1s, d2s) = (sweep.d1.values(), sweep.d2.values());
+    let grid = d2s
+        .iter()
+        .flat_map(|&b| d1s.iter().map(move |&a| (a, b)))
+        .collect();
+    Ok((sweep, grid, scenario))
+}
+
+fn run_point(
+    scenario: &Path,
+    sweep: &SweepFile,
+    index: usize,
+    (d1, d2): (f64, f64),
+    out: &Path,
+) -> PointResult {
+    let start = std::time::Instant::now();
+    let mut o = sweep.set.clone();
+    o.extend([
+        format!("diffusion.d1={d1}"),
+        format!("diffusion.d2={d2}"),
+        "coupling.ellipticity=\"propagation-fault\"".to_string(),
+    ]);
+    let mut result = PointResult {
+        index,
+        d1,
+        d2,
+        status: "failed".into(),
+        reason: None,
+        cv_x: None,
+        cv_y: None,
+        ratio: None,
+        wall_seconds: 0.0,
+    };
+    match Scenario::load(scenario, &o) {
+        Err(e) => result.reason = Some(e.to_string()),
+        Ok(s) => {
+            let opts = RunOptions {
+                out_dir: out.join("points").join(index.to_string()),
+                progress: false,
+            };
+            match run(&s, &opts) {
+                Ok(summary) => {
+                    result.status = summary.status.clone();
+                    result.reason = summary.error.clone();
+                    result.cv_x = summary.conduction_velocity.x;
+                    result.cv_y = summary.conduction_velocity.y;
+                    result.ratio = summary.conduction_velocity.ratio;
+                }
+                Err(AppError::Input(m)) if m.contains("loss of ellipticity") => {
+                    result.status = "propagation-fault".into();
+                    result.reason = Some(m);
+                }
+                Err(e) => result.reason = Some(e.to_string()),
+            }
+        }
+    }
+    result.wall_seconds = start.elapsed().as_secs_f64();
+    result
+}
+
+/// Runs the points of this shard that have no result yet, then merges.
+///
+/// # Errors
+/// Input errors of the sweep file; output failures. A failing point is recorded, not raised.
+pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, AppError> {
+    let (sweep, grid, scenario) = load(path)?;
+    let results = opts.out.join("results");
+    std::fs::create_dir_all(&results).map_err(|e| io_err(&results, e))?;
+    let (i, n) = opts.shard;
+    let todo: Vec<usize> = (0..grid.len())
+        .filter(|k| k % n == i && !results.join(format!("{k}.json")).exists())
+        .collect();
+    let skipped = grid.iter().enumerate().filter(|(k, _)| k % n == i).count() - todo.len();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| AppError::Input(format!("--jobs: {e}")))?;
+    let written: Result<Vec<()>, AppError> = pool.install(|| {
+        todo.par_iter()
+            .map(|&k| {
+                let r = run_point(&scenario, &sweep, k, grid[k], &opts.out);
+                let p = results.join(format!("{k}.json"));
+                let text = serde_json::to_string_pretty(&r).map_err(|e| io_err(&p, e))?;
+                atomic_write(&p, text.as_bytes()).map_err(|e| io_err(&p, e))
+            })
+            .collect()
+    });
+    written?;
+    let mut lines = vec![format!(
+        "sweep: shard {i}/{n}: ran {} points, {skipped} already done (of {} in the grid)",
+        todo.len(),
+        grid.len()
+    )];
+    lines.extend(merge(path, &opts.out)?);
+    Ok(lines)
+}
+
+/// Joins `OUT/results/*.json` into `OUT/sweep.csv` and `OUT/fig2c.png`.
+///
+/// # Errors
+/// Input errors of the sweep file; unreadable results; output failures.
+pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
+    let (sweep, grid, _) = load(path)?;
+    let results = out.join("results");
+    let mut found: Vec<Option<PointResult>> = vec![None; grid.len()];
+    if let Ok(entries) = std::fs::read_dir(&results) {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.extension().and_then(|x| x.to_str()) != Some("json") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&p)
+                .map_err(|e| AppError::Input(format!("cannot read {}: {e}", p.display())))?;
+            let r: PointResult = serde_json::from_str(&text)
+                .map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
+            if r.index < grid.len() {
+                let k = r.index;
+                found[k] = Some(r);
+            }
+        }
+    }
+    let mut csv = String::from("index,d1,d2,status,cv_x,cv_y,ratio,wall_seconds,reason\n");
+    let f = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
+    let (mut done, mut ok) = (0, 0);
+    for (k, r) in found.iter().enumerate() {
+        match r {
+            Some(r) => {
+                done += 1;
+                ok += usize::from(r.ratio.is_some());
+                csv.push_str(&format!(
+                    "{k},{},{},{},{},{},{},{:.2},\"{}\"\n",
+                    r.d1,
+                    r.d2,
+                    r.status,
+                    f(r.cv_x),
+                    f(r.cv_y),
+                    f(r.ratio),
+                    r.wall_seconds,
+                    r.reason.clone().unwrap_or_default().replace('"', "'")
+                ));
+            }
+            None => csv.push_str(&format!("{k},{},{},missing,,,,,\n", grid[k].0, grid[k].1)),
+        }
+    }
+    let p = out.join("sweep.csv");
+    atomic_write(&p, csv.as_bytes()).map_err(|e| io_err(&p, e))?;
+    let mut lines = vec![format!(
+        "sweep: {done} of {} points have results ({ok} with a CV ratio) -> {}",
+        grid.len(),
+        p.display()
+    )];
+    let (n1, n2) = (sweep.d1.steps, sweep.d2.steps);
+    if n1 >= 2 && n2 >= 2 {
+        let points: Vec<[f64; 2]> = grid.iter().map(|&(a, b)| [a, b]).collect();
+        let mut tris = Vec::new();
+        for j in 0..n2 - 1 {
+            for i in 0..n1 - 1 {
+                let a = j * n1 + i;
+                tris.push([a, a + 1, a + n1 + 1]);
+                tris.push([a, a + n1 + 1, a + n1]);
+            }
+        }
+        let values: Vec<f64> = found
+            .iter()
+            .map(|r| r.as_ref().and_then(|r| r.ratio).unwrap_or(f64::NAN))
+            .collect();
+        if values.iter().any(|v| v.is_finite()) {
+            let img = render_field(&FieldImage {
+                points: &points,
+                triangles: &tris,
+                values: &values,
+                range: None,
+                colormap: Colormap::Viridis,
+                title: "CV_x / CV_y (x: D1, y: D2; grey: no propagation / not elliptic)",
+                width: 480,
+                draw_edges: false,
+            })
+            .map_err(|e| AppError::Output(e.to_string()))?;
+            let png = out.join("fig2c.png");
+            img.save(&png).map_err(|e| io_err(&png, e))?;
+            lines.push(format!("sweep: map -> {}", png.display()));
+        }
+    }
+    Ok(lines)
+}
