@@ -288,7 +288,11 @@ pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
     )];
     let (n1, n2) = (sweep.d1.steps, sweep.d2.steps);
     if n1 >= 2 && n2 >= 2 {
-        let points: Vec<[f64; 2]> = grid.iter().map(|&(a, b)| [a, b]).collect();
+        // Plot D2 scaled by a power of ten so that the map is roughly square.
+        let span = |r: &Range| (r.to - r.from).abs().max(f64::MIN_POSITIVE);
+        let exp = (span(&sweep.d1) / span(&sweep.d2)).log10().round() as i32;
+        let factor = 10f64.powi(exp);
+        let points: Vec<[f64; 2]> = grid.iter().map(|&(a, b)| [a, b * factor]).collect();
         let mut tris = Vec::new();
         for j in 0..n2 - 1 {
             for i in 0..n1 - 1 {
@@ -302,13 +306,18 @@ pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
             .map(|r| r.as_ref().and_then(|r| r.ratio).unwrap_or(f64::NAN))
             .collect();
         if values.iter().any(|v| v.is_finite()) {
+            let title = if exp == 0 {
+                "CV_x / CV_y (x: D1, y: D2; grey: no propagation / not elliptic)".to_string()
+            } else {
+                format!("CV_x / CV_y (x: D1, y: D2 x 1e{exp}; grey: no propagation / not elliptic)")
+            };
             let img = render_field(&FieldImage {
                 points: &points,
                 triangles: &tris,
                 values: &values,
                 range: None,
                 colormap: Colormap::Viridis,
-                title: "CV_x / CV_y (x: D1, y: D2; grey: no propagation / not elliptic)",
+                title: &title,
                 width: 480,
                 draw_edges: false,
             })
