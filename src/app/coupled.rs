@@ -283,9 +283,12 @@ impl CoupledSetup {
                 .zip(&self.field.values)
                 .map(|(a, b)| (b - a).norm() / a.norm().max(f64::MIN_POSITIVE))
                 .reduce(|| 0.0, f64::max);
-            stepper
-                .set_diffusion(ep_mesh, &self.field)
-                .map_err(|e| super::run::step_error(e, t, ep_mesh))?;
+            if increment > 0.0 {
+                // D changed: the EP operator must follow (an unchanged D needs no reassembly).
+                stepper
+                    .set_diffusion(ep_mesh, &self.field)
+                    .map_err(|e| super::run::step_error(e, t, ep_mesh))?;
+            }
             increments.push(increment);
             if increment <= tol {
                 self.summary.fixed_point_iterations += k;

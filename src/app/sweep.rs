@@ -171,8 +171,17 @@ fn run_point(
     match Scenario::load(scenario, &o) {
         Err(e) => result.reason = Some(e.to_string()),
         Ok(s) => {
+            let dir = out.join("points").join(index.to_string());
+            // A point without a result was interrupted: its folder belongs to this sweep and
+            // may be half written, so start it afresh.
+            if dir.exists() {
+                if let Err(e) = std::fs::remove_dir_all(&dir) {
+                    result.reason = Some(format!("cannot clear {}: {e}", dir.display()));
+                    return result;
+                }
+            }
             let opts = RunOptions {
-                out_dir: out.join("points").join(index.to_string()),
+                out_dir: dir,
                 progress: false,
             };
             match run(&s, &opts) {
