@@ -16,8 +16,26 @@ use mefsim::analysis::ellipticity::predicted_cv_ratio;
 use mefsim::app::run::{run, RunOptions};
 use mefsim::io::config::Scenario;
 
-fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
+/// Runs `scenarios/target-pattern-stretched.toml` with `overrides` in a temporary folder.
+fn run_stretched(overrides: &[String]) -> mefsim::app::run::Summary {
     let dir = env!("CARGO_MANIFEST_DIR");
+    let s = Scenario::load(
+        std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
+        overrides,
+    )
+    .expect("scenario loads");
+    let tmp = tempfile::tempdir().unwrap();
+    run(
+        &s,
+        &RunOptions {
+            out_dir: tmp.path().to_path_buf(),
+            progress: false,
+        },
+    )
+    .expect("run completes")
+}
+
+fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
     let o: Vec<String> = [
         "mesh.size=[150.0, 150.0]",
         "mechanics.boundary.1.value=30.0",
@@ -38,20 +56,7 @@ fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
     .map(|s| s.to_string())
     .chain([format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")])
     .collect();
-    let s = Scenario::load(
-        std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
-        &o,
-    )
-    .expect("scenario loads");
-    let tmp = tempfile::tempdir().unwrap();
-    let summary = run(
-        &s,
-        &RunOptions {
-            out_dir: tmp.path().to_path_buf(),
-            progress: false,
-        },
-    )
-    .expect("run completes");
+    let summary = run_stretched(&o);
     let v = serde_json::to_value(&summary).unwrap();
     let ratio = summary
         .conduction_velocity
@@ -76,7 +81,6 @@ fn pull_back_alone_keeps_the_wave_isotropic() {
 /// a half-plane stimulus at the near end (reference coordinate ≤ 5), probes at reference
 /// coordinates 50 and 100 on the strip's centre line. Returns the physical CV.
 fn planar_cv(d1: f64, d2: f64, axis: usize) -> f64 {
-    let dir = env!("CARGO_MANIFEST_DIR");
     let (size, right, stim, p0, p1, q0, q1) = if axis == 0 {
         (
             "[150.0, 20.0]",
@@ -118,20 +122,7 @@ fn planar_cv(d1: f64, d2: f64, axis: usize) -> f64 {
         format!("diffusion.d1={d1}"),
         format!("diffusion.d2={d2}"),
     ];
-    let s = Scenario::load(
-        std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
-        &o,
-    )
-    .expect("scenario loads");
-    let tmp = tempfile::tempdir().unwrap();
-    let summary = run(
-        &s,
-        &RunOptions {
-            out_dir: tmp.path().to_path_buf(),
-            progress: false,
-        },
-    )
-    .expect("run completes");
+    let summary = run_stretched(&o);
     let cv = &summary.conduction_velocity;
     if axis == 0 { cv.x } else { cv.y }.expect("front reached both probes")
 }
@@ -172,7 +163,6 @@ fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
 /// divides it by 1.5–2.5).
 #[test]
 fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
-    let dir = env!("CARGO_MANIFEST_DIR");
     let ratio = |mode: &str, every: f64| -> (f64, serde_json::Value) {
         let o: Vec<String> = [
             "mesh.size=[100.0, 100.0]",
@@ -201,20 +191,7 @@ fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
             format!("coupling.mechanics_every={every}"),
         ])
         .collect();
-        let s = Scenario::load(
-            std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
-            &o,
-        )
-        .expect("scenario loads");
-        let tmp = tempfile::tempdir().unwrap();
-        let summary = run(
-            &s,
-            &RunOptions {
-                out_dir: tmp.path().to_path_buf(),
-                progress: false,
-            },
-        )
-        .expect("run completes");
+        let summary = run_stretched(&o);
         let v = serde_json::to_value(&summary).unwrap();
         (summary.conduction_velocity.ratio.expect("measured"), v)
     };

@@ -19,7 +19,7 @@
 //!
 //! A failed increment leaves the outputs of the converged ones intact.
 
-use super::run::{build_mesh, prepare_output_dir, RunOptions};
+use super::run::{build_mesh, locate_probes, prepare_output_dir, RunOptions};
 use super::AppError;
 use crate::analysis::Probe;
 use crate::io::atomic_write;
@@ -27,7 +27,7 @@ use crate::io::config::Scenario;
 use crate::io::mechanics_config::MechanicsLinearSolver;
 use crate::io::png::{write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
-use crate::mesh::{Mesh, MeshQuality, PointLocator};
+use crate::mesh::{Mesh, MeshQuality};
 use crate::physics::diffusion::symmetric_eigenvalues;
 use crate::solvers::mechanics::{
     newton_linear_params, MechanicsError, MechanicsSolver, PointStress, TaylorHood,
@@ -126,20 +126,7 @@ pub fn prepare(s: &Scenario) -> Result<MechanicsPrepared, AppError> {
     let time_dependent = problem.is_time_dependent();
     let solver = MechanicsSolver::new(problem, model, m.newton(), linear)
         .map_err(|e| AppError::LinearSolver(format!("mechanics symbolic analysis: {e}")))?;
-    let locator = PointLocator::new(&mesh);
-    let mut probes = Vec::new();
-    for p in &s.probe {
-        probes.push(
-            Probe::new(&p.name, p.position, &mesh, &locator).ok_or_else(|| {
-                AppError::Input(format!(
-                    "probe `{}` at {:?} lies outside the mesh (bounding box {:?})",
-                    p.name,
-                    p.position,
-                    mesh.bounding_box()
-                ))
-            })?,
-        );
-    }
+    let probes = locate_probes(s, &mesh)?;
     let schedule = Schedule {
         load_steps: m.load_steps,
         time_steps: if time_dependent {

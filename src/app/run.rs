@@ -169,20 +169,7 @@ pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
             StimulusKind::Current => current_nodes.push((i, nodes)),
         }
     }
-    let locator = PointLocator::new(&mesh);
-    let mut probes = Vec::new();
-    for p in &s.probe {
-        probes.push(
-            Probe::new(&p.name, p.position, &mesh, &locator).ok_or_else(|| {
-                AppError::Input(format!(
-                    "probe `{}` at {:?} lies outside the mesh (bounding box {:?})",
-                    p.name,
-                    p.position,
-                    mesh.bounding_box()
-                ))
-            })?,
-        );
-    }
+    let probes = locate_probes(s, &mesh)?;
     let steps = (s.time.t_end / s.time.dt - 1e-9).ceil().max(1.0) as u64;
     Ok(Prepared {
         mesh,
@@ -194,6 +181,27 @@ pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
         mesh_source,
         coupled,
     })
+}
+
+/// The scenario's probes located in `mesh`.
+///
+/// # Errors
+/// [`AppError::Input`] for a probe outside the mesh.
+pub fn locate_probes(s: &Scenario, mesh: &Mesh) -> Result<Vec<Probe>, AppError> {
+    let locator = PointLocator::new(mesh);
+    s.probe
+        .iter()
+        .map(|p| {
+            Probe::new(&p.name, p.position, mesh, &locator).ok_or_else(|| {
+                AppError::Input(format!(
+                    "probe `{}` at {:?} lies outside the mesh (bounding box {:?})",
+                    p.name,
+                    p.position,
+                    mesh.bounding_box()
+                ))
+            })
+        })
+        .collect()
 }
 
 /// Options of [`run`].
