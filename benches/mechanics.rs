@@ -4,10 +4,9 @@
 //! solves). `cargo bench --bench mechanics`; `mefsim bench --mechanics` times the full-size
 //! (62,500-vertex, 560k-dof) Newton solve with the split.
 
-use mefsim::mesh::{side, structured_rectangle};
+use mefsim::mesh::structured_rectangle;
 use mefsim::solvers::mechanics::{
-    newton_linear_params, Component, DisplacementLaw, EdgeCondition, MechanicsBcs, MechanicsModel,
-    MechanicsSolver, TaylorHood,
+    newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
 };
 use mefsim::solvers::newton::NewtonParams;
 use mefsim::solvers::SaddleMethod;
@@ -22,25 +21,7 @@ const SIDES: [usize; 2] = [60, 120];
 fn solver(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
     let mesh = structured_rectangle(250.0, 250.0, side_cells, side_cells).expect("mesh");
     let model = MechanicsModel::default();
-    let bcs = MechanicsBcs {
-        edges: vec![
-            (
-                side::LEFT,
-                EdgeCondition::Displacement {
-                    component: Component::X,
-                    law: DisplacementLaw::ZERO,
-                },
-            ),
-            (
-                side::RIGHT,
-                EdgeCondition::Displacement {
-                    component: Component::X,
-                    law: DisplacementLaw::Ramp { value: 50.0 },
-                },
-            ),
-        ],
-        pinned: vec![([0.0, 0.0], Component::Both)],
-    };
+    let bcs = MechanicsBcs::uniaxial_stretch(50.0, [0.0, 0.0]);
     let problem = TaylorHood::new(&mesh, &bcs, &model).expect("BCs");
     let s = MechanicsSolver::new(
         problem,

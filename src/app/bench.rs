@@ -207,34 +207,15 @@ pub fn run_mechanics_bench(
     method: crate::solvers::SaddleMethod,
     order: crate::solvers::mechanics::EliminationOrder,
 ) -> Result<MechanicsBenchRow, String> {
-    use crate::mesh::{side as tag, structured_rectangle};
+    use crate::mesh::structured_rectangle;
     use crate::solvers::mechanics::{
-        newton_linear_params, Component, DisplacementLaw, EdgeCondition, MechanicsBcs,
-        MechanicsModel, MechanicsSolver, TaylorHood,
+        newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
     };
     use crate::solvers::newton::NewtonParams;
     let total = Instant::now();
     let mesh = structured_rectangle(250.0, 250.0, side, side).map_err(|e| e.to_string())?;
     let model = MechanicsModel::default();
-    let bcs = MechanicsBcs {
-        edges: vec![
-            (
-                tag::LEFT,
-                EdgeCondition::Displacement {
-                    component: Component::X,
-                    law: DisplacementLaw::ZERO,
-                },
-            ),
-            (
-                tag::RIGHT,
-                EdgeCondition::Displacement {
-                    component: Component::X,
-                    law: DisplacementLaw::Ramp { value: 50.0 },
-                },
-            ),
-        ],
-        pinned: vec![([0.0, 0.0], Component::Both)],
-    };
+    let bcs = MechanicsBcs::uniaxial_stretch(50.0, [0.0, 0.0]);
     let problem = TaylorHood::new(&mesh, &bcs, &model).map_err(|e| e.to_string())?;
     let setup_s = total.elapsed().as_secs_f64();
     let t = Instant::now();

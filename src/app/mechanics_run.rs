@@ -19,7 +19,7 @@
 //!
 //! A failed increment leaves the outputs of the converged ones intact.
 
-use super::run::{build_mesh, locate_probes, prepare_output_dir, RunOptions};
+use super::run::{build_mesh, locate_probes, prepare_output_dir, MeshSummary, RunOptions};
 use super::AppError;
 use crate::analysis::Probe;
 use crate::io::atomic_write;
@@ -27,7 +27,7 @@ use crate::io::config::Scenario;
 use crate::io::mechanics_config::MechanicsLinearSolver;
 use crate::io::png::{write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
-use crate::mesh::{Mesh, MeshQuality};
+use crate::mesh::Mesh;
 use crate::physics::diffusion::symmetric_eigenvalues;
 use crate::solvers::mechanics::{
     newton_linear_params, MechanicsError, MechanicsSolver, PointStress, TaylorHood,
@@ -161,7 +161,7 @@ pub struct MechanicsSummary {
     /// mefsim version.
     pub version: String,
     /// Mesh size and quality.
-    pub mesh: MeshEntry,
+    pub mesh: MeshSummary,
     /// Discretisation size.
     pub dofs: DofsEntry,
     /// Probes by name: reference, deformed, cauchy_stress [σ11, σ22, σ12], pressure, J.
@@ -174,16 +174,6 @@ pub struct MechanicsSummary {
     pub wall_seconds: f64,
     /// Wall-clock split (seconds; varies between runs).
     pub timings: MechanicsTimings,
-}
-
-/// Mesh entry.
-#[derive(Debug, Clone, Serialize)]
-pub struct MeshEntry {
-    /// Generator or file.
-    pub source: String,
-    /// Quality figures.
-    #[serde(flatten)]
-    pub quality: MeshQuality,
 }
 
 /// Dofs entry.
@@ -603,7 +593,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<MechanicsSummary, AppError
         .into(),
         error: failure.as_ref().map(|e| e.to_string()),
         version: env!("CARGO_PKG_VERSION").into(),
-        mesh: MeshEntry {
+        mesh: MeshSummary {
             source: mesh_source,
             quality: mesh.quality(),
         },

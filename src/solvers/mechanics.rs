@@ -217,6 +217,34 @@ pub enum BcError {
     PressureUndetermined,
 }
 
+impl MechanicsBcs {
+    /// The uniaxial stretch of a generated rectangle: left side u_x = 0, right side
+    /// u_x = `displacement` (ramped), `pin` held in both components, top and bottom free.
+    pub fn uniaxial_stretch(displacement: f64, pin: [f64; 2]) -> Self {
+        Self {
+            edges: vec![
+                (
+                    crate::mesh::side::LEFT,
+                    EdgeCondition::Displacement {
+                        component: Component::X,
+                        law: DisplacementLaw::ZERO,
+                    },
+                ),
+                (
+                    crate::mesh::side::RIGHT,
+                    EdgeCondition::Displacement {
+                        component: Component::X,
+                        law: DisplacementLaw::Ramp {
+                            value: displacement,
+                        },
+                    },
+                ),
+            ],
+            pinned: vec![(pin, Component::Both)],
+        }
+    }
+}
+
 /// A constrained dof and its law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Constraint {
