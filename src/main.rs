@@ -68,9 +68,11 @@ enum Command {
     },
     /// Reproduce a figure of the paper as PNG + CSV: fig2a (ellipticity map for unit stress),
     /// fig2b (stresses at the probes under 20 % stretch and the admissible (D1, D2) region),
-    /// fig3 (target patterns under stretch for three (D1, D2), CV ratios).
+    /// fig2c (CV_x / CV_y over a (D1, D2) sweep of target patterns: `mefsim sweep` on the
+    /// bundled sweeps/fig2c.toml, resumable), fig3 (target patterns under stretch for three
+    /// (D1, D2), CV ratios).
     Reproduce {
-        /// fig2a, fig2b or fig3.
+        /// fig2a, fig2b, fig2c or fig3.
         figure: String,
         /// Output folder [default: out/<figure>].
         #[arg(long)]
@@ -115,8 +117,23 @@ enum Command {
         stress: Option<Vec<f64>>,
     },
     /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain, or with
-    /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1).
+    /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1),
+    /// or with `--coupled` each stage of a coupled mechanics update against the EP step.
     Bench {
+        /// Benchmark a coupled mechanics update instead (potential → tension, Newton solve,
+        /// stress → diffusion, EP reassembly) against the EP step, on an electromechanics
+        /// scenario.
+        #[arg(long)]
+        coupled: bool,
+        /// Coupled: the scenario [default: the bundled scenarios/target-pattern-stretched.toml].
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Coupled: scenario overrides, as for `mefsim run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Coupled: updates timed (each after `--steps` / `--updates` EP steps).
+        #[arg(long, default_value_t = 10)]
+        updates: usize,
         /// Benchmark the mechanics instead: one Newton solve on a structured side × side grid.
         #[arg(long)]
         mechanics: bool,
@@ -376,6 +393,75 @@ fn main() -> ExitCode {
                 println!("use `mefsim config --default` to print the commented default scenario");
             }
             ExitCode::SUCCESS
+        }
+        Command::Bench {
+            coupled: true,
+            scenario,
+            set,
+            updates,
+            steps,
+            json,
+            ..
+        } => {
+            let loaded = match &scenario {
+                Some(p) => Scenario::load(p, &set),
+                None => Scenario::parse(
+                    include_str!("../scenarios/target-pattern-stretched.toml"),
+                    "scenarios/target-pattern-stretched.toml",
+                    &set,
+                ),
+            };
+            let s = match loaded {
+                Ok(s) => s,
+                Err(e) => return fail(&AppError::Config(e)),
+            };
+            if updates == 0 || steps < updates as u64 {
+                return fail(&AppError::Input(
+                    "bench --coupled: --updates must be >= 1 and --steps >= --updates".into(),
+                ));
+            }
+            let between = (steps / updates as u64) as usize;
+            match bench::run_coupled_bench(&s, updates, between) {
+                Ok(r) => {
+                    println!(
+                        "coupled bench ({} threads): EP {} nodes, mechanics {} vertices / {} dofs; {} updates, each after {between} EP steps",
+                        r.threads, r.ep_nodes, r.mechanics_vertices, r.mechanics_dofs, r.updates
+                    );
+                    println!("  EP step (baseline)       {:9.2} ms", r.ep_step_ms);
+                    println!(
+                        "  potential -> tension     {:9.2} ms",
+                        r.potential_to_tension_ms
+                    );
+                    println!(
+                        "  mechanics (Newton)       {:9.2} ms  ({:.1} iterations)",
+                        r.mechanics_ms, r.newton_iterations
+                    );
+                    println!(
+                        "  stress -> diffusion      {:9.2} ms",
+                        r.stress_to_diffusion_ms
+                    );
+                    println!("  displacement to EP nodes {:9.2} ms", r.displacement_ms);
+                    println!("  EP operator reassembly   {:9.2} ms", r.reassembly_ms);
+                    println!(
+                        "  whole update             {:9.2} ms = {:.1} EP steps; at the scenario's cadence (one update per {} steps) {:.1} % on top of the EP time",
+                        r.update_ms,
+                        r.update_to_ep_step,
+                        r.steps_per_update,
+                        100.0 * r.overhead_at_cadence
+                    );
+                    if let Some(path) = json {
+                        let text = serde_json::to_string_pretty(&r).unwrap_or_default();
+                        if let Err(e) = std::fs::write(&path, text) {
+                            return fail(&AppError::Output(format!(
+                                "cannot write {}: {e}",
+                                path.display()
+                            )));
+                        }
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            }
         }
         Command::Bench {
             mechanics: true,

@@ -391,38 +391,127 @@ fn reproduce_quick_writes_figures() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-/// `mefsim sweep` (Figure 2c, quick grid): two shards cover the grid, `--merge` joins them into
-/// sweep.csv (one row per point, non-elliptic points recorded as propagation faults with the
-/// reason, never dropped) and fig2c.png; deleting one result and rerunning resumes exactly that
-/// point.
+/// `mefsim reproduce fig2c --quick` runs the bundled quick sweep (Figure 2c) into one folder:
+/// sweep.csv has one row per point (non-elliptic points recorded as propagation faults with
+/// the reason, never dropped) and fig2c.png exists. Then the sweep machinery on the copied
+/// inputs: `--shard 1/2` reruns exactly the odd-indexed missing point, `--merge` counts what
+/// is there, rerunning the reproduce command resumes the rest, and a folder whose inputs
+/// differ from the bundled ones is refused.
 #[test]
-fn sweep_shards_merge_and_resume() {
+fn reproduce_fig2c_shards_merge_and_resume() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("sw");
     let o_str = out.to_str().unwrap();
-    let file = format!("{}/sweeps/fig2c-quick.toml", env!("CARGO_MANIFEST_DIR"));
-    for shard in ["0/2", "1/2"] {
-        let o = mefsim(&[
-            "sweep", &file, "--out", o_str, "--shard", shard, "--jobs", "2",
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-    }
-    let o = mefsim(&["sweep", &file, "--out", o_str, "--merge"]);
+    let out_of = |o: &std::process::Output| String::from_utf8_lossy(&o.stdout).to_string();
+    let o = mefsim(&["reproduce", "fig2c", "--quick", "--out", o_str]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("16 of 16 points have results"));
+    assert!(
+        out_of(&o).contains("16 of 16 points have results"),
+        "{}",
+        out_of(&o)
+    );
     let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17);
     assert!(csv.contains("propagation-fault") && csv.contains("loss of ellipticity"));
+    assert!(csv.contains(",completed,"), "{csv}");
     assert!(!csv.contains("missing"));
     assert!(out.join("fig2c.png").exists());
-    std::fs::remove_file(out.join("results/5.json")).unwrap();
-    let o = mefsim(&["sweep", &file, "--out", o_str]);
+    let file = out.join("inputs/sweeps/fig2c-quick.toml");
+    let file = file.to_str().unwrap();
+    for k in [5, 6] {
+        std::fs::remove_file(out.join(format!("results/{k}.json"))).unwrap();
+    }
+    let o = mefsim(&[
+        "sweep", file, "--out", o_str, "--shard", "1/2", "--jobs", "1",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        String::from_utf8_lossy(&o.stdout).contains("ran 1 points, 15 already done"),
+        out_of(&o).contains("ran 1 points, 7 already done"),
         "{}",
-        String::from_utf8_lossy(&o.stdout)
+        out_of(&o)
     );
-    let o = mefsim(&["sweep", &file, "--out", o_str, "--shard", "2/2"]);
+    assert!(
+        out_of(&o).contains("15 of 16 points have results"),
+        "{}",
+        out_of(&o)
+    );
+    let o = mefsim(&["sweep", file, "--out", o_str, "--merge"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out_of(&o).contains("15 of 16 points have results"));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let row6 = csv.lines().find(|l| l.starts_with("6,")).unwrap();
+    assert!(row6.contains(",missing,"), "{row6}");
+    let o = mefsim(&["reproduce", "fig2c", "--quick", "--out", o_str]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        out_of(&o).contains("ran 1 points, 15 already done"),
+        "{}",
+        out_of(&o)
+    );
+    assert!(out_of(&o).contains("16 of 16 points have results"));
+    let o = mefsim(&["sweep", file, "--out", o_str, "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::write(file, "scenario = \"x.toml\"\n").unwrap();
+    let o = mefsim(&["reproduce", "fig2c", "--quick", "--out", o_str]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("differs from the bundled input"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// `mefsim bench` runs in its three modes on small problems and writes its JSON: the coupled
+/// bench times every stage of an update and the EP step baseline (all positive), one Newton
+/// iteration per update (isotropic Tₐ only shifts the pressure), and the mechanics bench
+/// reproduces the homogeneous stress.
+#[test]
+fn bench_modes_run_and_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = tmp.path().join("coupled.json");
+    let o = mefsim(&[
+        "bench",
+        "--coupled",
+        "--updates",
+        "2",
+        "--steps",
+        "6",
+        "--set",
+        "mesh.h=5",
+        "--set",
+        "mechanics.mesh_h=10",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for k in [
+        "ep_step_ms",
+        "mechanics_ms",
+        "stress_to_diffusion_ms",
+        "reassembly_ms",
+        "update_ms",
+    ] {
+        assert!(r[k].as_f64().unwrap() > 0.0, "{k}: {r}");
+    }
+    assert_eq!(r["newton_iterations"].as_f64(), Some(1.0), "{r}");
+    assert_eq!(r["steps_per_update"].as_f64(), Some(500.0), "{r}");
+    let json = tmp.path().join("mech.json");
+    let o = mefsim(&[
+        "bench",
+        "--mechanics",
+        "--side",
+        "10",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(r["sigma11_error"].as_f64().unwrap() < 1e-8, "{r}");
+    let o = mefsim(&["bench", "--nodes", "2000", "--steps", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = mefsim(&["bench", "--coupled", "--updates", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -7,6 +7,10 @@
 //! than the caches) and reports the step time as a ratio to the memory-traffic bound: the bytes
 //! one step must move (matrix once per CG iteration, the work vectors, the state) divided by that
 //! bandwidth.
+//!
+//! `--mechanics` times one Newton solve of the 20 % stretch ([`run_mechanics_bench`]);
+//! `--coupled` times each stage of a coupled mechanics update of an electromechanics scenario
+//! against the EP step in the same command ([`run_coupled_bench`]).
 
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::unstructured_rectangle;
@@ -275,5 +279,133 @@ pub fn run_mechanics_bench(
         jacobian_nnz: solver.problem.pattern.nnz(),
         sigma11_error: ps.cauchy[(0, 0)] - model.material.uniaxial_cauchy_stress(1.2),
         residual_history: info.residual_history,
+    })
+}
+
+/// One coupled-update benchmark: the cost of each stage of a mechanics update of an
+/// electromechanics scenario, next to the EP step it is amortised over (the baseline, measured
+/// in the same command).
+#[derive(Debug, Clone, Serialize)]
+pub struct CoupledBenchRow {
+    /// EP mesh nodes.
+    pub ep_nodes: usize,
+    /// Mechanics mesh vertices.
+    pub mechanics_vertices: usize,
+    /// Mechanics dofs (Taylor–Hood).
+    pub mechanics_dofs: usize,
+    /// rayon threads.
+    pub threads: usize,
+    /// Coupled updates timed.
+    pub updates: usize,
+    /// Mean EP step (reaction + implicit diffusion solve), ms: the baseline.
+    pub ep_step_ms: f64,
+    /// potential → tension, ms per update.
+    pub potential_to_tension_ms: f64,
+    /// Mechanics Newton solve, ms per update.
+    pub mechanics_ms: f64,
+    /// Newton iterations per update.
+    pub newton_iterations: f64,
+    /// stress → diffusion (F, σ, d(σ), pull-back and eigenvalues at every EP quadrature
+    /// point), ms per update.
+    pub stress_to_diffusion_ms: f64,
+    /// Displacement to the EP nodes, ms per update.
+    pub displacement_ms: f64,
+    /// Reassembly of the EP operator with the new D (and refactorisation if direct), ms.
+    pub reassembly_ms: f64,
+    /// Whole update, ms.
+    pub update_ms: f64,
+    /// Update / EP step.
+    pub update_to_ep_step: f64,
+    /// EP steps between updates in the scenario (`coupling.mechanics_every` / Δt; 1 for the
+    /// fixed point).
+    pub steps_per_update: f64,
+    /// Coupling overhead on the EP time at the scenario's cadence: update / (steps × EP step).
+    pub overhead_at_cadence: f64,
+}
+
+/// Times `updates` coupled updates of an electromechanics scenario (prepared as `mefsim run`
+/// would, load ramp included), each after `steps_between` EP steps so that Tₐ evolves; every
+/// stage of the update is timed separately, and the EP step as the baseline.
+///
+/// # Errors
+/// A scenario that is not electromechanics; set-up, step or mechanics failures.
+pub fn run_coupled_bench(
+    s: &crate::io::config::Scenario,
+    updates: usize,
+    steps_between: usize,
+) -> Result<CoupledBenchRow, super::AppError> {
+    use super::AppError;
+    let mut p = super::run::prepare(s)?;
+    let Some(c) = p.coupled.as_mut() else {
+        return Err(AppError::Input(
+            "bench --coupled needs a scenario with scenario.model = \"electromechanics\"".into(),
+        ));
+    };
+    let stim = vec![0.0; p.mesh.n_nodes()];
+    let dt = s.time.dt;
+    let (mut ep, mut n_ep) = (0.0, 0usize);
+    let mut stage = [0.0f64; 5];
+    let mut newton = 0usize;
+    let mut t = 0.0;
+    let (mut ux, mut uy) = (vec![0.0; p.mesh.n_nodes()], vec![0.0; p.mesh.n_nodes()]);
+    for _ in 0..updates.max(1) {
+        let t0 = Instant::now();
+        for _ in 0..steps_between.max(1) {
+            p.stepper
+                .step(&mut p.state, &stim)
+                .map_err(|e| super::run::step_error(e, t, &p.mesh))?;
+            t += dt;
+            n_ep += 1;
+        }
+        ep += t0.elapsed().as_secs_f64();
+        let mut clock = Instant::now();
+        let mut lap = |k: usize, clock: &mut Instant| {
+            stage[k] += clock.elapsed().as_secs_f64();
+            *clock = Instant::now();
+        };
+        c.coupling.potential_to_tension(&p.mesh, &p.state.ta);
+        lap(0, &mut clock);
+        let infos = c
+            .coupling
+            .solve_mechanics(t - dt * steps_between.max(1) as f64, t)
+            .map_err(super::coupled::coupling_err)?;
+        newton += infos.iter().map(|i| i.iterations).sum::<usize>();
+        lap(1, &mut clock);
+        c.coupling
+            .stress_to_diffusion(&mut c.field)
+            .map_err(super::coupled::coupling_err)?;
+        lap(2, &mut clock);
+        c.coupling.displacement_at_ep_nodes_into(&mut ux, &mut uy);
+        lap(3, &mut clock);
+        p.stepper
+            .set_diffusion(&p.mesh, &c.field)
+            .map_err(|e| super::run::step_error(e, t, &p.mesh))?;
+        lap(4, &mut clock);
+    }
+    let u = updates.max(1) as f64;
+    let ms = |x: f64| x * 1e3 / u;
+    let ep_step_ms = ep * 1e3 / n_ep as f64;
+    let update_ms = stage.iter().sum::<f64>() * 1e3 / u;
+    let steps_per_update = match s.coupling.mode {
+        crate::io::config::CouplingMode::Staggered => (s.coupling.mechanics_every / dt).round(),
+        crate::io::config::CouplingMode::FixedPoint => 1.0,
+    };
+    Ok(CoupledBenchRow {
+        ep_nodes: p.mesh.n_nodes(),
+        mechanics_vertices: c.coupling.mesh.n_nodes(),
+        mechanics_dofs: c.coupling.solver.problem.n_dofs(),
+        threads: rayon::current_num_threads(),
+        updates: updates.max(1),
+        ep_step_ms,
+        potential_to_tension_ms: ms(stage[0]),
+        mechanics_ms: ms(stage[1]),
+        newton_iterations: newton as f64 / u,
+        stress_to_diffusion_ms: ms(stage[2]),
+        displacement_ms: ms(stage[3]),
+        reassembly_ms: ms(stage[4]),
+        update_ms,
+        update_to_ep_step: update_ms / ep_step_ms,
+        steps_per_update,
+        overhead_at_cadence: update_ms / (steps_per_update * ep_step_ms),
     })
 }

@@ -13,7 +13,7 @@ use crate::coupling::{CouplingError, EllipticityRecord, MechanicsCoupling};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::io::config::{CouplingMode, Scenario};
 use crate::io::mechanics_config::MechanicsLinearSolver;
-use crate::mesh::{unstructured_rectangle, Mesh};
+use crate::mesh::{unstructured_rectangle_with_vertices, Mesh};
 use crate::physics::diffusion::StressAssistedDiffusion;
 use crate::solvers::mechanics::{newton_linear_params, MechanicsSolver, TaylorHood};
 use crate::solvers::SaddleMethod;
@@ -84,7 +84,7 @@ pub struct FixedPointStep {
     pub record: EllipticityRecord,
 }
 
-fn coupling_err(e: CouplingError) -> AppError {
+pub(crate) fn coupling_err(e: CouplingError) -> AppError {
     match e {
         CouplingError::Mechanics(m) => classify(m),
         CouplingError::Inverted { .. } => AppError::Inverted(e.to_string()),
@@ -111,8 +111,10 @@ pub fn build(s: &Scenario, ep_mesh: &Mesh) -> Result<CoupledSetup, AppError> {
     let mesh = match m.mesh_h {
         None => ep_mesh.clone(),
         Some(h) => {
-            let mut mm = unstructured_rectangle(s.mesh.size[0], s.mesh.size[1], h)
-                .map_err(|e| AppError::Input(format!("mechanics.mesh_h: {e}")))?;
+            let pins: Vec<[f64; 2]> = m.pin.iter().map(|p| p.position).collect();
+            let mut mm =
+                unstructured_rectangle_with_vertices(s.mesh.size[0], s.mesh.size[1], h, &pins)
+                    .map_err(|e| AppError::Input(format!("mechanics.mesh_h: {e}")))?;
             mm.renumber_spatially();
             mm
         }

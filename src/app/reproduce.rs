@@ -6,6 +6,10 @@
 //! * `fig2b`: the Cauchy stresses computed at X0, X1, Y0, Y1 under the 20 % uniaxial stretch
 //!   (`scenarios/uniaxial-stretch.toml`) and the (D1, D2) region where d stays positive
 //!   definite at all four points.
+//! * `fig2c`: the CV_x / CV_y map of target patterns on the stretched slab over a (D1, D2) grid:
+//!   the bundled sweep `sweeps/fig2c.toml` (`--quick`: `sweeps/fig2c-quick.toml`) run by
+//!   [`super::sweep`]. Its inputs are copied into `DIR/inputs/` first, so that the output folder
+//!   records what produced it and a rerun resumes the same sweep.
 //! * `fig3`: target patterns on the stretched slab (`scenarios/target-pattern-stretched.toml`)
 //!   for (D1, D2) = (0, 0), (−0.01, 0.01), (−0.25, 0.25): V (top row) and r (bottom row) on the
 //!   deformed body with the probes marked, and the three CV ratios next to the planar-front
@@ -27,6 +31,8 @@ use std::path::Path;
 
 const UNIAXIAL: &str = include_str!("../../scenarios/uniaxial-stretch.toml");
 const STRETCHED: &str = include_str!("../../scenarios/target-pattern-stretched.toml");
+const FIG2C: &str = include_str!("../../sweeps/fig2c.toml");
+const FIG2C_QUICK: &str = include_str!("../../sweeps/fig2c-quick.toml");
 
 /// A reproducible figure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,6 +41,8 @@ pub enum Figure {
     Fig2a,
     /// Computed stresses at the probes and the admissible region.
     Fig2b,
+    /// The CV-ratio map over a (D1, D2) sweep.
+    Fig2c,
     /// Target patterns under stretch for three (D1, D2).
     Fig3,
 }
@@ -45,9 +53,10 @@ impl std::str::FromStr for Figure {
         match s {
             "fig2a" => Ok(Self::Fig2a),
             "fig2b" => Ok(Self::Fig2b),
+            "fig2c" => Ok(Self::Fig2c),
             "fig3" => Ok(Self::Fig3),
             other => Err(format!(
-                "unknown figure `{other}`: expected fig2a, fig2b or fig3 (fig2c, the CV map over a (D1, D2) sweep, is not implemented yet)"
+                "unknown figure `{other}`: expected fig2a, fig2b, fig2c or fig3"
             )),
         }
     }
@@ -114,6 +123,7 @@ pub fn reproduce(fig: Figure, out: &Path, quick: bool) -> Result<Vec<String>, Ap
     match fig {
         Figure::Fig2a => fig2a(out, quick),
         Figure::Fig2b => fig2b(out, quick),
+        Figure::Fig2c => fig2c(out, quick),
         Figure::Fig3 => fig3(out, quick),
     }
 }
@@ -252,6 +262,54 @@ fn read_png(p: &Path) -> Result<Canvas, AppError> {
         height: info.height,
         rgb: buf,
     })
+}
+
+/// Writes `text` to `p` unless `p` already holds it; refuses to replace different content
+/// (the folder then belongs to another sweep, whose results must not be mixed with these).
+fn write_input(p: &Path, text: &str) -> Result<(), AppError> {
+    match std::fs::read_to_string(p) {
+        Ok(old) if old == text => Ok(()),
+        Ok(_) => Err(AppError::Input(format!(
+            "{} differs from the bundled input of this figure: the output folder holds another sweep; choose another --out",
+            p.display()
+        ))),
+        Err(_) => {
+            if let Some(d) = p.parent() {
+                std::fs::create_dir_all(d).map_err(|e| io_err(d, e))?;
+            }
+            write_text(p, text)
+        }
+    }
+}
+
+fn fig2c(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {
+    let (name, text) = if quick {
+        ("fig2c-quick.toml", FIG2C_QUICK)
+    } else {
+        ("fig2c.toml", FIG2C)
+    };
+    let inputs = out.join("inputs");
+    write_input(
+        &inputs.join("scenarios/target-pattern-stretched.toml"),
+        STRETCHED,
+    )?;
+    let sweep_file = inputs.join("sweeps").join(name);
+    write_input(&sweep_file, text)?;
+    let mut lines = super::sweep::sweep(
+        &sweep_file,
+        &super::sweep::SweepOptions {
+            out: out.to_path_buf(),
+            shard: (0, 1),
+            jobs: rayon::current_num_threads(),
+        },
+    )?;
+    lines.push(format!(
+        "fig2c: CV_x / CV_y over the (D1, D2) grid of {} -> {}/fig2c.png, {}/sweep.csv (rerun the same command to resume an interrupted sweep)",
+        sweep_file.display(),
+        out.display(),
+        out.display()
+    ));
+    Ok(lines)
 }
 
 fn fig3(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {

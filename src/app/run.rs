@@ -23,7 +23,8 @@ use crate::io::config::{CouplingMode, EllipticityPolicy, MeshKind, ModelKind, Sc
 use crate::io::png::{render_field_with_markers, write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{
-    gmsh, structured_rectangle, unstructured_rectangle, Mesh, MeshQuality, PointLocator,
+    gmsh, structured_rectangle, unstructured_rectangle_with_vertices, Mesh, MeshQuality,
+    PointLocator,
 };
 use crate::physics::stimulus::{StimulusKind, Variable};
 use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, StepError};
@@ -71,7 +72,15 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), AppError> {
         None => {
             let [lx, ly] = m.size;
             let mesh = match m.kind {
-                MeshKind::Unstructured => unstructured_rectangle(lx, ly, m.h),
+                MeshKind::Unstructured => {
+                    // The mechanics on this mesh needs its pinned points as vertices.
+                    let pins: Vec<[f64; 2]> = match s.scenario.model {
+                        ModelKind::Electrophysiology => vec![],
+                        _ if s.mechanics.mesh_h.is_some() => vec![],
+                        _ => s.mechanics.pin.iter().map(|p| p.position).collect(),
+                    };
+                    unstructured_rectangle_with_vertices(lx, ly, m.h, &pins)
+                }
                 MeshKind::Structured => structured_rectangle(
                     lx,
                     ly,

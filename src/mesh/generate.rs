@@ -84,6 +84,37 @@ pub fn structured_rectangle(lx: f64, ly: f64, nx: usize, ny: usize) -> Result<Me
 /// [`MeshError::Generator`] when sizes are not positive, or h would give more than 20 million
 /// triangles, or the refinement did not complete.
 pub fn unstructured_rectangle(lx: f64, ly: f64, h: f64) -> Result<Mesh, MeshError> {
+    unstructured_rectangle_with_vertices(lx, ly, h, &[])
+}
+
+/// Positions along one side of length `len` split into `n` segments, with the `extra`
+/// positions (strictly inside the side) inserted: a uniform position closer than a third of
+/// the spacing to an extra one is dropped so that no boundary edge becomes a sliver. Sorted,
+/// starting at 0, excluding `len` (the next side's first corner).
+fn side_positions(n: usize, len: f64, extra: &[f64]) -> Vec<f64> {
+    let spacing = len / n as f64;
+    let mut out: Vec<f64> = (0..n)
+        .map(|i| len * i as f64 / n as f64)
+        .filter(|&u| u == 0.0 || extra.iter().all(|&e| (u - e).abs() > spacing / 3.0))
+        .collect();
+    out.extend(extra.iter().copied().filter(|&e| e > 0.0 && e < len));
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
+/// [`unstructured_rectangle`] that also has every point of `required` as a mesh vertex
+/// (points on the boundary are inserted into the boundary polyline, interior points before
+/// the refinement), e.g. the pinned points of a mechanics problem or probe positions.
+///
+/// # Errors
+/// As [`unstructured_rectangle`]; a required point outside the rectangle.
+pub fn unstructured_rectangle_with_vertices(
+    lx: f64,
+    ly: f64,
+    h: f64,
+    required: &[[f64; 2]],
+) -> Result<Mesh, MeshError> {
     check_size(lx, ly)?;
     if !(h.is_finite() && h > 0.0) {
         return Err(MeshError::Generator(format!(
@@ -97,21 +128,51 @@ pub fn unstructured_rectangle(lx: f64, ly: f64, h: f64) -> Result<Mesh, MeshErro
             "h = {h} on [{lx}, {ly}] would give about {expected:.0} triangles (limit 2e7)"
         )));
     }
+    let tol = 1e-9 * lx.max(ly);
+    let (mut on_side, mut interior) = ([vec![], vec![], vec![], vec![]], vec![]);
+    for &p in required {
+        let inside = p[0].is_finite()
+            && p[1].is_finite()
+            && (-tol..=lx + tol).contains(&p[0])
+            && (-tol..=ly + tol).contains(&p[1]);
+        if !inside {
+            return Err(MeshError::Generator(format!(
+                "required vertex ({}, {}) lies outside [0, {lx}] x [0, {ly}]",
+                p[0], p[1]
+            )));
+        }
+        // Sides in the polyline's order, each parametrised from its first corner.
+        if p[1].abs() <= tol {
+            on_side[0].push(p[0]);
+        } else if (p[0] - lx).abs() <= tol {
+            on_side[1].push(p[1]);
+        } else if (p[1] - ly).abs() <= tol {
+            on_side[2].push(lx - p[0]);
+        } else if p[0].abs() <= tol {
+            on_side[3].push(ly - p[1]);
+        } else {
+            interior.push(p);
+        }
+    }
     let nx = (lx / h).ceil() as usize;
     let ny = (ly / h).ceil() as usize;
-    let mut corners = Vec::with_capacity(2 * (nx + ny));
-    for i in 0..nx {
-        corners.push([lx * i as f64 / nx as f64, 0.0]);
-    }
-    for j in 0..ny {
-        corners.push([lx, ly * j as f64 / ny as f64]);
-    }
-    for i in (1..=nx).rev() {
-        corners.push([lx * i as f64 / nx as f64, ly]);
-    }
-    for j in (1..=ny).rev() {
-        corners.push([0.0, ly * j as f64 / ny as f64]);
-    }
+    let mut corners = Vec::with_capacity(2 * (nx + ny) + required.len());
+    corners.extend(
+        side_positions(nx, lx, &on_side[0])
+            .iter()
+            .map(|&u| [u, 0.0]),
+    );
+    corners.extend(side_positions(ny, ly, &on_side[1]).iter().map(|&u| [lx, u]));
+    corners.extend(
+        side_positions(nx, lx, &on_side[2])
+            .iter()
+            .map(|&u| [lx - u, ly]),
+    );
+    corners.extend(
+        side_positions(ny, ly, &on_side[3])
+            .iter()
+            .map(|&u| [0.0, ly - u]),
+    );
     let generator_error =
         |e: spade::InsertionError| MeshError::Generator(format!("triangulation failed: {e:?}"));
     let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
@@ -122,6 +183,10 @@ pub fn unstructured_rectangle(lx: f64, ly: f64, h: f64) -> Result<Mesh, MeshErro
         .map_err(generator_error)?;
     for k in 0..handles.len() {
         cdt.add_constraint(handles[k], handles[(k + 1) % handles.len()]);
+    }
+    for p in &interior {
+        cdt.insert(Point2::new(p[0], p[1]))
+            .map_err(generator_error)?;
     }
     let result = cdt.refine(
         RefinementParameters::new()
@@ -191,6 +256,32 @@ mod tests {
         assert!((total_area(&m) - 60.0).abs() < 1e-9);
         assert!(m.boundary.iter().all(|(_, t)| *t != 0));
         assert!(unstructured_rectangle(1.0, 1.0, -1.0).is_err());
+    }
+
+    #[test]
+    fn required_vertices_are_mesh_vertices() {
+        // h = 10 does not put (0, 125) on the left side's uniform split of 250 (spacing 10
+        // gives 120, 130); the boundary and interior points must still be vertices.
+        let req = [
+            [0.0, 125.0],
+            [250.0, 3.3],
+            [77.7, 250.0],
+            [12.5, 0.0],
+            [101.1, 99.9],
+        ];
+        let m = unstructured_rectangle_with_vertices(250.0, 250.0, 10.0, &req).unwrap();
+        for p in req {
+            let d = m
+                .points
+                .iter()
+                .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(d < 1e-12, "{p:?}: nearest vertex at {d}");
+        }
+        assert!((total_area(&m) - 250.0 * 250.0).abs() < 1e-6);
+        assert!(m.quality().min_angle_deg > 20.0, "{:?}", m.quality());
+        assert!(m.boundary.iter().all(|(_, t)| *t != 0));
+        assert!(unstructured_rectangle_with_vertices(1.0, 1.0, 0.1, &[[2.0, 0.5]]).is_err());
     }
 
     #[test]

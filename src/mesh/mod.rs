@@ -12,7 +12,9 @@ pub mod generate;
 pub mod gmsh;
 pub mod locate;
 
-pub use generate::{structured_rectangle, unstructured_rectangle};
+pub use generate::{
+    structured_rectangle, unstructured_rectangle, unstructured_rectangle_with_vertices,
+};
 pub use locate::{PointLocation, PointLocator};
 
 use serde::Serialize;
