@@ -6,8 +6,11 @@
 //! * [`conduction_velocity`]: distance between two probes' (deformed) positions over the
 //!   difference of their activation times.
 //! * [`ellipticity`]: eigenvalues and admissible (D1, D2) of the stress-assisted diffusion law.
+//! * [`tips`]: spiral-tip detection (max |∇r|, V–r or V–∂V/∂t isoline crossings), tip linking
+//!   and trajectory statistics (core centre and radius, period, drift).
 
 pub mod ellipticity;
+pub mod tips;
 
 use crate::mesh::{Mesh, PointLocation, PointLocator};
 use serde::Serialize;

@@ -21,6 +21,7 @@ pub mod mechanics_run;
 pub mod reproduce;
 pub mod run;
 pub mod sweep;
+pub mod tip_tracking;
 
 use crate::io::config::ConfigError;
 

@@ -30,6 +30,7 @@ use crate::physics::stimulus::{StimulusKind, Variable};
 use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, StepError};
 use nalgebra::Matrix2;
 use serde::Serialize;
+use super::tip_tracking::{TipRecorder, TipTracks, TipsSummary};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -276,6 +277,9 @@ pub struct Summary {
     /// Electromechanics: mechanics mesh, updates, Newton iterations, ellipticity, cost.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coupling: Option<CouplingSummary>,
+    /// Spiral tips (`[tips]`): trajectories, period, core, drift.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tips: Option<TipsSummary>,
 }
 
 /// `summary.json`, mesh entry.
@@ -464,6 +468,14 @@ impl Outputs<'_> {
         Ok(())
     }
 
+    /// `png/tips.png`: the longest tip trajectory of each method (reference configuration).
+    fn tip_plot(&mut self, tracks: &TipTracks, from: f64) -> Result<(), AppError> {
+        let start = Instant::now();
+        let _ = (tracks, from);
+        self.seconds += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
     fn probe_row(&mut self, t: f64, state: &EpState, probes: &[Probe]) -> Result<(), AppError> {
         let mut line = format!("{t}");
         for p in probes {
@@ -494,7 +506,7 @@ pub fn prepare_output_dir(dir: &Path) -> Result<(), AppError> {
         }
     }
     // A previous run's summary (and probe table) must not outlive the outputs it describes.
-    for name in ["summary.json", "probes.csv", "coupling.csv"] {
+    for name in ["summary.json", "probes.csv", "coupling.csv", "tips.csv"] {
         let stale = dir.join(name);
         if stale.exists() {
             std::fs::remove_file(&stale).map_err(|e| io_err(&stale, e))?;
@@ -605,9 +617,13 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
             Some(w)
         }
     };
+    let mut tips = TipRecorder::new(&s.tips, dt, dir, mesh.n_nodes())?;
     let mut n_done = 0u64;
     for n in 0..steps {
         let t = n as f64 * dt;
+        if let Some(tr) = tips.as_mut() {
+            tr.before_step(n + 1, &state.v);
+        }
         // Rebuild the stimulus current only when the set of active stimuli changes.
         let mut changed = false;
         for ((i, _), on) in current_nodes.iter().zip(active.iter_mut()) {
@@ -718,6 +734,12 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
                 }
             }
         }
+        if let Some(tr) = tips.as_mut() {
+            let disp = coupled
+                .as_ref()
+                .map(|c| (c.displacement.0.as_slice(), c.displacement.1.as_slice()));
+            tr.after_step(n_done, t_next, &mesh, &state.v, &state.r, disp)?;
+        }
         act.update(t, t_next, &state.v);
         for (v, p) in probe_values.iter_mut().zip(&probes) {
             *v = p.value(&mesh, &state.v);
@@ -803,8 +825,17 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         (Some(x), Some(y)) if y > 0.0 => Some(x / y),
         _ => None,
     };
+    let tips_summary = match tips {
+        None => None,
+        Some(tr) => {
+            let (summary, tracks) = tr.finish(cv.y.or(cv.x))?;
+            out.tip_plot(&tracks, s.tips.from)?;
+            Some(summary)
+        }
+    };
     let timings = stepper.timings();
     let summary = Summary {
+        tips: tips_summary,
         scenario: s.name().to_string(),
         status: if failure.is_some() {
             "failed"

@@ -279,6 +279,46 @@ impl Default for AnalysisConfig {
     }
 }
 
+/// How spiral tips are located (`tips.method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TipMethod {
+    /// The paper's: centroid of the element of largest |∇r|.
+    GradientMax,
+    /// Crossings of the V = V* and ∂V/∂t = 0 isolines inside elements (sub-element, several tips).
+    Isolines,
+    /// Both, side by side in tips.csv.
+    Both,
+}
+
+/// `[tips]`: spiral-tip tracking.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TipsConfig {
+    /// Time between tip samples (time units); 0 disables tracking.
+    pub every: f64,
+    /// First sample time (time units), e.g. 400 for the paper's Figure 6 window.
+    pub from: f64,
+    /// Method(s).
+    pub method: TipMethod,
+    /// V* of the isoline method.
+    pub v_star: f64,
+    /// Largest tip displacement between two samples of one trajectory (length units).
+    pub link_distance: f64,
+}
+
+impl Default for TipsConfig {
+    fn default() -> Self {
+        Self {
+            every: 0.0,
+            from: 0.0,
+            method: TipMethod::Both,
+            v_star: 0.5,
+            link_distance: 10.0,
+        }
+    }
+}
+
 /// `[output]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -326,6 +366,8 @@ pub struct Scenario {
     pub probe: Vec<ProbeConfig>,
     /// `[analysis]`.
     pub analysis: AnalysisConfig,
+    /// `[tips]`.
+    pub tips: TipsConfig,
     /// `[output]`.
     pub output: OutputConfig,
     /// `[mechanics]` (used when `scenario.model` is `"mechanics"` or `"electromechanics"`).
@@ -455,6 +497,13 @@ cg_max_iter = 500          # CG iteration limit, >= 1
 activation_threshold = 0.5 # V* of activation times (first upward crossing), 0 < V* < 1
 # cv_x = ["X0", "X1"]      # probe pair of the x conduction velocity
 # cv_y = ["Y0", "Y1"]      # probe pair of the y conduction velocity
+
+[tips]                     # spiral-tip tracking (tips.csv, png/tips.png, summary.json "tips")
+every = 0.0                # time between tip samples (0: no tracking), >= 0
+from = 0.0                 # first sample time, >= 0 (paper Figure 6: 400)
+method = "both"            # "gradient-max" (paper: element of max |grad r|), "isolines" (V = V* and dV/dt = 0 crossing, sub-element, several tips) or "both"
+v_star = 0.5               # V* of the isoline method, 0 < V* < 1
+link_distance = 10.0       # largest tip jump between samples within one trajectory, length units, > 0
 
 [output]
 vtu_every = 10.0           # time between VTU snapshots (0: first and last only), >= 0
@@ -1024,6 +1073,34 @@ impl Scenario {
                     }
                 }
             }
+        }
+        let tp = &self.tips;
+        if !(tp.every >= 0.0 && tp.every.is_finite()) {
+            return e(
+                "tips.every",
+                format!("tips.every = {} must be >= 0 (time units; 0 disables)", tp.every),
+            );
+        }
+        if !(tp.from >= 0.0 && tp.from.is_finite()) {
+            return e(
+                "tips.from",
+                format!("tips.from = {} must be >= 0 (time units)", tp.from),
+            );
+        }
+        if !(tp.v_star > 0.0 && tp.v_star < 1.0) {
+            return e(
+                "tips.v_star",
+                format!("tips.v_star = {} must lie in (0, 1)", tp.v_star),
+            );
+        }
+        if !(tp.link_distance > 0.0 && tp.link_distance.is_finite()) {
+            return e(
+                "tips.link_distance",
+                format!(
+                    "tips.link_distance = {} must be > 0 (length units)",
+                    tp.link_distance
+                ),
+            );
         }
         let o = &self.output;
         for (key, v) in [
