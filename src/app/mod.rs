@@ -17,6 +17,7 @@
 
 pub mod bench;
 pub mod coupled;
+pub mod glyphs;
 pub mod mechanics_run;
 pub mod reproduce;
 pub mod run;

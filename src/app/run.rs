@@ -31,6 +31,7 @@ use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, Ste
 use nalgebra::Matrix2;
 use serde::Serialize;
 use super::tip_tracking::{TipRecorder, TipTracks, TipsSummary};
+use crate::io::plot::{render_trajectories, Corner, Inset, Series, TrajectoryFigure};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -399,6 +400,7 @@ impl Outputs<'_> {
         t: f64,
         state: &EpState,
         act: &ActivationTimes,
+        coupled: Option<&CoupledSetup>,
     ) -> Result<(), AppError> {
         let start = Instant::now();
         let name = format!("vtu/state_{n:08}.vtu");
@@ -416,9 +418,28 @@ impl Outputs<'_> {
         ];
         let mut point_fields = fields.to_vec();
         let mut cell_fields = Vec::new();
+        let tensors = coupled.map(|c| super::glyphs::element_tensors(self.mesh, c));
+        let full = |f: fn(&crate::coupling::ElementTensors) -> &Matrix2<f64>| -> Vec<[f64; 4]> {
+            tensors
+                .iter()
+                .flatten()
+                .map(|e| {
+                    let m = f(e);
+                    [m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]]
+                })
+                .collect()
+        };
+        let (pullback, pk2, cauchy) = (full(|e| &e.pullback), full(|e| &e.pk2), full(|e| &e.cauchy));
+        let pressure: Vec<f64> = tensors.iter().flatten().map(|e| e.pressure).collect();
         if let Some(d) = &self.deformation {
             point_fields.push(Field::vector2("displacement", &d.displacement));
             cell_fields.push(Field::tensor2("diffusion_tensor_reference", &d.diffusion));
+        }
+        if tensors.is_some() {
+            cell_fields.push(Field::tensor2("diffusion_pullback_D0_Cinv", &pullback));
+            cell_fields.push(Field::tensor2("second_piola_kirchhoff", &pk2));
+            cell_fields.push(Field::tensor2("cauchy_stress", &cauchy));
+            cell_fields.push(Field::scalar("pressure", &pressure));
         }
         write_vtu(
             &path,
@@ -471,7 +492,66 @@ impl Outputs<'_> {
     /// `png/tips.png`: the longest tip trajectory of each method (reference configuration).
     fn tip_plot(&mut self, tracks: &TipTracks, from: f64) -> Result<(), AppError> {
         let start = Instant::now();
-        let _ = (tracks, from);
+        let paths: Vec<Vec<[f64; 2]>> = tracks
+            .longest
+            .iter()
+            .map(|(_, t)| t.iter().map(|s| s.1).collect())
+            .collect();
+        if paths.iter().all(|p| p.len() < 2) {
+            return Ok(());
+        }
+        let series: Vec<Series> = tracks
+            .longest
+            .iter()
+            .zip(&paths)
+            .map(|((label, _), pts)| Series {
+                label,
+                points: pts,
+                colour: None,
+                markers: false,
+            })
+            .collect();
+        // Zoom on where the tips spent the last third of the time: the core at late times.
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for p in &paths {
+            for q in &p[p.len() * 2 / 3..] {
+                for k in 0..2 {
+                    lo[k] = lo[k].min(q[k]);
+                    hi[k] = hi[k].max(q[k]);
+                }
+            }
+        }
+        let half = 0.5 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0) * 1.3;
+        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        let (bmin, bmax) = self.mesh.bounding_box();
+        let title = format!("spiral tips, reference configuration, t >= {from}");
+        let fig = TrajectoryFigure {
+            title: &title,
+            x_label: "X",
+            y_label: "Y",
+            trajectories: &series,
+            domain: [bmin, bmax],
+            inset: Some(Inset {
+                region: [[c[0] - half, c[1] - half], [c[0] + half, c[1] + half]],
+                corner: if c[0] < 0.5 * (bmin[0] + bmax[0]) {
+                    Corner::TopRight
+                } else {
+                    Corner::TopLeft
+                },
+                fraction: 0.4,
+            }),
+            legend: Some(if c[0] < 0.5 * (bmin[0] + bmax[0]) {
+                Corner::BottomRight
+            } else {
+                Corner::BottomLeft
+            }),
+            size: [self.png_width.max(800), self.png_width.max(800)],
+        };
+        let path = self.dir.join("png/tips.png");
+        render_trajectories(&fig)
+            .and_then(|c| c.save(&path))
+            .map_err(|e| io_err(&path, e))?;
         self.seconds += start.elapsed().as_secs_f64();
         Ok(())
     }
@@ -577,7 +657,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
         cadence(s.output.png_every, dt),
         cadence(s.output.probe_every, dt).or(Some(1)),
     );
-    out.vtu(0, 0.0, &state, &act)?;
+    out.vtu(0, 0.0, &state, &act, coupled.as_ref())?;
     out.probe_row(0.0, &state, &probes)?;
     if png_k.is_some() {
         out.png(0.0, &state)?;
@@ -750,7 +830,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
             out.probe_row(t_next, &state, &probes)?;
         }
         if vtu_k.is_some_and(|k| n_done.is_multiple_of(k)) || last {
-            out.vtu(n_done, t_next, &state, &act)?;
+            out.vtu(n_done, t_next, &state, &act, coupled.as_ref())?;
         }
         if png_k.is_some_and(|k| n_done.is_multiple_of(k)) || last {
             out.png(t_next, &state)?;
@@ -782,6 +862,18 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, AppError> {
             draw_edges: false,
         };
         write_field_png(&path, &image).map_err(|e| io_err(&path, e))?;
+    }
+    if let (Some(c), true) = (coupled.as_ref(), s.output.glyphs > 0) {
+        let start = Instant::now();
+        super::glyphs::write_glyph_pictures(
+            dir,
+            &mesh,
+            c,
+            s.output.glyphs,
+            s.output.png_width,
+            n_done as f64 * dt,
+        )?;
+        out.seconds += start.elapsed().as_secs_f64();
     }
     let disp = coupled
         .as_ref()

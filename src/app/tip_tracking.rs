@@ -300,8 +300,8 @@ impl TipRecorder {
                 reason,
             })
         };
-        let gradient_max = analyse(&self.gradient, "max |grad r| (paper)");
-        let isolines = analyse(&self.isolines, "V = V*, dV/dt = 0 crossing");
+        let gradient_max = analyse(&self.gradient, "max |grad r|");
+        let isolines = analyse(&self.isolines, "V=V*, dV/dt=0");
         Ok((
             TipsSummary {
                 every: self.cfg.every,

@@ -269,6 +269,67 @@ impl MechanicsCoupling {
     }
 }
 
+/// The tensors of one EP element (means over its quadrature points), for output and glyphs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElementTensors {
+    /// The Piola pull-back of constant diffusion, D0 J F⁻¹ A F⁻ᵀ (= D0 C⁻¹ for A = I, J = 1).
+    pub pullback: Matrix2<f64>,
+    /// The stress-assisted reference tensor D = J F⁻¹ d(σ) F⁻ᵀ.
+    pub diffusion: Matrix2<f64>,
+    /// Second Piola–Kirchhoff stress S.
+    pub pk2: Matrix2<f64>,
+    /// Total Cauchy stress σ.
+    pub cauchy: Matrix2<f64>,
+    /// Pressure p.
+    pub pressure: f64,
+}
+
+impl MechanicsCoupling {
+    /// [`ElementTensors`] of EP element `t`: means over its quadrature points of the tensors
+    /// at the current mechanics state.
+    ///
+    /// # Errors
+    /// [`CouplingError::Inverted`] if J ≤ 0 at one of its points.
+    pub fn element_tensors(&self, t: usize) -> Result<ElementTensors, CouplingError> {
+        let nq = self.rule.len();
+        let mut acc = ElementTensors {
+            pullback: Matrix2::zeros(),
+            diffusion: Matrix2::zeros(),
+            pk2: Matrix2::zeros(),
+            cauchy: Matrix2::zeros(),
+            pressure: 0.0,
+        };
+        for q in 0..nq {
+            let loc = self.qp_in_mechanics[t * nq + q];
+            let ps = self
+                .solver
+                .point_stress(&self.state, &self.tension, loc.triangle, loc.barycentric)
+                .map_err(|inv| CouplingError::Inverted {
+                    element: t,
+                    j: inv.j,
+                })?;
+            let sigma = symmetrize(&ps.cauchy);
+            let inverted = || CouplingError::Inverted {
+                element: t,
+                j: ps.j,
+            };
+            let finv = ps.f.try_inverse().ok_or_else(inverted)?;
+            acc.pullback += finv * self.law.base * finv.transpose() * (ps.j * self.law.d0);
+            acc.diffusion += self.law.reference(&ps.f, &sigma).ok_or_else(inverted)?;
+            acc.pk2 += symmetrize(&ps.pk2);
+            acc.cauchy += sigma;
+            acc.pressure += ps.p;
+        }
+        let w = 1.0 / nq as f64;
+        acc.pullback *= w;
+        acc.diffusion *= w;
+        acc.pk2 *= w;
+        acc.cauchy *= w;
+        acc.pressure *= w;
+        Ok(acc)
+    }
+}
+
 fn symmetrize(m: &Matrix2<f64>) -> Matrix2<f64> {
     (m + m.transpose()) * 0.5
 }

@@ -331,6 +331,9 @@ pub struct OutputConfig {
     pub probe_every: f64,
     /// Width of PNG pictures in pixels, 64..=4096.
     pub png_width: u32,
+    /// Electromechanics: glyphs per side of the tensor-glyph pictures of the final state
+    /// (png/glyphs_*.png: D0 C⁻¹, D and S); 0 = none.
+    pub glyphs: usize,
 }
 
 impl Default for OutputConfig {
@@ -340,6 +343,7 @@ impl Default for OutputConfig {
             png_every: 25.0,
             probe_every: 0.5,
             png_width: 600,
+            glyphs: 0,
         }
     }
 }
@@ -510,6 +514,7 @@ vtu_every = 10.0           # time between VTU snapshots (0: first and last only)
 png_every = 25.0           # time between PNG pictures of V and r (0: last only), >= 0
 probe_every = 0.5          # time between probe samples in probes.csv (0: every step), >= 0
 png_width = 600            # picture width in pixels, 64..4096
+glyphs = 0                 # electromechanics: glyphs per side in png/glyphs_*.png of the final state (D0 C^-1, D, S), 0..=60 (0: none)
 
 [mechanics]                # used by model = "mechanics" (quasi-static, total Lagrangian, 2D)
 formulation = "taylor-hood" # P2 displacement / P1 pressure
@@ -1129,6 +1134,12 @@ impl Scenario {
                     ),
                 );
             }
+        }
+        if o.glyphs > 60 {
+            return e(
+                "output.glyphs",
+                format!("output.glyphs = {} must lie in 0..=60 (glyphs per side)", o.glyphs),
+            );
         }
         if !(64..=4096).contains(&o.png_width) {
             return e(

@@ -1,0 +1,121 @@
+//! Tensor pictures of an electromechanics state (the paper's Figure 5): for the Piola pull-back
+//! of constant diffusion D0 C⁻¹, the stress-assisted reference tensor D = J F⁻¹ d(σ) F⁻ᵀ and the
+//! second Piola–Kirchhoff stress S, ellipse glyphs (eigenvectors and eigenvalues) on a regular
+//! sub-sample of the reference body, outlines coloured by the pressure, over a colour map of
+//! the tensor's Frobenius norm. The same tensors go to the VTU cell data (`run.rs`), where
+//! ParaView's Tensor Glyph filter draws them.
+
+use super::coupled::CoupledSetup;
+use super::AppError;
+use crate::coupling::ElementTensors;
+use crate::io::plot::{render_tensor_glyphs, sample_glyph_points, Background, Glyph, GlyphFigure};
+use crate::io::png::Colormap;
+use crate::mesh::{Mesh, PointLocator};
+use nalgebra::Matrix2;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Tensors of every EP element at the current state; NaN where J ≤ 0.
+pub fn element_tensors(mesh: &Mesh, c: &CoupledSetup) -> Vec<ElementTensors> {
+    let nan = Matrix2::from_element(f64::NAN);
+    (0..mesh.n_triangles())
+        .into_par_iter()
+        .map(|t| {
+            c.coupling
+                .element_tensors(t)
+                .unwrap_or(ElementTensors {
+                    pullback: nan,
+                    diffusion: nan,
+                    pk2: nan,
+                    cauchy: nan,
+                    pressure: f64::NAN,
+                })
+        })
+        .collect()
+}
+
+fn sym(m: &Matrix2<f64>) -> [f64; 3] {
+    [m[(0, 0)], m[(1, 1)], 0.5 * (m[(0, 1)] + m[(1, 0)])]
+}
+
+/// Writes `png/glyphs_pullback.png`, `png/glyphs_diffusion.png`, `png/glyphs_pk2.png` with
+/// `per_side` × `per_side` glyphs; returns the paths.
+///
+/// # Errors
+/// Output failures.
+pub fn write_glyph_pictures(
+    dir: &Path,
+    mesh: &Mesh,
+    c: &CoupledSetup,
+    per_side: usize,
+    width: u32,
+    t: f64,
+) -> Result<Vec<PathBuf>, AppError> {
+    let tensors = element_tensors(mesh, c);
+    let locator = PointLocator::new(mesh);
+    let (lo, hi) = mesh.bounding_box();
+    let centres = sample_glyph_points([lo, hi], per_side, per_side);
+    let located: Vec<(usize, [f64; 2])> = centres
+        .iter()
+        .filter_map(|&p| locator.locate(mesh, p).map(|l| (l.triangle, p)))
+        .collect();
+    type Pick = fn(&ElementTensors) -> &Matrix2<f64>;
+    let panels: [(&str, &str, &str, Pick); 3] = [
+        ("pullback", "D0 C^-1 (Piola pull-back)", "|D0 C^-1|", |e| &e.pullback),
+        ("diffusion", "D = J F^-1 d(sigma) F^-T", "|D|", |e| &e.diffusion),
+        ("pk2", "S (second Piola-Kirchhoff)", "|S|", |e| &e.pk2),
+    ];
+    let pressure: Vec<f64> = located.iter().map(|(k, _)| tensors[*k].pressure).collect();
+    let finite = |v: &[f64]| {
+        v.iter()
+            .filter(|x| x.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)))
+    };
+    // A (numerically) uniform field still needs a readable colour range: widen ranges below
+    // 1e-9 relative (round-off of a homogeneous state) to ±1 % of the value.
+    let range = |(lo, hi): (f64, f64)| {
+        let scale = lo.abs().max(hi.abs()).max(1e-300);
+        if hi - lo > 1e-9 * scale {
+            (lo, hi)
+        } else {
+            let m = 0.5 * (lo + hi);
+            (m - 0.01 * scale, m + 0.01 * scale)
+        }
+    };
+    let prange = range(finite(&pressure));
+    let mut paths = Vec::new();
+    for (name, title, label, pick) in panels {
+        let norm: Vec<f64> = tensors.iter().map(|e| pick(e).norm()).collect();
+        let glyphs: Vec<Glyph> = located
+            .iter()
+            .zip(&pressure)
+            .map(|((k, p), &pv)| Glyph {
+                centre: *p,
+                tensor: sym(pick(&tensors[*k])),
+                colour_value: pv,
+            })
+            .collect();
+        let title = format!("{title}, t = {t:.1}, outline: pressure p");
+        let fig = GlyphFigure {
+            points: &mesh.points,
+            triangles: &mesh.triangles,
+            background: Background::Cellwise(&norm),
+            background_range: Some(range(finite(&norm))),
+            background_colormap: Colormap::Viridis,
+            background_label: label,
+            glyphs: &glyphs,
+            glyph_colormap: Colormap::Turbo,
+            glyph_range: Some(prange),
+            glyph_label: "p",
+            glyph_size: None,
+            title: &title,
+            width,
+        };
+        let path = dir.join(format!("png/glyphs_{name}.png"));
+        render_tensor_glyphs(&fig)
+            .and_then(|canvas| canvas.save(&path))
+            .map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))?;
+        paths.push(path);
+    }
+    Ok(paths)
+}
