@@ -70,9 +70,11 @@ enum Command {
     /// fig2b (stresses at the probes under 20 % stretch and the admissible (D1, D2) region),
     /// fig2c (CV_x / CV_y over a (D1, D2) sweep of target patterns: `mefsim sweep` on the
     /// bundled sweeps/fig2c.toml, resumable), fig3 (target patterns under stretch for three
-    /// (D1, D2), CV ratios).
+    /// (D1, D2), CV ratios), fig4 (spirals under stretch: V/r panels, GIF, tips), fig5 (tensor
+    /// glyphs of D0 C⁻¹, D, S), fig6 (tip trajectories under mechanical pacing). fig4–fig6 also
+    /// write report.md.
     Reproduce {
-        /// fig2a, fig2b, fig2c or fig3.
+        /// fig2a, fig2b, fig2c, fig3, fig4, fig5 or fig6.
         figure: String,
         /// Output folder [default: out/<figure>].
         #[arg(long)]

@@ -515,3 +515,77 @@ fn bench_modes_run_and_report() {
     let o = mefsim(&["bench", "--coupled", "--updates", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `mefsim reproduce fig4|fig5|fig6 --quick` (coarse, seconds per run) writes each figure and
+/// its report: fig4 has an animation per case and the isoline tracker measures a rotating
+/// spiral (period in a plausible band for Table 1 kinetics, ≥ 2 rotations) in every case;
+/// fig5 writes the three glyph pictures of both states; fig6 reports the loss of ellipticity of
+/// (0.275, −0.275) with its time, place and eigenvalues, and draws the other two trajectories.
+#[test]
+fn reproduce_spiral_figures_quick() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("f4");
+    let o = mefsim(&[
+        "reproduce",
+        "fig4",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("fig4.png").exists() && out.join("report.md").exists());
+    for case in ["d1_0_d2_0", "d1_-0.015_d2_0.015", "d1_0.15_d2_0.015"] {
+        let dir = out.join(case);
+        assert!(dir.join("V.gif").exists(), "{case}: no animation");
+        assert!(dir.join("png/tips.png").exists(), "{case}: no tip picture");
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        let iso = &s["tips"]["isolines"]["deformed"];
+        let period = iso["period"].as_f64().unwrap_or(f64::NAN);
+        // Measured 27.6-33.9 on this coarse mesh (28.3 at h = 2.5, dt = 0.02): a rotating
+        // spiral, not a wave that left the domain.
+        assert!(
+            (20.0..45.0).contains(&period),
+            "{case}: period {period}: {s}"
+        );
+        assert!(iso["rotations"].as_u64().unwrap() >= 2, "{case}: {iso}");
+        let csv = std::fs::read_to_string(dir.join("tips.csv")).unwrap();
+        assert!(csv.contains(",isolines,") && csv.contains(",gradient-max,"));
+    }
+    let out = tmp.path().join("f5");
+    let o = mefsim(&[
+        "reproduce",
+        "fig5",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for state in ["stretched", "pacing"] {
+        for p in ["pullback", "diffusion", "pk2"] {
+            let f = out.join(format!("{state}/d1_-0.015_d2_0.015/png/glyphs_{p}.png"));
+            assert!(f.exists(), "missing {}", f.display());
+        }
+    }
+    assert!(out.join("fig5.png").exists());
+    let out = tmp.path().join("f6");
+    let o = mefsim(&[
+        "reproduce",
+        "fig6",
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("loss of ellipticity at t = "), "{report}");
+    assert!(
+        report.contains("eigenvalues") && report.contains("reference position"),
+        "{report}"
+    );
+    for case in ["d1_-0.015_d2_0.015", "d1_-0.5_d2_0.5"] {
+        assert!(out.join(case).join("png/tips.png").exists(), "{case}");
+    }
+    assert!(out.join("fig6.png").exists());
+}

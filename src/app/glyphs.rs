@@ -21,15 +21,13 @@ pub fn element_tensors(mesh: &Mesh, c: &CoupledSetup) -> Vec<ElementTensors> {
     (0..mesh.n_triangles())
         .into_par_iter()
         .map(|t| {
-            c.coupling
-                .element_tensors(t)
-                .unwrap_or(ElementTensors {
-                    pullback: nan,
-                    diffusion: nan,
-                    pk2: nan,
-                    cauchy: nan,
-                    pressure: f64::NAN,
-                })
+            c.coupling.element_tensors(t).unwrap_or(ElementTensors {
+                pullback: nan,
+                diffusion: nan,
+                pk2: nan,
+                cauchy: nan,
+                pressure: f64::NAN,
+            })
         })
         .collect()
 }
@@ -61,15 +59,21 @@ pub fn write_glyph_pictures(
         .collect();
     type Pick = fn(&ElementTensors) -> &Matrix2<f64>;
     let panels: [(&str, &str, &str, Pick); 3] = [
-        ("pullback", "D0 C^-1 (Piola pull-back)", "|D0 C^-1|", |e| &e.pullback),
-        ("diffusion", "D = J F^-1 d(sigma) F^-T", "|D|", |e| &e.diffusion),
+        ("pullback", "D0 C^-1 (Piola pull-back)", "|D0 C^-1|", |e| {
+            &e.pullback
+        }),
+        ("diffusion", "D = J F^-1 d(sigma) F^-T", "|D|", |e| {
+            &e.diffusion
+        }),
         ("pk2", "S (second Piola-Kirchhoff)", "|S|", |e| &e.pk2),
     ];
     let pressure: Vec<f64> = located.iter().map(|(k, _)| tensors[*k].pressure).collect();
     let finite = |v: &[f64]| {
         v.iter()
             .filter(|x| x.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            })
     };
     // A (numerically) uniform field still needs a readable colour range: widen ranges below
     // 1e-9 relative (round-off of a homogeneous state) to ±1 % of the value.

@@ -15,6 +15,18 @@
 //!   deformed body with the probes marked, and the three CV ratios next to the planar-front
 //!   prediction and the paper's.
 //!
+//! * `fig4`: spirals on the 20 % stretched slab (`scenarios/spiral-stretched.toml`) for
+//!   (D1, D2) = (0, 0), (−0.015, 0.015), (0.15, 0.015): V (top) and r (bottom) at the final
+//!   time on the deformed body, an animated GIF of V per case, tips and their statistics.
+//! * `fig5`: tensor glyphs of D0 C⁻¹, D and S (outlines coloured by the pressure, background
+//!   the Frobenius norm) for a spiral on the stretched slab (homogeneous stress, the paper's
+//!   case) and under pacing at the peak of the first loading cycle (clamped left edge:
+//!   inhomogeneous stress), (D1, D2) = (−0.015, 0.015).
+//! * `fig6`: mechanical pacing (`scenarios/spiral-pacing.toml`) for (D1, D2) = (−0.015, 0.015),
+//!   (0.275, −0.275), (−0.5, 0.5): tip trajectories over t ∈ [400, 1000] with a zoom; a case
+//!   that loses ellipticity is reported with the time, place and eigenvalues.
+//!
+//! fig4–fig6 also write `report.md` (parameters, mesh, Δt, wall time, measured numbers).
 //! Grey grid cells are not admissible. `--quick` uses coarser grids and meshes (for CI).
 
 use super::mechanics_run;
@@ -31,6 +43,8 @@ use std::path::Path;
 
 const UNIAXIAL: &str = include_str!("../../scenarios/uniaxial-stretch.toml");
 const STRETCHED: &str = include_str!("../../scenarios/target-pattern-stretched.toml");
+const SPIRAL: &str = include_str!("../../scenarios/spiral-stretched.toml");
+const PACING: &str = include_str!("../../scenarios/spiral-pacing.toml");
 const FIG2C: &str = include_str!("../../sweeps/fig2c.toml");
 const FIG2C_QUICK: &str = include_str!("../../sweeps/fig2c-quick.toml");
 
@@ -45,6 +59,12 @@ pub enum Figure {
     Fig2c,
     /// Target patterns under stretch for three (D1, D2).
     Fig3,
+    /// Spirals under stretch for three (D1, D2).
+    Fig4,
+    /// Tensor glyphs of D0 C⁻¹, D and S.
+    Fig5,
+    /// Tip trajectories under mechanical pacing for three (D1, D2).
+    Fig6,
 }
 
 impl std::str::FromStr for Figure {
@@ -55,8 +75,11 @@ impl std::str::FromStr for Figure {
             "fig2b" => Ok(Self::Fig2b),
             "fig2c" => Ok(Self::Fig2c),
             "fig3" => Ok(Self::Fig3),
+            "fig4" => Ok(Self::Fig4),
+            "fig5" => Ok(Self::Fig5),
+            "fig6" => Ok(Self::Fig6),
             other => Err(format!(
-                "unknown figure `{other}`: expected fig2a, fig2b, fig2c or fig3"
+                "unknown figure `{other}`: expected fig2a, fig2b, fig2c, fig3, fig4, fig5 or fig6"
             )),
         }
     }
@@ -125,6 +148,9 @@ pub fn reproduce(fig: Figure, out: &Path, quick: bool) -> Result<Vec<String>, Ap
         Figure::Fig2b => fig2b(out, quick),
         Figure::Fig2c => fig2c(out, quick),
         Figure::Fig3 => fig3(out, quick),
+        Figure::Fig4 => fig4(out, quick),
+        Figure::Fig5 => fig5(out, quick),
+        Figure::Fig6 => fig6(out, quick),
     }
 }
 
@@ -377,6 +403,340 @@ fn fig3(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {
     save(&tile(&top, 3), &out.join("fig3.png"))?;
     lines.push(format!(
         "fig3: V (top) and r (bottom) at t = {snapshot} on the deformed body, probes marked -> {}/fig3.png, fig3.csv (full runs in {}/d1_*_d2_*/)",
+        out.display(),
+        out.display()
+    ));
+    Ok(lines)
+}
+
+/// Overrides of the `--quick` spiral runs: a coarse mesh and step (seconds per run; the spiral
+/// still forms and rotates, but its period and core are not converged).
+const QUICK_SPIRAL: [&str; 4] = [
+    "mesh.h=3",
+    "time.dt=0.05",
+    "output.png_width=300",
+    "output.vtu_every=0",
+];
+
+/// One spiral run of a figure: its summary, or the error that ended it (kept for the report).
+struct SpiralCase {
+    d1: f64,
+    d2: f64,
+    dir: std::path::PathBuf,
+    summary: Option<super::run::Summary>,
+    error: Option<String>,
+    wall: f64,
+}
+
+fn run_case(
+    text: &str,
+    name: &str,
+    d1: f64,
+    d2: f64,
+    extra: &[String],
+    out: &Path,
+) -> Result<SpiralCase, AppError> {
+    let mut o = vec![format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")];
+    o.extend(extra.iter().cloned());
+    let s = Scenario::parse(text, name, &o)?;
+    let dir = out.join(format!("d1_{d1}_d2_{d2}"));
+    let start = std::time::Instant::now();
+    let result = run(
+        &s,
+        &RunOptions {
+            out_dir: dir.clone(),
+            progress: false,
+        },
+    );
+    let wall = start.elapsed().as_secs_f64();
+    Ok(match result {
+        Ok(summary) => SpiralCase {
+            d1,
+            d2,
+            dir,
+            summary: Some(summary),
+            error: None,
+            wall,
+        },
+        // A numerical stop (e.g. loss of ellipticity) is a result of the figure, not a failure
+        // of the command: summary.json and the outputs up to the stop are in `dir`.
+        Err(
+            e @ (AppError::Ellipticity(_)
+            | AppError::Nonlinear(_)
+            | AppError::Inverted(_)
+            | AppError::Numerical(_)),
+        ) => SpiralCase {
+            d1,
+            d2,
+            dir,
+            summary: None,
+            error: Some(e.to_string()),
+            wall,
+        },
+        Err(e) => return Err(e),
+    })
+}
+
+fn tip_line(c: &SpiralCase) -> String {
+    let f = |v: Option<f64>, d: usize| v.map_or("n/a".to_string(), |x| format!("{x:.d$}"));
+    let Some(t) = c.summary.as_ref().and_then(|s| s.tips.as_ref()) else {
+        return "no tips".into();
+    };
+    let mut parts = Vec::new();
+    for (name, m) in [("isolines", &t.isolines), ("max |grad r|", &t.gradient_max)] {
+        let Some(m) = m else { continue };
+        match &m.deformed {
+            Some(d) => parts.push(format!(
+                "{name}: period {:.2}, {} rotations, core centre ({:.1}, {:.1}) radius {:.2}, drift {:.4} ({} % of the planar speed)",
+                d.period,
+                d.rotations,
+                d.core_centre[0],
+                d.core_centre[1],
+                d.core_radius,
+                d.drift_speed,
+                f(m.drift_percent_of_planar_speed, 2)
+            )),
+            None => parts.push(format!(
+                "{name}: {}",
+                m.reason.clone().unwrap_or_else(|| "no statistics".into())
+            )),
+        }
+    }
+    parts.join("; ")
+}
+
+fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<(), AppError> {
+    let mut md = format!("# {title}\n\n{notes}\n\n| (D1, D2) | status | EP mesh | dt | t reached | wall (s) | tips (deformed configuration) |\n|---|---|---|---|---|---|---|\n");
+    for c in cases {
+        let (status, mesh, dt, t) = match &c.summary {
+            Some(s) => (
+                s.status.clone(),
+                format!(
+                    "{} nodes, h_max {:.2}",
+                    s.mesh.quality.nodes, s.mesh.quality.h_max
+                ),
+                format!("{}", s.time.dt),
+                format!("{:.1}", s.time.t_end),
+            ),
+            None => ("stopped".into(), "-".into(), "-".into(), "-".into()),
+        };
+        writeln!(
+            md,
+            "| ({}, {}) | {status} | {mesh} | {dt} | {t} | {:.1} | {} |",
+            c.d1,
+            c.d2,
+            c.wall,
+            tip_line(c)
+        )
+        .ok();
+        if let Some(e) = &c.error {
+            writeln!(md, "|  | **{e}** | | | | | |").ok();
+        }
+    }
+    write_text(&out.join("report.md"), &md)
+}
+
+/// The newest PNG `prefix_t*.png` of a run folder, or a grey placeholder of the given size.
+fn last_picture(dir: &Path, prefix: &str) -> Option<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(dir.join("png"))
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&format!("{prefix}_t")) && n.ends_with(".png"))
+        })
+        .collect();
+    v.sort();
+    v.pop()
+}
+
+fn placeholder(like: Option<&Canvas>, text: &str) -> Canvas {
+    let (w, h) = like.map_or((300, 200), |c| (c.width, c.height));
+    let mut c = Canvas::new(w, h);
+    c.fill_rect(0, 0, w, h, [200, 200, 200]);
+    c.text(10, (h / 2) as i32, text, [0, 0, 0], 2);
+    c
+}
+
+fn animate(dir: &Path, out: &Path) -> Result<Option<std::path::PathBuf>, AppError> {
+    let Ok(entries) = std::fs::read_dir(dir.join("png")) else {
+        return Ok(None);
+    };
+    let mut frames: Vec<_> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("V_t") && n.ends_with(".png"))
+        })
+        .collect();
+    frames.sort();
+    if frames.is_empty() {
+        return Ok(None);
+    }
+    let canvases = frames
+        .iter()
+        .map(|p| read_png(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    crate::io::animation::write_gif(out, &canvases, 20).map_err(|e| io_err(out, e))?;
+    Ok(Some(out.to_path_buf()))
+}
+
+fn fig4(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {
+    let cases = [(0.0, 0.0), (-0.015, 0.015), (0.15, 0.015)];
+    let mut extra: Vec<String> = vec!["output.png_every=10".into()];
+    if quick {
+        extra.extend(QUICK_SPIRAL.map(String::from));
+        extra.extend(["time.t_end=250", "tips.from=120"].map(String::from));
+    }
+    let mut lines = Vec::new();
+    let mut runs = Vec::new();
+    let (mut top, mut bottom) = (Vec::new(), Vec::new());
+    for (d1, d2) in cases {
+        let c = run_case(SPIRAL, "spiral-stretched.toml", d1, d2, &extra, out)?;
+        let v = last_picture(&c.dir, "V")
+            .map(|p| read_png(&p))
+            .transpose()?;
+        let r = last_picture(&c.dir, "r")
+            .map(|p| read_png(&p))
+            .transpose()?;
+        let label = format!("({d1}, {d2}): no picture");
+        top.push(v.clone().unwrap_or_else(|| placeholder(None, &label)));
+        bottom.push(r.unwrap_or_else(|| placeholder(v.as_ref(), &label)));
+        let gif = animate(&c.dir, &c.dir.join("V.gif"))?;
+        lines.push(format!(
+            "fig4: (D1, D2) = ({d1}, {d2}): {}{}",
+            c.error.clone().unwrap_or_else(|| tip_line(&c)),
+            gif.map_or(String::new(), |g| format!("; animation {}", g.display()))
+        ));
+        runs.push(c);
+    }
+    top.extend(bottom);
+    save(&tile(&top, 3), &out.join("fig4.png"))?;
+    report(
+        out,
+        "Figure 4: spirals in the 20 % stretched slab",
+        &runs,
+        &format!(
+            "scenarios/spiral-stretched.toml{}; panels: V (top) and r (bottom) at the final time on the deformed body (fig4.png); V animations d1_*_d2_*/V.gif; tips d1_*_d2_*/tips.csv and png/tips.png.",
+            if quick { " with --quick (coarse mesh and step: not converged)" } else { "" }
+        ),
+    )?;
+    lines.push(format!(
+        "fig4: V (top) and r (bottom) -> {}/fig4.png, report {}/report.md",
+        out.display(),
+        out.display()
+    ));
+    Ok(lines)
+}
+
+fn fig5(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {
+    let (d1, d2) = (-0.015, 0.015);
+    let mut common: Vec<String> = vec![
+        "output.png_every=0".into(),
+        "output.vtu_every=0".into(),
+        "output.glyphs=14".into(),
+        "tips.every=0".into(),
+    ];
+    if quick {
+        common.extend(QUICK_SPIRAL.map(String::from));
+    }
+    let mut tiles = Vec::new();
+    let mut runs = Vec::new();
+    let mut lines = Vec::new();
+    for (text, name, t_end, label) in [
+        (SPIRAL, "spiral-stretched.toml", 150.0, "stretched"),
+        (PACING, "spiral-pacing.toml", 125.0, "pacing"),
+    ] {
+        let mut o = common.clone();
+        o.push(format!("time.t_end={t_end}"));
+        let c = run_case(text, name, d1, d2, &o, &out.join(label))?;
+        for panel in ["pullback", "diffusion", "pk2"] {
+            let p = c.dir.join(format!("png/glyphs_{panel}.png"));
+            tiles.push(if p.exists() {
+                read_png(&p)?
+            } else {
+                placeholder(tiles.first(), &format!("{label}: no {panel} picture"))
+            });
+        }
+        lines.push(format!(
+            "fig5: {label} ({name}, t = {t_end}): {}",
+            c.error
+                .clone()
+                .unwrap_or_else(|| format!("glyphs in {}/png/glyphs_*.png", c.dir.display()))
+        ));
+        runs.push(c);
+    }
+    // Tiles of one row may differ in height (the pacing body is not the stretched one): tile
+    // pads them.
+    save(&tile(&tiles, 3), &out.join("fig5.png"))?;
+    report(
+        out,
+        "Figure 5: tensor glyphs of D0 C^-1, D and S",
+        &runs,
+        "Row 1: scenarios/spiral-stretched.toml at t = 150 (homogeneous 20 % stretch: every glyph is the same, the outline colour - the pressure - follows T_a of the spiral). Row 2: scenarios/spiral-pacing.toml at t = 125, the peak of the first loading cycle (clamped left edge: inhomogeneous stress). Columns: D0 C^-1, D, S; background: Frobenius norm. The same tensors are cell data of the VTU files (ParaView: Cell Centers, then Tensor Glyph).",
+    )?;
+    lines.push(format!(
+        "fig5: -> {}/fig5.png, report {}/report.md",
+        out.display(),
+        out.display()
+    ));
+    Ok(lines)
+}
+
+fn fig6(out: &Path, quick: bool) -> Result<Vec<String>, AppError> {
+    let cases = [(-0.015, 0.015), (0.275, -0.275), (-0.5, 0.5)];
+    let mut extra: Vec<String> = vec!["output.png_every=50".into()];
+    if quick {
+        extra.extend(QUICK_SPIRAL.map(String::from));
+        // The pacing updates the mechanics every time unit: a coarser mechanics mesh and
+        // every 2 time units keep the quick run to seconds.
+        extra.extend(
+            [
+                "time.t_end=300",
+                "tips.from=150",
+                "mechanics.mesh_h=12.5",
+                "coupling.mechanics_every=2",
+            ]
+            .map(String::from),
+        );
+    }
+    let mut lines = Vec::new();
+    let mut runs = Vec::new();
+    let mut tiles = Vec::new();
+    for (d1, d2) in cases {
+        let c = run_case(PACING, "spiral-pacing.toml", d1, d2, &extra, out)?;
+        let p = c.dir.join("png/tips.png");
+        tiles.push(if p.exists() {
+            read_png(&p)?
+        } else {
+            placeholder(
+                tiles.first(),
+                &format!("({d1}, {d2}): no tip trajectory (see report.md)"),
+            )
+        });
+        lines.push(format!(
+            "fig6: (D1, D2) = ({d1}, {d2}): {}",
+            c.error.clone().unwrap_or_else(|| tip_line(&c))
+        ));
+        runs.push(c);
+    }
+    save(&tile(&tiles, 3), &out.join("fig6.png"))?;
+    report(
+        out,
+        "Figure 6: spiral tips under mechanical pacing",
+        &runs,
+        &format!(
+            "scenarios/spiral-pacing.toml{}: left edge clamped, right edge u = [50 sin^2(pi (t - 100)/50), 0], tips from t = {} (reference configuration in the pictures, statistics in the deformed one). A case that loses ellipticity stops with the time, element, position, sigma and eigenvalues (below); its outputs up to the stop are in its folder.",
+            if quick { " with --quick (coarse mesh and step, shorter run: not converged)" } else { "" },
+            if quick { 150 } else { 400 }
+        ),
+    )?;
+    lines.push(format!(
+        "fig6: tip trajectories -> {}/fig6.png, report {}/report.md",
         out.display(),
         out.display()
     ));

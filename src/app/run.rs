@@ -15,11 +15,13 @@
 //! after each snapshot) and `summary.json` records the failure.
 
 use super::coupled::{self, CoupledSetup, CouplingSummary};
+use super::tip_tracking::{TipRecorder, TipTracks, TipsSummary};
 use super::AppError;
 use crate::analysis::{conduction_velocity, ActivationTimes, ConductionVelocity, Probe};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::io::atomic_write;
 use crate::io::config::{CouplingMode, EllipticityPolicy, MeshKind, ModelKind, Scenario};
+use crate::io::plot::{render_trajectories, Corner, Inset, Series, TrajectoryFigure};
 use crate::io::png::{render_field_with_markers, write_field_png, Colormap, FieldImage};
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::mesh::{
@@ -30,8 +32,6 @@ use crate::physics::stimulus::{StimulusKind, Variable};
 use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, StepError};
 use nalgebra::Matrix2;
 use serde::Serialize;
-use super::tip_tracking::{TipRecorder, TipTracks, TipsSummary};
-use crate::io::plot::{render_trajectories, Corner, Inset, Series, TrajectoryFigure};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -429,7 +429,8 @@ impl Outputs<'_> {
                 })
                 .collect()
         };
-        let (pullback, pk2, cauchy) = (full(|e| &e.pullback), full(|e| &e.pk2), full(|e| &e.cauchy));
+        let (pullback, pk2, cauchy) =
+            (full(|e| &e.pullback), full(|e| &e.pk2), full(|e| &e.cauchy));
         let pressure: Vec<f64> = tensors.iter().flatten().map(|e| e.pressure).collect();
         if let Some(d) = &self.deformation {
             point_fields.push(Field::vector2("displacement", &d.displacement));

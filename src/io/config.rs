@@ -1083,7 +1083,10 @@ impl Scenario {
         if !(tp.every >= 0.0 && tp.every.is_finite()) {
             return e(
                 "tips.every",
-                format!("tips.every = {} must be >= 0 (time units; 0 disables)", tp.every),
+                format!(
+                    "tips.every = {} must be >= 0 (time units; 0 disables)",
+                    tp.every
+                ),
             );
         }
         if !(tp.from >= 0.0 && tp.from.is_finite()) {
@@ -1138,7 +1141,10 @@ impl Scenario {
         if o.glyphs > 60 {
             return e(
                 "output.glyphs",
-                format!("output.glyphs = {} must lie in 0..=60 (glyphs per side)", o.glyphs),
+                format!(
+                    "output.glyphs = {} must lie in 0..=60 (glyphs per side)",
+                    o.glyphs
+                ),
             );
         }
         if !(64..=4096).contains(&o.png_width) {

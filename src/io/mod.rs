@@ -4,10 +4,12 @@
 //!   unit, valid range and file line in every message, and the commented default scenario.
 //! * [`vtu`]: VTU/PVD time series for ParaView.
 //! * [`png`]: pictures of nodal fields with a colour bar.
+//! * [`animation`]: animated GIFs from picture sequences.
 //! * [`plot`]: figures on top of [`png`]: tensor glyphs over a colour map, tip trajectories with
 //!   a zoomed inset, x–y line plots.
 //! * [`atomic_write`]: write-to-temporary-then-rename, so a killed run never leaves a truncated file.
 
+pub mod animation;
 pub mod config;
 pub mod mechanics_config;
 pub mod plot;
