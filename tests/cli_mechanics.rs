@@ -129,8 +129,8 @@ fn bad_mechanics_input_is_refused_with_exit_2() {
             "`value` applies only to law = \"ramp\"",
         ),
         (
-            vec!["mechanics.pin.0.position=[0.0, 124.0]".into()],
-            "is not a mesh vertex",
+            vec!["mechanics.pin.0.position=[0.0, 300.0]".into()],
+            "required vertex (0, 300) lies outside [0, 250] x [0, 250]",
         ),
         (
             vec!["mechanics.active_stress=\"fiber\"".into()],

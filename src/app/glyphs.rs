@@ -58,14 +58,25 @@ pub fn write_glyph_pictures(
         .filter_map(|&p| locator.locate(mesh, p).map(|l| (l.triangle, p)))
         .collect();
     type Pick = fn(&ElementTensors) -> &Matrix2<f64>;
-    let panels: [(&str, &str, &str, Pick); 3] = [
-        ("pullback", "D0 C^-1 (Piola pull-back)", "|D0 C^-1|", |e| {
-            &e.pullback
-        }),
-        ("diffusion", "D = J F^-1 d(sigma) F^-T", "|D|", |e| {
+    let ell = "loss of ellipticity";
+    let panels: [(&str, &str, &str, &str, Pick); 3] = [
+        (
+            "pullback",
+            "D0 C^-1 (Piola pull-back)",
+            "|D0 C^-1|",
+            ell,
+            |e| &e.pullback,
+        ),
+        ("diffusion", "D = J F^-1 d(sigma) F^-T", "|D|", ell, |e| {
             &e.diffusion
         }),
-        ("pk2", "S (second Piola-Kirchhoff)", "|S|", |e| &e.pk2),
+        (
+            "pk2",
+            "S (second Piola-Kirchhoff)",
+            "|S|",
+            "compression",
+            |e| &e.pk2,
+        ),
     ];
     let pressure: Vec<f64> = located.iter().map(|(k, _)| tensors[*k].pressure).collect();
     let finite = |v: &[f64]| {
@@ -88,7 +99,7 @@ pub fn write_glyph_pictures(
     };
     let prange = range(finite(&pressure));
     let mut paths = Vec::new();
-    for (name, title, label, pick) in panels {
+    for (name, title, label, negative_label, pick) in panels {
         let norm: Vec<f64> = tensors.iter().map(|e| pick(e).norm()).collect();
         let glyphs: Vec<Glyph> = located
             .iter()
@@ -112,6 +123,7 @@ pub fn write_glyph_pictures(
             glyph_range: Some(prange),
             glyph_label: "p",
             glyph_size: None,
+            negative_label,
             title: &title,
             width,
         };

@@ -39,6 +39,13 @@ const INK: [u8; 3] = [0, 0, 0];
 const WHITE: [u8; 3] = [255, 255, 255];
 /// Frame of legends and of the inset panel.
 const LIGHT_INK: [u8; 3] = [150, 150, 150];
+/// Whether eigenvalue `l` of a tensor with eigenvalues `lambda` counts as negative: below
+/// −10⁻⁹ of the largest |eigenvalue| (a zero eigenvalue with round-off, e.g. σ₂₂ of a uniaxial
+/// stress, is not).
+fn is_negative(lambda: [f64; 2], l: f64) -> bool {
+    l < -1e-9 * lambda[0].abs().max(lambda[1].abs())
+}
+
 /// Colour of a glyph axis whose eigenvalue is negative.
 pub const NEGATIVE_AXIS_RED: [u8; 3] = [255, 0, 0];
 /// Default series colours (Okabe and Ito, colour-blind safe; yellow left out, black last).
@@ -116,6 +123,9 @@ pub struct GlyphFigure<'a> {
     /// smallest distance between two glyph centres (0.1 of the larger side of the bounding
     /// box with fewer than two distinct centres).
     pub glyph_size: Option<f64>,
+    /// What a negative eigenvalue means, for the legend: `"loss of ellipticity"` for a
+    /// diffusion tensor, `"compression"` for a stress.
+    pub negative_label: &'a str,
     /// Drawn above the plot.
     pub title: &'a str,
     /// Width of the plot area in pixels (`1..=8192`); the height follows the aspect ratio of
@@ -297,8 +307,8 @@ pub fn render_tensor_glyphs(fig: &GlyphFigure) -> Result<Canvas, PngError> {
         f64::from(s + 1),
     );
     let text = format!(
-        "eigenvalue < 0 (loss of ellipticity): {} of {} glyphs",
-        plan.negative, plan.drawn
+        "eigenvalue < 0 ({}): {} of {} glyphs",
+        fig.negative_label, plan.negative, plan.drawn
     );
     canvas.text(lx + 3 * g + g / 2, y2, &text, INK, s);
     Ok(canvas)
@@ -918,7 +928,10 @@ impl<'a> GlyphPlan<'a> {
         let finite: Vec<&Glyph> = fig.glyphs.iter().filter(|g| glyph_is_finite(g)).collect();
         let negative = finite
             .iter()
-            .filter(|g| symmetric_eigen(g.tensor).0[0] < 0.0)
+            .filter(|g| {
+                let (l, _) = symmetric_eigen(g.tensor);
+                is_negative(l, l[0])
+            })
             .count();
         let glyph_scale = glyph_scale(fig, &finite, &bbox)?;
 
@@ -1164,7 +1177,7 @@ fn draw_glyph(
     stroke_polyline(canvas, &ellipse, stroke, colour, clip);
     let px = plan.axes.pixels_per_unit_x();
     for (l, dir) in lambda.iter().zip(&e) {
-        if *l < 0.0 {
+        if is_negative(lambda, *l) {
             let half = s * l.abs();
             let p = plan.axes.map([c[0] - half * dir[0], c[1] - half * dir[1]]);
             let q = plan.axes.map([c[0] + half * dir[0], c[1] + half * dir[1]]);
@@ -1555,6 +1568,7 @@ mod tests {
             glyph_range: Some((0.0, 1.0)),
             glyph_label: "p",
             glyph_size: Some(30.0),
+            negative_label: "loss of ellipticity",
             title: "glyph test",
             width: 400,
         }
@@ -2055,6 +2069,7 @@ mod tests {
             glyph_range: None,
             glyph_label: "p",
             glyph_size: None,
+            negative_label: "loss of ellipticity",
             title: "stress glyphs  t = 120.00",
             width: 600,
         };
