@@ -513,19 +513,28 @@ impl Outputs<'_> {
             })
             .collect();
         // Zoom on where the tips spent the last third of the time: the core at late times.
+        // The zoom follows the isoline tip when there is one (the max-|grad r| tip may sit on
+        // a boundary once the spiral has left), and stays inside the domain.
+        let (bmin, bmax) = self.mesh.bounding_box();
+        let zoom = paths
+            .iter()
+            .rev()
+            .find(|p| p.len() >= 2)
+            .unwrap_or(&paths[0]);
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
-        for p in &paths {
-            for q in &p[p.len() * 2 / 3..] {
-                for k in 0..2 {
-                    lo[k] = lo[k].min(q[k]);
-                    hi[k] = hi[k].max(q[k]);
-                }
+        for q in &zoom[zoom.len() * 2 / 3..] {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
             }
         }
-        let half = 0.5 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0) * 1.3;
-        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-        let (bmin, bmax) = self.mesh.bounding_box();
+        let span = (bmax[0] - bmin[0]).min(bmax[1] - bmin[1]);
+        let half = (0.5 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0) * 1.3).min(0.25 * span);
+        let mut c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        for k in 0..2 {
+            c[k] = c[k].clamp(bmin[k] + half, bmax[k] - half);
+        }
         let title = format!("spiral tips, reference configuration, t >= {from}");
         let fig = TrajectoryFigure {
             title: &title,
