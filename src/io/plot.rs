@@ -30,6 +30,7 @@
 
 use nalgebra::Matrix2;
 
+use super::png::{format_ticks, trim_mantissa};
 use super::png::{Canvas, Colormap, PngError};
 use crate::physics::diffusion::symmetric_eigenvalues;
 
@@ -673,44 +674,6 @@ fn nice_ticks(lo: f64, hi: f64, pixels: u32, scale: u32, horizontal: bool) -> Ve
         last = ticks;
     }
     last
-}
-
-/// Labels for ticks spaced by `step`: fixed notation for magnitudes in `[0.01, 1e5)`,
-/// otherwise scientific with trailing zeros trimmed.
-fn format_ticks(values: &[f64], step: f64) -> Vec<String> {
-    let max_abs = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let scientific = max_abs >= 1e5 || (max_abs > 0.0 && max_abs < 1e-2);
-    let step_exp = step.abs().log10().floor();
-    let mantissa = step.abs() / 10f64.powf(step_exp);
-    let extra = if (mantissa - mantissa.round()).abs() > 1e-6 {
-        1.0
-    } else {
-        0.0
-    };
-    values
-        .iter()
-        .map(|&v| {
-            if v.abs() < step.abs() * 1e-6 {
-                "0".to_string()
-            } else if scientific {
-                let digits = (v.abs().log10().floor() - step_exp + extra).clamp(0.0, 10.0) as usize;
-                trim_mantissa(&format!("{v:.digits$e}"))
-            } else {
-                let decimals = (extra - step_exp).clamp(0.0, 10.0) as usize;
-                format!("{v:.decimals$}")
-            }
-        })
-        .collect()
-}
-
-/// "1.50e-3" → "1.5e-3", "2.0e4" → "2e4".
-fn trim_mantissa(s: &str) -> String {
-    match s.split_once('e') {
-        Some((m, e)) if m.contains('.') => {
-            format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
-        }
-        _ => s.to_string(),
-    }
 }
 
 /// `v` with three significant digits, without trailing zeros ("0.0123", "4.5e-5", "120").

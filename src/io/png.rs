@@ -943,7 +943,7 @@ fn multiples_in(lo: f64, hi: f64, step: f64) -> Vec<f64> {
 /// decimals the step needs ("0.25", "120") for magnitudes in
 /// `[0.01, 1e5)`, otherwise scientific with trailing zeros trimmed
 /// ("1.2e-3", "5e6").
-fn format_ticks(values: &[f64], step: f64) -> Vec<String> {
+pub(super) fn format_ticks(values: &[f64], step: f64) -> Vec<String> {
     let max_abs = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let scientific = max_abs >= 1e5 || (max_abs > 0.0 && max_abs < 1e-2);
     let step_exp = step.abs().log10().floor();
@@ -971,7 +971,7 @@ fn format_ticks(values: &[f64], step: f64) -> Vec<String> {
 
 /// Removes trailing zeros (and a bare point) from the mantissa of a
 /// number in `{:e}` notation: "1.50e-3" becomes "1.5e-3", "2.0e4" "2e4".
-fn trim_mantissa(s: &str) -> String {
+pub(super) fn trim_mantissa(s: &str) -> String {
     match s.split_once('e') {
         Some((m, e)) if m.contains('.') => {
             format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
