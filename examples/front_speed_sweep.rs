@@ -27,6 +27,7 @@ fn speed(h: f64, dt: f64, mass: MassKind, fast: bool) -> f64 {
         mass,
         solver: LinearSolverKind::Cholesky,
         cg: CgParams::default(),
+        precision: OperatorPrecision::Double,
         kinetics: kin,
         tension: ActiveTension::default(),
     };

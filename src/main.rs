@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use mefsim::app::{bench, mechanics_run, reproduce, run, sweep, AppError};
 use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
 use mefsim::solvers::mechanics::EliminationOrder;
-use mefsim::solvers::{MassKind, SaddleMethod};
+use mefsim::solvers::{MassKind, OperatorPrecision, SaddleMethod};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -647,7 +647,7 @@ fn main() -> ExitCode {
                 println!(
                     "{:>8} {:>9} {:>6} {:>9.3} {:>12.3e} {:>9.3} {:>9.3} {:>9.1} {:>7.2} {:>9.2}",
                     r.nodes,
-                    format!("{:?}", r.solver).to_lowercase(),
+                    bench::solver_label(r),
                     format!("{:?}", r.mass).to_lowercase(),
                     r.ms_per_step,
                     r.node_steps_per_second,
@@ -658,15 +658,20 @@ fn main() -> ExitCode {
                     r.ratio_to_memory_bound
                 );
             }
-            for pair in rows.windows(2) {
-                if let [cg, chol] = pair {
-                    if cg.nodes != chol.nodes || cg.solver == chol.solver {
-                        continue;
-                    }
+            for r in rows
+                .iter()
+                .filter(|r| r.precision == Some(OperatorPrecision::Single))
+            {
+                for base in rows
+                    .iter()
+                    .filter(|b| b.nodes == r.nodes && !std::ptr::eq(*b, r))
+                {
                     println!(
-                        "{} nodes: cg step time / cholesky step time = {:.2}",
-                        cg.nodes,
-                        cg.ms_per_step / chol.ms_per_step
+                        "{} nodes: {} step time / {} step time = {:.2}",
+                        r.nodes,
+                        bench::solver_label(r),
+                        bench::solver_label(base),
+                        r.ms_per_step / base.ms_per_step
                     );
                 }
             }

@@ -14,7 +14,9 @@
 
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::unstructured_rectangle;
-use crate::solvers::{EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper};
+use crate::solvers::{
+    EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
+};
 use nalgebra::Matrix2;
 use serde::Serialize;
 use std::time::Instant;
@@ -31,6 +33,8 @@ pub struct BenchRow {
     pub h: f64,
     /// Linear solver.
     pub solver: LinearSolverKind,
+    /// Storage precision of the CG operator (`None` for Cholesky).
+    pub precision: Option<OperatorPrecision>,
     /// Mass matrix.
     pub mass: MassKind,
     /// Steps timed.
@@ -51,6 +55,15 @@ pub struct BenchRow {
     pub bytes_per_step: f64,
     /// Step time / (bytes per step / measured bandwidth): 1 = at the memory bound.
     pub ratio_to_memory_bound: f64,
+}
+
+/// `cg-f32`, `cg-f64` or `cholesky`: the row's solver and, for CG, its operator precision.
+pub fn solver_label(r: &BenchRow) -> &'static str {
+    match (r.solver, r.precision) {
+        (LinearSolverKind::Cholesky, _) => "cholesky",
+        (LinearSolverKind::Cg, Some(OperatorPrecision::Single)) => "cg-f32",
+        (LinearSolverKind::Cg, _) => "cg-f64",
+    }
 }
 
 /// Streaming bandwidth (bytes/s) of a triad a = b + s·c over 3 × 32 MiB, best of 5, using the
@@ -91,10 +104,15 @@ pub fn run_bench(
             continue;
         };
         let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
-        for solver in [LinearSolverKind::Cg, LinearSolverKind::Cholesky] {
+        for (solver, precision) in [
+            (LinearSolverKind::Cg, Some(OperatorPrecision::Single)),
+            (LinearSolverKind::Cg, Some(OperatorPrecision::Double)),
+            (LinearSolverKind::Cholesky, None),
+        ] {
             let params = MonodomainParams {
                 mass,
                 solver,
+                precision: precision.unwrap_or(OperatorPrecision::Double),
                 ..MonodomainParams::with_dt(dt)
             };
             let t0 = Instant::now();
@@ -121,11 +139,25 @@ pub fn run_bench(
             let n = mesh.n_nodes() as f64;
             let nnz = stepper.pattern().nnz() as f64;
             let cg_it = tm.cg_iterations as f64 / k;
-            // Matrix (8 B value + 4 B index per entry) per product; CG streams ~8 vectors per
-            // iteration; the reaction reads/writes V, r, Ta, V* (~7 vectors).
             let bytes = match solver {
                 LinearSolverKind::Cg => {
-                    (cg_it + 1.0) * (12.0 * nnz + 8.0 * 8.0 * n) + 7.0 * 8.0 * n
+                    let b = match precision {
+                        Some(OperatorPrecision::Single) => 4.0,
+                        _ => 8.0,
+                    };
+                    // Reaction sweep: reads V, r, Ta, I_stim, three increments and M_L, writes
+                    // V*, r, Ta and the first iterate (12 vectors). Right-hand side and initial
+                    // residual: index + K + A per entry, V* and x gathered, r and p written,
+                    // D⁻¹ read. Per iteration: index + A per entry, p gathered, q written; the
+                    // update reads x, r, p, q, D⁻¹ and writes x, r; all but the last iteration
+                    // form a new direction (read r, D⁻¹, p, write p). Last: V = V* + d with the
+                    // finiteness check (3 vectors).
+                    96.0 * n
+                        + (4.0 + 2.0 * b) * nnz
+                        + (32.0 + b) * n
+                        + cg_it * ((4.0 + b) * nnz + (64.0 + b) * n)
+                        + (cg_it - 1.0).max(0.0) * (24.0 + b) * n
+                        + 24.0 * n
                 }
                 // Two triangular sweeps over L (8 B value + 4 B index per entry).
                 LinearSolverKind::Cholesky => {
@@ -137,6 +169,7 @@ pub fn run_bench(
                 nodes: mesh.n_nodes(),
                 h,
                 solver,
+                precision,
                 mass,
                 steps: tm.steps,
                 ms_per_step: ms,

@@ -150,6 +150,7 @@ pub fn prepare(s: &Scenario) -> Result<Prepared, AppError> {
             max_iter: s.solver.cg_max_iter,
             ..CgParams::default()
         },
+        precision: s.solver.cg_precision,
         kinetics: s.electro.kinetics(),
         tension: s.electro.tension(),
     };

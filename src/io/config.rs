@@ -13,7 +13,7 @@
 pub use super::mechanics_config::MechanicsConfig;
 use crate::physics::stimulus::{Stimulus, StimulusKind};
 use crate::physics::{ActiveTension, AlievPanfilov};
-use crate::solvers::{LinearSolverKind, MassKind, TimeScheme};
+use crate::solvers::{LinearSolverKind, MassKind, OperatorPrecision, TimeScheme};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -228,10 +228,12 @@ impl Default for TimeConfig {
 pub struct SolverConfig {
     /// `cholesky` or `cg`.
     pub linear: LinearSolverKind,
-    /// `lumped` or `consistent`.
+    /// `lumped`, `consistent` or `mixed`.
     pub mass: MassKind,
     /// CG relative tolerance, in (0, 1).
     pub cg_rel_tol: f64,
+    /// `single` or `double`: storage precision of the CG operator values.
+    pub cg_precision: OperatorPrecision,
     /// CG iteration limit, ≥ 1.
     pub cg_max_iter: usize,
 }
@@ -242,6 +244,7 @@ impl Default for SolverConfig {
             linear: LinearSolverKind::Cholesky,
             mass: MassKind::Lumped,
             cg_rel_tol: 1e-8,
+            cg_precision: OperatorPrecision::Single,
             cg_max_iter: 500,
         }
     }
@@ -498,8 +501,9 @@ scheme = "semi-implicit"   # "semi-implicit" (paper: diffusion implicit, reactio
 
 [solver]
 linear = "cholesky"        # "cholesky" (sparse direct, factorised once) or "cg" (Jacobi-preconditioned CG)
-mass = "lumped"            # "lumped" or "consistent" mass matrix
-cg_rel_tol = 1e-8          # CG relative residual tolerance, 0 < tol < 1
+mass = "lumped"            # "lumped", "consistent" or "mixed" (their average; the scenarios' choice)
+cg_rel_tol = 1e-8          # CG: ||r|| <= tol * ||M_L V*||, 0 < tol < 1
+cg_precision = "single"    # CG operator values stored as "single" (f32, arithmetic in f64) or "double"
 cg_max_iter = 500          # CG iteration limit, >= 1
 
 # Stimuli (any number). kind = "initial": set `variable` ("V", "r" or "Ta") to `value` at t = 0.

@@ -3,6 +3,8 @@
 //! * [`linear`]: faer's supernodal sparse Cholesky (symbolic analysis once, numeric factorisation
 //!   into a reused buffer) and a Jacobi-preconditioned conjugate gradient, both for the symmetric
 //!   positive-definite systems M + Δt K of the diffusion step.
+//! * [`increment_cg`]: the fused CG of the monodomain step, solved for the diffusion increment
+//!   with the operator stored in single (or double) precision.
 //! * [`monodomain`]: the paper's semi-implicit backward-Euler step of the excitable medium
 //!   (diffusion implicit, reaction explicit) and an explicit variant with an enforced stability
 //!   bound.
@@ -17,6 +19,7 @@
 //!   and P0 pressure (the paper's discretisation), Newton with the consistent tangent, LU.
 
 pub mod formulation;
+pub mod increment_cg;
 pub mod linear;
 pub mod mechanics;
 pub mod mixed_primal;
@@ -26,8 +29,8 @@ pub mod saddle;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{
-    EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, StepError,
-    StepTimings, TimeScheme,
+    EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
+    StepError, StepTimings, TimeScheme,
 };
 pub use saddle::{
     PivotSigns, SaddleError, SaddleFactorInfo, SaddleMethod, SaddleParams, SaddlePointSolver,

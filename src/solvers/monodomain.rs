@@ -9,12 +9,15 @@
 //! $$ r^{n+1} = r^n + \Delta t\, f(V^n, r^n), \qquad
 //!    T_a^{n+1} = T_a^n + \Delta t\, \epsilon(V^n)(k_{T_a}V^n - T_a^n), $$
 //!
-//! with the reaction evaluated at the nodes. M is lumped (default) or consistent. The explicit
+//! with the reaction evaluated at the nodes. M is lumped (default), consistent or their average
+//! (mixed). The direct solver solves this system as written; CG solves the same equation for the
+//! increment d = Vⁿ⁺¹ − V*, (M + Δt K) d = −Δt K V* ([`super::increment_cg`]). The explicit
 //! variant replaces the solve by $V^{n+1} = V^* - \Delta t\, M_L^{-1} K V^n$ and is only accepted
 //! below its stability bound, computed from the operator (Gershgorin bound on
 //! $\lambda_{max}(M_L^{-1}K)$ plus the kinetics' largest rate).
 
-use super::linear::{CgError, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
+use super::increment_cg::IncrementCg;
+use super::linear::{CgError, CgParams, LinearSolverError, SparseCholesky};
 use crate::fem::assembly::p1_elements;
 use crate::fem::{
     assemble_consistent_mass, assemble_stiffness, lumped_mass, P1Triangle, SparsityPattern,
@@ -56,8 +59,20 @@ pub enum MassKind {
 pub enum LinearSolverKind {
     /// Sparse Cholesky, symbolic analysis reused.
     Cholesky,
-    /// Jacobi-preconditioned conjugate gradient.
+    /// Jacobi-preconditioned conjugate gradient on the diffusion increment
+    /// ([`IncrementCg`]).
     Cg,
+}
+
+/// Storage precision of the CG operator values (arithmetic is always double precision).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OperatorPrecision {
+    /// Values rounded to `f32`: a relative perturbation ≤ 6e-8 of M + Δt K and K, which moves
+    /// the diffusion increment by about that relative amount, for a third less memory traffic.
+    Single,
+    /// Values kept in `f64`.
+    Double,
 }
 
 /// Parameters of [`MonodomainStepper`].
@@ -73,6 +88,8 @@ pub struct MonodomainParams {
     pub solver: LinearSolverKind,
     /// CG parameters (when `solver` is CG).
     pub cg: CgParams,
+    /// Storage precision of the CG operator (when `solver` is CG).
+    pub precision: OperatorPrecision,
     /// Excitable kinetics.
     pub kinetics: AlievPanfilov,
     /// Active tension.
@@ -81,7 +98,8 @@ pub struct MonodomainParams {
 
 impl MonodomainParams {
     /// The defaults of the bundled scenarios at time step `dt`: semi-implicit scheme, mixed
-    /// mass, CG to a relative residual of 1e-8, Table-1 kinetics and tension.
+    /// mass, CG to a relative residual of 1e-8 with the operator stored in single precision,
+    /// Table-1 kinetics and tension.
     pub fn with_dt(dt: f64) -> Self {
         Self {
             dt,
@@ -92,6 +110,7 @@ impl MonodomainParams {
                 rel_tol: 1e-8,
                 ..CgParams::default()
             },
+            precision: OperatorPrecision::Single,
             kinetics: AlievPanfilov::default(),
             tension: ActiveTension::default(),
         }
@@ -168,7 +187,8 @@ pub struct StepTimings {
 
 enum Solver {
     Cholesky(Box<SparseCholesky>),
-    Cg(Box<ConjugateGradient>),
+    Cg32(Box<IncrementCg<f32>>),
+    Cg64(Box<IncrementCg<f64>>),
     Explicit,
 }
 
@@ -189,6 +209,8 @@ pub struct MonodomainStepper {
     increment: Vec<f64>,
     increment_old: Vec<f64>,
     increment_older: Vec<f64>,
+    guess: Vec<f64>,
+    partials: Vec<(bool, f64)>,
     rhs: Vec<f64>,
     timings: StepTimings,
     stable_dt: f64,
@@ -230,7 +252,14 @@ impl MonodomainStepper {
             (_, LinearSolverKind::Cholesky) => {
                 Solver::Cholesky(Box::new(SparseCholesky::new(&pattern)?))
             }
-            (_, LinearSolverKind::Cg) => Solver::Cg(Box::new(ConjugateGradient::new(n, params.cg))),
+            (_, LinearSolverKind::Cg) => match params.precision {
+                OperatorPrecision::Single => {
+                    Solver::Cg32(Box::new(IncrementCg::new(n, pattern.nnz(), params.cg)))
+                }
+                OperatorPrecision::Double => {
+                    Solver::Cg64(Box::new(IncrementCg::new(n, pattern.nnz(), params.cg)))
+                }
+            },
         };
         let mut s = Self {
             params,
@@ -246,6 +275,8 @@ impl MonodomainStepper {
             increment: vec![0.0; n],
             increment_old: vec![0.0; n],
             increment_older: vec![0.0; n],
+            guess: vec![0.0; n],
+            partials: Vec::new(),
             rhs: vec![0.0; n],
             timings: StepTimings::default(),
             stable_dt: f64::INFINITY,
@@ -374,8 +405,12 @@ impl MonodomainStepper {
                     Solver::Cholesky(c) => c
                         .factorize(&self.pattern, &self.system)
                         .map_err(StepError::from),
-                    Solver::Cg(cg) => {
-                        cg.set_matrix(&self.pattern, &self.system);
+                    Solver::Cg32(cg) => {
+                        cg.set_operator(&self.pattern, &self.stiffness, &self.system);
+                        Ok(())
+                    }
+                    Solver::Cg64(cg) => {
+                        cg.set_operator(&self.pattern, &self.stiffness, &self.system);
                         Ok(())
                     }
                     Solver::Explicit => Ok(()),
@@ -396,30 +431,59 @@ impl MonodomainStepper {
         let dt = self.params.dt;
         let (kin, ten) = (self.params.kinetics, self.params.tension);
         const CHUNK: usize = 2048;
-        let finite = self
-            .v_star
+        let cg = matches!(self.solver, Solver::Cg32(_) | Solver::Cg64(_));
+        // The reaction at the nodes; for CG in the same sweep the first iterate of the increment,
+        // x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ (quadratic extrapolation of the last three increments
+        // dᵏ = Vᵏ⁺¹ − V*ᵏ), and ‖M_L V*‖² for the CG tolerance. Measured (mefsim bench, 114k
+        // nodes): 5.2 CG iterations per step from x = 0, 2.9 with the linear extrapolation,
+        // 1.5 with this one; the solution still meets the CG tolerance, only the cost changes.
+        let (h0, h1, h2) = (&self.increment, &self.increment_old, &self.increment_older);
+        let lumped = &self.lumped;
+        self.guess
             .par_chunks_mut(CHUNK)
+            .zip(self.v_star.par_chunks_mut(CHUNK))
             .zip(state.r.par_chunks_mut(CHUNK))
             .zip(state.ta.par_chunks_mut(CHUNK))
             .zip(state.v.par_chunks(CHUNK))
             .zip(i_stim.par_chunks(CHUNK))
-            .map(|((((vs, r), ta), v), is)| {
+            .enumerate()
+            .map(|(c, (((((x, vs), r), ta), v), is))| {
                 let mut ok = true;
-                for i in 0..vs.len() {
-                    let (vi, ri) = (v[i], r[i]);
-                    vs[i] = vi + dt * (kin.ionic_current(vi, ri) + is[i]);
-                    r[i] = ri + dt * kin.recovery_rate(vi, ri);
-                    ta[i] += dt * ten.tension_rate(vi, ta[i]);
-                    ok &= vs[i].is_finite() & r[i].is_finite() & ta[i].is_finite();
+                for ((((vs, r), ta), v), is) in vs.iter_mut().zip(r).zip(ta).zip(v).zip(is) {
+                    let (vi, ri) = (*v, *r);
+                    *vs = vi + dt * (kin.ionic_current(vi, ri) + is);
+                    *r = ri + dt * kin.recovery_rate(vi, ri);
+                    *ta += dt * ten.tension_rate(vi, *ta);
+                    ok &= vs.is_finite() & r.is_finite() & ta.is_finite();
                 }
-                ok
+                let mut mv2 = 0.0;
+                if cg {
+                    let span = c * CHUNK..c * CHUNK + vs.len();
+                    let (h0, h1, h2, m) = (
+                        &h0[span.clone()],
+                        &h1[span.clone()],
+                        &h2[span.clone()],
+                        &lumped[span],
+                    );
+                    for (((((x, vs), h0), h1), h2), m) in
+                        x.iter_mut().zip(&*vs).zip(h0).zip(h1).zip(h2).zip(m)
+                    {
+                        *x = 3.0 * h0 - 3.0 * h1 + h2;
+                        let b = m * vs;
+                        mv2 += b * b;
+                    }
+                }
+                (ok, mv2)
             })
-            .reduce(|| true, |a, b| a & b);
+            .collect_into_vec(&mut self.partials);
+        let finite = self.partials.iter().all(|p| p.0);
         let t1 = Instant::now();
         self.timings.reaction += t1 - t0;
         if !finite {
             return Err(first_non_finite(&self.v_star, &state.r, &state.ta));
         }
+        // The CG path checks V for NaN/Inf in its last pass; the others below.
+        let mut v_finite = None;
         match &mut self.solver {
             Solver::Explicit => {
                 self.pattern
@@ -439,51 +503,46 @@ impl MonodomainStepper {
                 state.v.copy_from_slice(&self.rhs);
                 chol.solve_in_place(&mut state.v);
             }
-            Solver::Cg(cg) => {
-                mass_times(
-                    &self.pattern,
-                    &self.lumped,
-                    &self.consistent,
-                    &self.v_star,
-                    &mut self.rhs,
-                );
-                // Initial guess V* + 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ with dᵏ = Vᵏ⁺¹ − V*ᵏ the diffusion
-                // increment of step k: its quadratic extrapolation. Measured (mefsim bench,
-                // 114k nodes): 2.9 CG iterations per step with the linear extrapolation, 1.5 with
-                // this one; the solution still meets the CG tolerance, only the cost changes.
-                state
-                    .v
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.v_star.par_chunks(CHUNK))
-                    .zip(self.increment.par_chunks(CHUNK))
-                    .zip(self.increment_old.par_chunks(CHUNK))
-                    .zip(self.increment_older.par_chunks(CHUNK))
-                    .for_each(|((((v, vs), d), d1), d2)| {
-                        for i in 0..v.len() {
-                            v[i] = vs[i] + 3.0 * d[i] - 3.0 * d1[i] + d2[i];
-                        }
-                    });
-                let info = cg.solve(&self.pattern, &self.system, &self.rhs, &mut state.v)?;
+            solver => {
+                let scale = self.partials.iter().map(|p| p.1).sum::<f64>().sqrt();
+                let (p, vs, x) = (&self.pattern, &self.v_star, &mut self.guess);
+                let info = match solver {
+                    Solver::Cg32(cg) => cg.solve(p, dt, vs, scale, x)?,
+                    Solver::Cg64(cg) => cg.solve(p, dt, vs, scale, x)?,
+                    _ => unreachable!("direct and explicit paths are handled above"),
+                };
                 self.timings.cg_iterations += info.iterations as u64;
+                // History: dⁿ ← x, the older ones shift, and the oldest buffer becomes the next
+                // first iterate's storage.
                 std::mem::swap(&mut self.increment_old, &mut self.increment_older);
                 std::mem::swap(&mut self.increment, &mut self.increment_old);
-                self.increment
-                    .par_chunks_mut(CHUNK)
-                    .zip(state.v.par_chunks(CHUNK))
-                    .zip(self.v_star.par_chunks(CHUNK))
-                    .for_each(|((d, v), vs)| {
-                        for i in 0..d.len() {
-                            d[i] = v[i] - vs[i];
-                        }
-                    });
+                std::mem::swap(&mut self.increment, &mut self.guess);
+                v_finite = Some(
+                    state
+                        .v
+                        .par_chunks_mut(CHUNK)
+                        .zip(self.v_star.par_chunks(CHUNK))
+                        .zip(self.increment.par_chunks(CHUNK))
+                        .map(|((v, vs), d)| {
+                            let mut ok = true;
+                            for ((v, vs), d) in v.iter_mut().zip(vs).zip(d) {
+                                *v = vs + d;
+                                ok &= v.is_finite();
+                            }
+                            ok
+                        })
+                        .reduce(|| true, |a, b| a & b),
+                );
             }
         }
         self.timings.solve += t1.elapsed();
         self.timings.steps += 1;
-        let finite = state
-            .v
-            .par_chunks(CHUNK)
-            .all(|c| c.iter().all(|x| x.is_finite()));
+        let finite = v_finite.unwrap_or_else(|| {
+            state
+                .v
+                .par_chunks(CHUNK)
+                .all(|c| c.iter().all(|x| x.is_finite()))
+        });
         if let Some(node) = (!finite)
             .then(|| state.v.iter().position(|x| !x.is_finite()))
             .flatten()
@@ -531,5 +590,68 @@ fn first_non_finite(v: &[f64], r: &[f64], ta: &[f64]) -> StepError {
         variable: "V",
         node: 0,
         value: f64::NAN,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fem::QuadratureRule;
+    use crate::mesh::unstructured_rectangle;
+    use nalgebra::Matrix2;
+
+    fn run(mesh: &Mesh, solver: LinearSolverKind, precision: OperatorPrecision) -> EpState {
+        let d = TensorField::constant(
+            mesh,
+            QuadratureRule::triangle(1),
+            Matrix2::new(1.5, 0.2, 0.2, 0.8),
+        );
+        let params = MonodomainParams {
+            solver,
+            precision,
+            ..MonodomainParams::with_dt(0.01)
+        };
+        let mut stepper = MonodomainStepper::new(mesh, &d, params).unwrap();
+        let mut state = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);
+        for (i, p) in mesh.points.iter().enumerate() {
+            if (p[0] - 10.0).hypot(p[1] - 10.0) < 3.0 {
+                state.v[i] = 1.0;
+            }
+        }
+        let stim = vec![0.0; mesh.n_nodes()];
+        for _ in 0..600 {
+            stepper.step(&mut state, &stim).unwrap();
+        }
+        state
+    }
+
+    /// The CG increment solve (operator in single or double precision) and the direct solve of
+    /// the undivided system give the same wave: 600 steps of a target pattern, the front
+    /// crossing the middle of the domain (V changes by O(1) across a few elements there).
+    #[test]
+    fn increment_cg_in_either_precision_follows_the_direct_solve() {
+        let mesh = unstructured_rectangle(30.0, 20.0, 0.8).unwrap();
+        let direct = run(&mesh, LinearSolverKind::Cholesky, OperatorPrecision::Double);
+        let front = direct.v.iter().filter(|&&v| v > 0.1 && v < 0.9).count();
+        assert!(
+            front > 10,
+            "the front must be inside the domain ({front} front nodes)"
+        );
+        for precision in [OperatorPrecision::Double, OperatorPrecision::Single] {
+            let cg = run(&mesh, LinearSolverKind::Cg, precision);
+            let err = (0..mesh.n_nodes())
+                .map(|i| {
+                    (cg.v[i] - direct.v[i])
+                        .abs()
+                        .max((cg.r[i] - direct.r[i]).abs())
+                })
+                .fold(0.0, f64::max);
+            // CG stops at ‖r‖ ≤ 1e-8 ‖M_L V*‖ each step, and single precision perturbs the
+            // operator by ≤ 6e-8 relative; over 600 steps, amplified in the steep front
+            // (|∂V/∂t| ~ 1 there), that stays below 1e-5. A wrong sign or a missing term in the
+            // increment form moves the front by a node spacing, i.e. O(1) differences.
+            eprintln!("{precision:?}: max |ΔV|, |Δr| against the direct solve = {err:e}");
+            assert!(err < 1e-5, "{precision:?}: max |ΔV|, |Δr| = {err:e}");
+        }
     }
 }

@@ -1,0 +1,332 @@
+//! Conjugate gradient for the diffusion increment of the semi-implicit monodomain step.
+//!
+//! The step (M + Δt K) Vⁿ⁺¹ = M V* is solved for the increment d = Vⁿ⁺¹ − V*,
+//!
+//! $$ (M + \Delta t K)\, d = -\Delta t\, K V^*, $$
+//!
+//! which is the same equation (subtract (M + Δt K) V* from both sides) but needs no product
+//! with M for the right-hand side, and whose unknown is small: the predictor of the first
+//! iterate (an extrapolation of the previous increments, formed by the caller) is already
+//! close, and rounding in the operator values perturbs d, not V. Two consequences are used:
+//!
+//! * **K V\* in difference form**, (K V*)_i = Σ_j K_ij (V*_j − V*_i). This is exact because the
+//!   rows of the P1 stiffness sum to zero (Σ_j ∇φ_j = 0), and it stays exact when the values are
+//!   rounded: a uniform V* gives zero, so rounding K never acts as a source on resting tissue.
+//! * **Operator values in single precision** (`IncrementCg<f32>`), accumulated in double. The
+//!   CG then solves (M + Δt K)~ d = −Δt K~ V* exactly (to its tolerance) for matrices whose
+//!   entries are within 6e-8 relative of the assembled ones: a relative perturbation of that size
+//!   in d, far below the scheme's error, for two thirds of the memory traffic of a product.
+//!   `IncrementCg<f64>` is the double-precision variant.
+//!
+//! Every pass is fused: one sweep forms the right-hand side, the initial residual, the
+//! preconditioned residual and its dot products; each iteration is the product (with pᵀAp), one
+//! update pass (x, r and the dot products) and the new search direction. Dot products are summed
+//! per chunk of rows and the chunk sums added in index order, so the iteration is bitwise the same
+//! for any number of threads (resumed runs continue bitwise).
+
+use super::linear::{CgError, CgInfo, CgParams};
+use crate::fem::SparsityPattern;
+use rayon::prelude::*;
+
+/// Storage type of the operator values: `f32` or `f64`, always read into `f64` arithmetic.
+pub trait OperatorScalar: Copy + Send + Sync + Default + 'static {
+    /// Rounds an assembled value to the storage type.
+    fn from_f64(x: f64) -> Self;
+    /// The stored value in double precision.
+    fn get(self) -> f64;
+}
+
+impl OperatorScalar for f32 {
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+    #[inline]
+    fn get(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl OperatorScalar for f64 {
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn get(self) -> f64 {
+        self
+    }
+}
+
+const CHUNK: usize = 4096;
+
+/// Jacobi-preconditioned CG for (M + Δt K) d = −Δt K V*, with the operator stored as `T`.
+#[derive(Debug, Clone)]
+pub struct IncrementCg<T> {
+    /// Tolerances: ‖r‖₂ ≤ max(rel_tol · scale, abs_tol), `scale` given to [`Self::solve`].
+    pub params: CgParams,
+    stiffness: Vec<T>,
+    system: Vec<T>,
+    inv_diag: Vec<T>,
+    r: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    partials2: Vec<(f64, f64)>,
+    partials1: Vec<f64>,
+}
+
+impl<T: OperatorScalar> IncrementCg<T> {
+    /// Work space for a pattern with `n` rows and `nnz` entries.
+    pub fn new(n: usize, nnz: usize, params: CgParams) -> Self {
+        Self {
+            params,
+            stiffness: vec![T::default(); nnz],
+            system: vec![T::default(); nnz],
+            inv_diag: vec![T::default(); n],
+            r: vec![0.0; n],
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            partials2: Vec::new(),
+            partials1: Vec::new(),
+        }
+    }
+
+    /// Stores K and A = M + Δt K (both in the pattern's order) and the Jacobi preconditioner.
+    ///
+    /// # Panics
+    /// If the lengths differ from those given to [`Self::new`].
+    pub fn set_operator(&mut self, pattern: &SparsityPattern, stiffness: &[f64], system: &[f64]) {
+        assert!(stiffness.len() == self.stiffness.len() && system.len() == self.system.len());
+        for (s, &k) in self.stiffness.iter_mut().zip(stiffness) {
+            *s = T::from_f64(k);
+        }
+        for (s, &a) in self.system.iter_mut().zip(system) {
+            *s = T::from_f64(a);
+        }
+        for (d, &k) in self.inv_diag.iter_mut().zip(&pattern.diag) {
+            let a = self.system[k as usize].get();
+            *d = T::from_f64(if a > 0.0 { 1.0 / a } else { 1.0 });
+        }
+    }
+
+    /// Solves (M + Δt K) d = −Δt K V* starting from the predictor in `x`; returns with d in `x`.
+    /// `scale` sets the residual target rel_tol · scale (the caller passes a norm of M V*, so
+    /// that the target is the one of the undivided system).
+    ///
+    /// # Errors
+    /// [`CgError`] on non-convergence or breakdown; `x` then holds the last iterate.
+    ///
+    /// # Panics
+    /// If a length differs from the pattern's.
+    pub fn solve(
+        &mut self,
+        pattern: &SparsityPattern,
+        dt: f64,
+        v_star: &[f64],
+        scale: f64,
+        x: &mut [f64],
+    ) -> Result<CgInfo, CgError> {
+        let n = pattern.n;
+        assert!(v_star.len() == n && x.len() == n && self.r.len() == n);
+        let (k, a, inv_d) = (&self.stiffness, &self.system, &self.inv_diag);
+        let (row_ptr, col_idx) = (&pattern.row_ptr, &pattern.col_idx);
+        // r = −Δt K V* − A x, p = z = D⁻¹ r, and rᵀz, rᵀr, in one sweep.
+        {
+            let x: &[f64] = x;
+            self.r
+                .par_chunks_mut(CHUNK)
+                .zip(self.p.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, (r, p))| {
+                    let mut acc = (0.0, 0.0);
+                    for l in 0..r.len() {
+                        let i = c * CHUNK + l;
+                        let (s, e) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
+                        let vi = v_star[i];
+                        let (mut kv, mut ax) = (0.0, 0.0);
+                        for ((&j, kij), aij) in col_idx[s..e].iter().zip(&k[s..e]).zip(&a[s..e]) {
+                            let j = j as usize;
+                            kv += kij.get() * (v_star[j] - vi);
+                            ax += aij.get() * x[j];
+                        }
+                        let ri = -dt * kv - ax;
+                        let zi = ri * inv_d[i].get();
+                        r[l] = ri;
+                        p[l] = zi;
+                        acc.0 += ri * zi;
+                        acc.1 += ri * ri;
+                    }
+                    acc
+                })
+                .collect_into_vec(&mut self.partials2);
+        }
+        let (mut rz, mut rr) = sum2(&self.partials2);
+        let target = (self.params.rel_tol * scale).max(self.params.abs_tol);
+        for it in 0..self.params.max_iter {
+            if rr.sqrt() <= target {
+                return Ok(CgInfo {
+                    iterations: it,
+                    residual: rr.sqrt(),
+                });
+            }
+            // q = A p and pᵀq.
+            let p: &[f64] = &self.p;
+            self.q
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, q)| {
+                    let mut dot = 0.0;
+                    for l in 0..q.len() {
+                        let i = c * CHUNK + l;
+                        let (s, e) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
+                        let (cols, vals) = (&col_idx[s..e], &a[s..e]);
+                        let (mut a0, mut a1) = (0.0, 0.0);
+                        let mut pairs = cols.chunks_exact(2).zip(vals.chunks_exact(2));
+                        for (c2, v2) in &mut pairs {
+                            a0 += v2[0].get() * p[c2[0] as usize];
+                            a1 += v2[1].get() * p[c2[1] as usize];
+                        }
+                        if cols.len() % 2 == 1 {
+                            a0 += vals[vals.len() - 1].get() * p[cols[cols.len() - 1] as usize];
+                        }
+                        q[l] = a0 + a1;
+                        dot += p[i] * q[l];
+                    }
+                    dot
+                })
+                .collect_into_vec(&mut self.partials1);
+            let pq: f64 = self.partials1.iter().sum();
+            if !(pq > 0.0) {
+                return Err(CgError::Breakdown { iteration: it });
+            }
+            let alpha = rz / pq;
+            x.par_chunks_mut(CHUNK)
+                .zip(self.r.par_chunks_mut(CHUNK))
+                .zip(self.p.par_chunks(CHUNK))
+                .zip(self.q.par_chunks(CHUNK))
+                .zip(inv_d.par_chunks(CHUNK))
+                .map(|((((x, r), p), q), d)| {
+                    let mut acc = (0.0, 0.0);
+                    for ((((x, r), p), q), d) in x.iter_mut().zip(r).zip(p).zip(q).zip(d) {
+                        *x += alpha * p;
+                        *r -= alpha * q;
+                        let rr = *r * *r;
+                        acc.0 += rr * d.get();
+                        acc.1 += rr;
+                    }
+                    acc
+                })
+                .collect_into_vec(&mut self.partials2);
+            let (rz_new, rr_new) = sum2(&self.partials2);
+            if rr_new.sqrt() <= target {
+                // Converged: the next search direction is not needed (most steps end here,
+                // after one iteration, so this saves a pass per step).
+                return Ok(CgInfo {
+                    iterations: it + 1,
+                    residual: rr_new.sqrt(),
+                });
+            }
+            let beta = rz_new / rz;
+            rz = rz_new;
+            rr = rr_new;
+            self.p
+                .par_chunks_mut(CHUNK)
+                .zip(self.r.par_chunks(CHUNK))
+                .zip(inv_d.par_chunks(CHUNK))
+                .for_each(|((p, r), d)| {
+                    for ((p, r), d) in p.iter_mut().zip(r).zip(d) {
+                        *p = r * d.get() + beta * *p;
+                    }
+                });
+        }
+        if rr.sqrt() <= target {
+            return Ok(CgInfo {
+                iterations: self.params.max_iter,
+                residual: rr.sqrt(),
+            });
+        }
+        Err(CgError::NoConvergence {
+            iterations: self.params.max_iter,
+            residual: rr.sqrt(),
+            target,
+        })
+    }
+}
+
+fn sum2(partials: &[(f64, f64)]) -> (f64, f64) {
+    partials
+        .iter()
+        .fold((0.0, 0.0), |a, c| (a.0 + c.0, a.1 + c.1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fem::{
+        assemble_consistent_mass, assemble_stiffness, assembly::p1_elements, QuadratureRule,
+        TensorField,
+    };
+    use crate::mesh::unstructured_rectangle;
+    use crate::solvers::SparseCholesky;
+    use nalgebra::Matrix2;
+
+    /// The increment solve reproduces the direct solve of (M + Δt K) V = M V*, in double and in
+    /// single precision, and a uniform V* gives exactly d = 0 in both.
+    #[test]
+    fn increment_solve_matches_the_direct_solve_of_the_full_system() {
+        let m = unstructured_rectangle(6.0, 4.0, 0.3).unwrap();
+        let el = p1_elements(&m);
+        let p = SparsityPattern::p1(&m);
+        let (mut mass, mut k) = (vec![0.0; p.nnz()], vec![0.0; p.nnz()]);
+        assemble_consistent_mass(&el, &p, &mut mass);
+        let d = TensorField::constant(
+            &m,
+            QuadratureRule::triangle(1),
+            Matrix2::new(2.0, 0.3, 0.3, 0.5),
+        );
+        assemble_stiffness(&m, &el, &p, &d, &mut Vec::new(), &mut k);
+        let dt = 0.05;
+        let a: Vec<f64> = mass.iter().zip(&k).map(|(m, k)| m + dt * k).collect();
+        let v_star: Vec<f64> = m
+            .points
+            .iter()
+            .map(|q| (-(q[0] - 3.0).powi(2) - (q[1] - 2.0).powi(2)).exp())
+            .collect();
+        let mut reference = vec![0.0; p.n];
+        p.mul_vec(&mass, &v_star, &mut reference);
+        let scale = reference.iter().map(|b| b * b).sum::<f64>().sqrt();
+        let mut chol = SparseCholesky::new(&p).unwrap();
+        chol.factorize(&p, &a).unwrap();
+        chol.solve_in_place(&mut reference);
+        let params = CgParams {
+            rel_tol: 1e-12,
+            ..CgParams::default()
+        };
+        // Single precision: the operator is perturbed by ≤ 6e-8 relative, which moves d (of size
+        // ~1e-2 here) by about that relative amount; 1e-7 absolute leaves a factor ~10 of margin.
+        for (tol, single) in [(1e-11, false), (1e-7, true)] {
+            let mut x = vec![0.0; p.n];
+            let info = if single {
+                let mut cg = IncrementCg::<f32>::new(p.n, p.nnz(), params);
+                cg.set_operator(&p, &k, &a);
+                cg.solve(&p, dt, &v_star, scale, &mut x).unwrap()
+            } else {
+                let mut cg = IncrementCg::<f64>::new(p.n, p.nnz(), params);
+                cg.set_operator(&p, &k, &a);
+                cg.solve(&p, dt, &v_star, scale, &mut x).unwrap()
+            };
+            let err = (0..p.n)
+                .map(|i| (v_star[i] + x[i] - reference[i]).abs())
+                .fold(0.0, f64::max);
+            assert!(err < tol, "single {single}: error {err} after {info:?}");
+            assert!(info.iterations > 0);
+        }
+        let uniform = vec![0.7; p.n];
+        let mut cg = IncrementCg::<f32>::new(p.n, p.nnz(), params);
+        cg.set_operator(&p, &k, &a);
+        let mut x = vec![0.0; p.n];
+        let info = cg.solve(&p, dt, &uniform, 1.0, &mut x).unwrap();
+        assert_eq!(info.iterations, 0);
+        assert!(x.iter().all(|&d| d == 0.0));
+    }
+}
