@@ -658,13 +658,14 @@ fn main() -> ExitCode {
                     r.ratio_to_memory_bound
                 );
             }
-            for r in rows
+            // Ratios to the default solver (CG, operator in double precision) of the same mesh.
+            for base in rows
                 .iter()
-                .filter(|r| r.precision == Some(OperatorPrecision::Single))
+                .filter(|r| r.precision == Some(OperatorPrecision::Double))
             {
-                for base in rows
+                for r in rows
                     .iter()
-                    .filter(|b| b.nodes == r.nodes && !std::ptr::eq(*b, r))
+                    .filter(|r| r.nodes == base.nodes && !std::ptr::eq(*r, base))
                 {
                     println!(
                         "{} nodes: {} step time / {} step time = {:.2}",

@@ -13,6 +13,7 @@ import json, sys
 fen = json.loads(sys.argv[1]); mef = json.loads(sys.argv[2])
 print(f"FEniCS  {fen['vertices']} vertices: {fen['ms_per_step']:.3f} ms/step (solve {fen['solve_ms']:.3f}, reaction {fen['reaction_ms']:.3f})")
 for r in mef:
-    print(f"mefsim  {r['nodes']} nodes, {r['solver']:8s} {r['mass']}: {r['ms_per_step']:.3f} ms/step "
+    label = r['solver'] + ('' if r.get('precision') is None else '-' + {'single': 'f32', 'double': 'f64'}[r['precision']])
+    print(f"mefsim  {r['nodes']} nodes, {label:8s} {r['mass']}: {r['ms_per_step']:.3f} ms/step "
           f"-> FEniCS / mefsim = {fen['ms_per_step'] / r['ms_per_step']:.2f}")
 PY

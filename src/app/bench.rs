@@ -105,8 +105,8 @@ pub fn run_bench(
         };
         let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
         for (solver, precision) in [
-            (LinearSolverKind::Cg, Some(OperatorPrecision::Single)),
             (LinearSolverKind::Cg, Some(OperatorPrecision::Double)),
+            (LinearSolverKind::Cg, Some(OperatorPrecision::Single)),
             (LinearSolverKind::Cholesky, None),
         ] {
             let params = MonodomainParams {

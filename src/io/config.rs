@@ -244,7 +244,7 @@ impl Default for SolverConfig {
             linear: LinearSolverKind::Cholesky,
             mass: MassKind::Lumped,
             cg_rel_tol: 1e-8,
-            cg_precision: OperatorPrecision::Single,
+            cg_precision: OperatorPrecision::Double,
             cg_max_iter: 500,
         }
     }
@@ -503,7 +503,7 @@ scheme = "semi-implicit"   # "semi-implicit" (paper: diffusion implicit, reactio
 linear = "cholesky"        # "cholesky" (sparse direct, factorised once) or "cg" (Jacobi-preconditioned CG)
 mass = "lumped"            # "lumped", "consistent" or "mixed" (their average; the scenarios' choice)
 cg_rel_tol = 1e-8          # CG: ||r|| <= tol * ||M_L V*||, 0 < tol < 1
-cg_precision = "single"    # CG operator values stored as "single" (f32, arithmetic in f64) or "double"
+cg_precision = "double"    # CG operator values stored as "double" or "single" (f32, arithmetic in f64)
 cg_max_iter = 500          # CG iteration limit, >= 1
 
 # Stimuli (any number). kind = "initial": set `variable` ("V", "r" or "Ta") to `value` at t = 0.

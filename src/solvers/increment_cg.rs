@@ -12,11 +12,12 @@
 //! * **K V\* in difference form**, (K V*)_i = Σ_j K_ij (V*_j − V*_i). This is exact because the
 //!   rows of the P1 stiffness sum to zero (Σ_j ∇φ_j = 0), and it stays exact when the values are
 //!   rounded: a uniform V* gives zero, so rounding K never acts as a source on resting tissue.
-//! * **Operator values in single precision** (`IncrementCg<f32>`), accumulated in double. The
-//!   CG then solves (M + Δt K)~ d = −Δt K~ V* exactly (to its tolerance) for matrices whose
-//!   entries are within 6e-8 relative of the assembled ones: a relative perturbation of that size
-//!   in d, far below the scheme's error, for two thirds of the memory traffic of a product.
-//!   `IncrementCg<f64>` is the double-precision variant.
+//! * **Operator values in single precision** are possible (`IncrementCg<f32>`, accumulated in
+//!   double): the CG then solves (M + Δt K)~ d = −Δt K~ V* exactly (to its tolerance) for
+//!   matrices whose entries are within 6e-8 relative of the assembled ones, a relative
+//!   perturbation of that size in d, far below the scheme's error, for two thirds of the matrix
+//!   traffic of a product. `IncrementCg<f64>` is the default; on the 2-core development machine
+//!   the two run at the same speed (the step is compute-bound there).
 //!
 //! Every pass is fused: one sweep forms the right-hand side, the initial residual, the
 //! preconditioned residual and its dot products; each iteration is the product (with pᵀAp), one

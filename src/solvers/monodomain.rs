@@ -69,9 +69,11 @@ pub enum LinearSolverKind {
 #[serde(rename_all = "kebab-case")]
 pub enum OperatorPrecision {
     /// Values rounded to `f32`: a relative perturbation ≤ 6e-8 of M + Δt K and K, which moves
-    /// the diffusion increment by about that relative amount, for a third less memory traffic.
+    /// the diffusion increment by about that relative amount, for a third less matrix traffic.
+    /// On the 2-core development machine the step is compute-bound and this does not pay
+    /// (`mefsim bench` times both); it is for machines with less bandwidth per core.
     Single,
-    /// Values kept in `f64`.
+    /// Values kept in `f64` (the default).
     Double,
 }
 
@@ -98,8 +100,8 @@ pub struct MonodomainParams {
 
 impl MonodomainParams {
     /// The defaults of the bundled scenarios at time step `dt`: semi-implicit scheme, mixed
-    /// mass, CG to a relative residual of 1e-8 with the operator stored in single precision,
-    /// Table-1 kinetics and tension.
+    /// mass, CG to a relative residual of 1e-8 with the operator in double precision, Table-1
+    /// kinetics and tension.
     pub fn with_dt(dt: f64) -> Self {
         Self {
             dt,
@@ -110,7 +112,7 @@ impl MonodomainParams {
                 rel_tol: 1e-8,
                 ..CgParams::default()
             },
-            precision: OperatorPrecision::Single,
+            precision: OperatorPrecision::Double,
             kinetics: AlievPanfilov::default(),
             tension: ActiveTension::default(),
         }
