@@ -183,6 +183,21 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
         ),
         (base.clone(), vec!["--set", "solver.linear=lu"], "unknown"),
         (
+            base.clone(),
+            vec![
+                "--set",
+                "mesh.align_to_diffusion=true",
+                "--set",
+                "diffusion.anisotropy=[2.0, 0.5, 0.1]",
+            ],
+            "mesh.align_to_diffusion = true needs a diagonal",
+        ),
+        (
+            base.clone(),
+            vec!["--set", "solver.cg_precision=half"],
+            "expected `single` or `double`",
+        ),
+        (
             base.replace("[mesh]", "[mesh]\nfile = \"missing.msh\""),
             vec![],
             "missing.msh",

@@ -28,8 +28,8 @@ use crate::io::png::{render_field_with_markers, write_field_png, Colormap, Field
 use crate::io::vtu::{write_vtu, Field, PvdWriter};
 use crate::io::{atomic_write, LineLog};
 use crate::mesh::{
-    gmsh, structured_rectangle, unstructured_rectangle_with_vertices, Mesh, MeshQuality,
-    PointLocator,
+    diffusion_aligned_stretch, gmsh, structured_rectangle, unstructured_rectangle_with_vertices,
+    Mesh, MeshQuality, PointLocator,
 };
 use crate::physics::stimulus::{StimulusKind, Variable};
 use crate::solvers::{CgParams, EpState, MonodomainParams, MonodomainStepper, StepError};
@@ -76,7 +76,14 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), AppError> {
         }
         None => {
             let [lx, ly] = m.size;
-            let mesh = match m.kind {
+            let stretch = if m.align_to_diffusion {
+                let [axx, ayy, _] = s.diffusion.anisotropy;
+                diffusion_aligned_stretch(axx, ayy)
+            } else {
+                [1.0, 1.0]
+            };
+            let (lx, ly) = (lx / stretch[0], ly / stretch[1]);
+            let mut mesh = match m.kind {
                 MeshKind::Unstructured => {
                     // The mechanics on this mesh needs its pinned points as vertices.
                     let pins: Vec<[f64; 2]> = match s.scenario.model {
@@ -98,7 +105,20 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), AppError> {
                 MeshKind::Unstructured => "unstructured",
                 MeshKind::Structured => "structured",
             };
-            Ok((mesh, format!("{kind} rectangle {lx} x {ly}, h = {}", m.h)))
+            let [lx, ly] = m.size;
+            if m.align_to_diffusion {
+                mesh.stretch(stretch);
+                Ok((
+                    mesh,
+                    format!(
+                        "{kind} rectangle {lx} x {ly}, h = {} aligned to the diffusion tensor \
+                         (stretched {:.4} along x, {:.4} along y)",
+                        m.h, stretch[0], stretch[1]
+                    ),
+                ))
+            } else {
+                Ok((mesh, format!("{kind} rectangle {lx} x {ly}, h = {}", m.h)))
+            }
         }
     }
 }

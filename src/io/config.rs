@@ -87,6 +87,9 @@ pub struct MeshConfig {
     pub kind: MeshKind,
     /// A Gmsh .msh file (v2.2 or v4.1 ASCII) instead of the generator; relative to the scenario.
     pub file: Option<PathBuf>,
+    /// Generate the mesh aligned with the constant diagonal `diffusion.anisotropy` (isotropic
+    /// in the coordinates where the diffusion is; see `mesh::diffusion_aligned_stretch`).
+    pub align_to_diffusion: bool,
 }
 
 impl Default for MeshConfig {
@@ -96,6 +99,7 @@ impl Default for MeshConfig {
             size: [250.0, 250.0],
             kind: MeshKind::Unstructured,
             file: None,
+            align_to_diffusion: false,
         }
     }
 }
@@ -473,6 +477,10 @@ h = 1.0                    # target element size (edge length), > 0
 size = [250.0, 250.0]      # rectangle [Lx, Ly] (paper: 250 x 250), each > 0
 kind = "unstructured"      # "unstructured" (Delaunay, >= 30 deg angles) or "structured"
 # file = "mesh.msh"        # Gmsh v2.2/v4.1 ASCII triangle mesh instead of the generator
+align_to_diffusion = false # generator only, electrophysiology with a diagonal diffusion.anisotropy
+                           # [Axx, Ayy, 0]: elements stretched (Axx/Ayy)^(1/4) along x and its
+                           # inverse along y, isotropic where the diffusion is (same node count);
+                           # strong anisotropy converges much faster (docs/verification.md)
 
 [electro]                  # Nash-Panfilov kinetics (eq. 2.3) and active tension (eq. 2.2)
 k = 8.0                    # excitation rate, > 0
@@ -970,6 +978,23 @@ impl Scenario {
         {
             return e("diffusion.anisotropy", format!(
                 "diffusion.anisotropy = {:?} is not positive definite (need Axx > 0, Ayy > 0, Axx*Ayy > Axy^2)", d.anisotropy));
+        }
+        if self.mesh.align_to_diffusion {
+            let why = if self.mesh.file.is_some() {
+                Some("needs the generator: remove mesh.file (a file mesh is used as it is)")
+            } else if axy != 0.0 {
+                Some("needs a diagonal diffusion.anisotropy [Axx, Ayy, 0]")
+            } else if self.scenario.model != ModelKind::Electrophysiology {
+                Some("is for electrophysiology scenarios (with mechanics the tensor follows the stress)")
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return e(
+                    "mesh.align_to_diffusion",
+                    format!("mesh.align_to_diffusion = true {why}"),
+                );
+            }
         }
         let t = &self.time;
         positive("time.dt", t.dt, "time step")?;

@@ -78,6 +78,22 @@ pub fn structured_rectangle(lx: f64, ly: f64, nx: usize, ny: usize) -> Result<Me
     Ok(mesh)
 }
 
+/// The stretch [s_x, s_y] = [(A_xx/A_yy)^¼, (A_yy/A_xx)^¼] that makes a mesh aligned with a
+/// constant diagonal diffusion tensor A: generate an isotropic mesh of size h on
+/// [0, L_x/s_x] × [0, L_y/s_y], then [`Mesh::stretch`] it. In the coordinates x/√A_xx, y/√A_yy,
+/// where the diffusion is isotropic, the elements are then isotropic of size h/(A_xx A_yy)^¼,
+/// and the node count is that of the isotropic mesh of size h (s_x s_y = 1).
+///
+/// Why: on a mesh isotropic in x, y the P1 error of a front crossing the weak direction grows
+/// with the anisotropy ratio (the front sees the mesh stretched in its own scaled frame), and
+/// the mixed-mass cancellation of the leading error holds only for isotropic elements in that
+/// frame. Measured (tests/electrophysiology_oracles.rs, D = diag(2, 0.5), h = 1): the
+/// CV-ratio error is −3.2 % on the isotropic mesh and −0.17 % on the aligned one.
+pub fn diffusion_aligned_stretch(axx: f64, ayy: f64) -> [f64; 2] {
+    let s = (axx / ayy).powf(0.25);
+    [s, 1.0 / s]
+}
+
 /// Unstructured quality mesh of [0, lx] × [0, ly] with target element size `h` (edge length).
 ///
 /// # Errors

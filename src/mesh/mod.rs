@@ -13,7 +13,8 @@ pub mod gmsh;
 pub mod locate;
 
 pub use generate::{
-    structured_rectangle, unstructured_rectangle, unstructured_rectangle_with_vertices,
+    diffusion_aligned_stretch, structured_rectangle, unstructured_rectangle,
+    unstructured_rectangle_with_vertices,
 };
 pub use locate::{PointLocation, PointLocator};
 
@@ -297,6 +298,16 @@ impl Mesh {
             h_max,
             h_min,
             h_mean: h_sum / n_e as f64,
+        }
+    }
+
+    /// Maps every point X to (s_x X_x, s_y X_y); s_x, s_y > 0 keep the orientation, the
+    /// connectivity and the boundary tags. See [`generate::diffusion_aligned_stretch`].
+    pub fn stretch(&mut self, [sx, sy]: [f64; 2]) {
+        debug_assert!(sx > 0.0 && sy > 0.0);
+        for p in &mut self.points {
+            p[0] *= sx;
+            p[1] *= sy;
         }
     }
 
