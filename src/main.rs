@@ -132,7 +132,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         stress: Option<Vec<f64>>,
     },
-    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain, or with
+    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain with CG (the
+    /// operator in f64, the default, and in f32) and Cholesky, with ratios to the default, or with
     /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1),
     /// or with `--coupled` each stage of a coupled mechanics update against the EP step.
     Bench {

@@ -437,8 +437,9 @@ impl MonodomainStepper {
         // The reaction at the nodes; for CG in the same sweep the first iterate of the increment,
         // x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ (quadratic extrapolation of the last three increments
         // dᵏ = Vᵏ⁺¹ − V*ᵏ), and ‖M_L V*‖² for the CG tolerance. Measured (mefsim bench, 114k
-        // nodes): 5.2 CG iterations per step from x = 0, 2.9 with the linear extrapolation,
-        // 1.5 with this one; the solution still meets the CG tolerance, only the cost changes.
+        // nodes, first iterates of Vⁿ⁺¹): 5.2 CG iterations per step from Vⁿ, 2.9 from V* plus
+        // the linear extrapolation, 1.5 from V* + x; the solution still meets the CG
+        // tolerance, only the cost changes.
         let (h0, h1, h2) = (&self.increment, &self.increment_old, &self.increment_older);
         let lumped = &self.lumped;
         self.guess
@@ -484,58 +485,56 @@ impl MonodomainStepper {
         if !finite {
             return Err(first_non_finite(&self.v_star, &state.r, &state.ta));
         }
-        // The CG path checks V for NaN/Inf in its last pass; the others below.
-        let mut v_finite = None;
-        match &mut self.solver {
+        let scale = self.partials.iter().map(|p| p.1).sum::<f64>().sqrt();
+        let (pattern, v_star, guess) = (&self.pattern, &self.v_star, &mut self.guess);
+        let cg_info = match &mut self.solver {
             Solver::Explicit => {
-                self.pattern
-                    .mul_vec(&self.stiffness, &state.v, &mut self.rhs);
+                pattern.mul_vec(&self.stiffness, &state.v, &mut self.rhs);
                 for i in 0..self.rhs.len() {
-                    state.v[i] = self.v_star[i] - dt * self.rhs[i] / self.lumped[i];
+                    state.v[i] = v_star[i] - dt * self.rhs[i] / self.lumped[i];
                 }
+                None
             }
             Solver::Cholesky(chol) => {
                 mass_times(
-                    &self.pattern,
+                    pattern,
                     &self.lumped,
                     &self.consistent,
-                    &self.v_star,
+                    v_star,
                     &mut self.rhs,
                 );
                 state.v.copy_from_slice(&self.rhs);
                 chol.solve_in_place(&mut state.v);
+                None
             }
-            solver => {
-                let scale = self.partials.iter().map(|p| p.1).sum::<f64>().sqrt();
-                let (p, vs, x) = (&self.pattern, &self.v_star, &mut self.guess);
-                let info = match solver {
-                    Solver::Cg32(cg) => cg.solve(p, dt, vs, scale, x)?,
-                    Solver::Cg64(cg) => cg.solve(p, dt, vs, scale, x)?,
-                    _ => unreachable!("direct and explicit paths are handled above"),
-                };
-                self.timings.cg_iterations += info.iterations as u64;
-                // History: dⁿ ← x, the older ones shift, and the oldest buffer becomes the next
-                // first iterate's storage.
-                std::mem::swap(&mut self.increment_old, &mut self.increment_older);
-                std::mem::swap(&mut self.increment, &mut self.increment_old);
-                std::mem::swap(&mut self.increment, &mut self.guess);
-                v_finite = Some(
-                    state
-                        .v
-                        .par_chunks_mut(CHUNK)
-                        .zip(self.v_star.par_chunks(CHUNK))
-                        .zip(self.increment.par_chunks(CHUNK))
-                        .map(|((v, vs), d)| {
-                            let mut ok = true;
-                            for ((v, vs), d) in v.iter_mut().zip(vs).zip(d) {
-                                *v = vs + d;
-                                ok &= v.is_finite();
-                            }
-                            ok
-                        })
-                        .reduce(|| true, |a, b| a & b),
-                );
-            }
+            Solver::Cg32(cg) => Some(cg.solve(pattern, dt, v_star, scale, guess)?),
+            Solver::Cg64(cg) => Some(cg.solve(pattern, dt, v_star, scale, guess)?),
+        };
+        // The CG path checks V for NaN/Inf in its last pass; the others below.
+        let mut v_finite = None;
+        if let Some(info) = cg_info {
+            self.timings.cg_iterations += info.iterations as u64;
+            // History: dⁿ ← x, the older ones shift, and the oldest buffer becomes the next
+            // first iterate's storage.
+            std::mem::swap(&mut self.increment_old, &mut self.increment_older);
+            std::mem::swap(&mut self.increment, &mut self.increment_old);
+            std::mem::swap(&mut self.increment, &mut self.guess);
+            v_finite = Some(
+                state
+                    .v
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.v_star.par_chunks(CHUNK))
+                    .zip(self.increment.par_chunks(CHUNK))
+                    .map(|((v, vs), d)| {
+                        let mut ok = true;
+                        for ((v, vs), d) in v.iter_mut().zip(vs).zip(d) {
+                            *v = vs + d;
+                            ok &= v.is_finite();
+                        }
+                        ok
+                    })
+                    .reduce(|| true, |a, b| a & b),
+            );
         }
         self.timings.solve += t1.elapsed();
         self.timings.steps += 1;
