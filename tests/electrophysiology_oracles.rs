@@ -5,7 +5,7 @@
 //!
 //! Default resolution of mefsim used throughout unless a test says otherwise: unstructured mesh
 //! with target size h = 1.0, Δt = 0.01, semi-implicit scheme, mixed mass ½(M_L + M_C), Jacobi-CG
-//! with rel_tol = 1e-8. All BCs are the natural (homogeneous Neumann, no-flux) ones of the
+//! with rel_tol = 1e-7. All BCs are the natural (homogeneous Neumann, no-flux) ones of the
 //! monodomain equation: the stepper has no other kind.
 //!
 //! `cargo test --release --test electrophysiology_oracles -- --nocapture` prints the measured
@@ -39,7 +39,7 @@ fn fast_subsystem() -> AlievPanfilov {
     }
 }
 
-/// The default resolution's parameters (semi-implicit, mixed mass, CG 1e-8) with `kinetics`.
+/// The default resolution's parameters (semi-implicit, mixed mass, CG 1e-7) with `kinetics`.
 fn default_params(kinetics: AlievPanfilov) -> MonodomainParams {
     MonodomainParams {
         kinetics,
@@ -136,7 +136,7 @@ fn strip_speed(
 /// * ICs: V = 1 for x ≤ 5 (#), V = 0 elsewhere; r = Ta = 0.
 /// * BCs: no flux on all sides (the front is planar: the solution does not depend on y).
 /// * Parameters: Table-1 k, a with ε = μ1 = 0 (r frozen at 0, f ≡ 0); D = I; Δt = 0.01,
-///   semi-implicit, mixed mass, CG 1e-8. Speed = 40 / (t_act(70) − t_act(30)), V* = 0.5, after
+///   semi-implicit, mixed mass, CG 1e-7. Speed = 40 / (t_act(70) − t_act(30)), V* = 0.5, after
 ///   the front has travelled 25 units, far beyond its width √(D/k)·(a few) ≈ 1.
 /// * Tolerance: 1 %, the requirement. The measured error (≈ −0.5 %) is dominated by the
 ///   O(Δt) error of the reaction/diffusion splitting (≈ −0.6 % at Δt = 0.01); the mixed mass
@@ -234,7 +234,7 @@ fn target_pattern_speeds(
 ///   the time scale 1/(ε + μ1 r/μ2) ≈ 6), so the speed would drift during the measurement.
 /// * BCs: no flux; the probes are activated long before the front reaches the walls near them.
 /// * Parameters: full Table-1 kinetics (AlievPanfilov::default()), Δt = 0.01, semi-implicit,
-///   mixed mass, CG 1e-8; CV_x and CV_y from the probe pairs on each axis.
+///   mixed mass, CG 1e-7; CV_x and CV_y from the probe pairs on each axis.
 /// * Why the stimulus and the probes are scaled: in the stretched frame the stimulus is a disc
 ///   and both probe pairs sit at the same radii, so the continuous problem is radially symmetric
 ///   there and the activation times of the x and y pairs are *equal*: the curvature slow-down of

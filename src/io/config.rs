@@ -247,7 +247,7 @@ impl Default for SolverConfig {
         Self {
             linear: LinearSolverKind::Cholesky,
             mass: MassKind::Lumped,
-            cg_rel_tol: 1e-8,
+            cg_rel_tol: 1e-7,
             cg_precision: OperatorPrecision::Double,
             cg_max_iter: 500,
         }
@@ -510,7 +510,7 @@ scheme = "semi-implicit"   # "semi-implicit" (paper: diffusion implicit, reactio
 [solver]
 linear = "cholesky"        # "cholesky" (sparse direct, factorised once) or "cg" (Jacobi-preconditioned CG)
 mass = "lumped"            # "lumped", "consistent" or "mixed" (their average; the scenarios' choice)
-cg_rel_tol = 1e-8          # CG: ||r|| <= tol * ||M_L V*||, 0 < tol < 1
+cg_rel_tol = 1e-7          # CG: ||r|| <= tol * ||M_L V*||, 0 < tol < 1 (1e-7: activation times within 1e-5 of 1e-8's)
 cg_precision = "double"    # CG operator values stored as "double" or "single" (f32, arithmetic in f64)
 cg_max_iter = 500          # CG iteration limit, >= 1
 

@@ -100,8 +100,14 @@ pub struct MonodomainParams {
 
 impl MonodomainParams {
     /// The defaults of the bundled scenarios at time step `dt`: semi-implicit scheme, mixed
-    /// mass, CG to a relative residual of 1e-8 with the operator in double precision, Table-1
+    /// mass, CG to a relative residual of 1e-7 with the operator in double precision, Table-1
     /// kinetics and tension.
+    ///
+    /// Why 1e-7: the residual is relative to ‖M_L V*‖, and the predictor often meets it without
+    /// an iteration. Measured on the bundled target pattern to t = 60 (114k nodes): 0.80 CG
+    /// iterations per step against 1.01 at 1e-8 (solve time −17 %), activation times at the
+    /// probes changed by ≤ 7e-6 (the discretisation error there is ~0.07). At 1e-6 they changed
+    /// by 1.2e-4 for no further gain (0.78 iterations per step).
     pub fn with_dt(dt: f64) -> Self {
         Self {
             dt,
@@ -109,7 +115,7 @@ impl MonodomainParams {
             mass: MassKind::Mixed,
             solver: LinearSolverKind::Cg,
             cg: CgParams {
-                rel_tol: 1e-8,
+                rel_tol: 1e-7,
                 ..CgParams::default()
             },
             precision: OperatorPrecision::Double,
@@ -610,6 +616,10 @@ mod tests {
         let params = MonodomainParams {
             solver,
             precision,
+            cg: CgParams {
+                rel_tol: 1e-8,
+                ..CgParams::default()
+            },
             ..MonodomainParams::with_dt(0.01)
         };
         let mut stepper = MonodomainStepper::new(mesh, &d, params).unwrap();
