@@ -19,22 +19,16 @@ import time
 import dolfin as df
 import numpy as np
 
+from fenics_monodomain import build, reaction
+
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 250
 t_end = float(sys.argv[2]) if len(sys.argv) > 2 else 60.0
 dt = float(sys.argv[3]) if len(sys.argv) > 3 else 0.01
-k, a, b, eps, mu1, mu2 = 8.0, 0.1, 0.15, 0.001, 0.12, 0.3
 probes = {"X0": (150.0, 125.0), "X1": (200.0, 125.0), "Y0": (125.0, 150.0), "Y1": (125.0, 200.0)}
 
-df.set_log_level(df.LogLevel.WARNING)
-mesh = df.RectangleMesh(df.Point(0.0, 0.0), df.Point(250.0, 250.0), n, n)
-V = df.FunctionSpace(mesh, "P", 1)
-u, w = df.TrialFunction(V), df.TestFunction(V)
-A = df.assemble(u * w * df.dx + dt * df.inner(df.grad(u), df.grad(w)) * df.dx)
-M = df.assemble(u * w * df.dx)
-solver = df.PETScLUSolver(df.as_backend_type(A), "petsc")
-
-x = V.tabulate_dof_coordinates()
-v = df.Function(V)
+mesh, space, mass, solver = build(n, dt)
+x = space.tabulate_dof_coordinates()
+v = df.Function(space)
 vv = np.where(np.hypot(x[:, 0] - 125.0, x[:, 1] - 125.0) <= 5.0, 1.0, 0.0)
 rr = np.full_like(vv, 0.4)
 v.vector().set_local(vv)
@@ -47,11 +41,9 @@ activation = {name: None for name in probes}
 steps = int(round(t_end / dt))
 t0 = time.perf_counter()
 for step in range(steps):
-    vv = v.vector().get_local()
-    vs = vv + dt * (-k * vv * (vv - a) * (vv - 1.0) - rr * vv)
-    rr = rr + dt * (eps + mu1 * rr / (mu2 + vv)) * (-rr - k * vv * (vv - b - 1.0))
+    vs, rr = reaction(v.vector().get_local(), rr, dt)
     vstar.set_local(vs)
-    M.mult(vstar, rhs)
+    mass.mult(vstar, rhs)
     solver.solve(v.vector(), rhs)
     for name, p in points.items():
         now = v(p)
