@@ -28,6 +28,36 @@ pub struct SparsityPattern {
     pub element_slots: Vec<[u32; 9]>,
 }
 
+/// Storage type of sparse matrix values, `f64` or `f32`; products always accumulate in `f64`.
+pub trait MatrixValue: Copy + Send + Sync + Default + 'static {
+    /// Rounds an assembled value to the storage type.
+    fn from_f64(x: f64) -> Self;
+    /// The stored value in double precision.
+    fn get(self) -> f64;
+}
+
+impl MatrixValue for f32 {
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+    #[inline]
+    fn get(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl MatrixValue for f64 {
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn get(self) -> f64 {
+        self
+    }
+}
+
 /// Rows per parallel task of the sparse matrix–vector products.
 const MUL_CHUNK: usize = 4096;
 
@@ -88,7 +118,7 @@ impl SparsityPattern {
     }
 
     /// y = A x for the matrix with `values` in this pattern (rows in parallel).
-    pub fn mul_vec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+    pub fn mul_vec<T: MatrixValue>(&self, values: &[T], x: &[f64], y: &mut [f64]) {
         assert!(values.len() == self.nnz() && x.len() == self.n && y.len() == self.n);
         y.par_chunks_mut(MUL_CHUNK).enumerate().for_each(|(c, ys)| {
             self.rows_times(values, x, c, ys);
@@ -103,9 +133,9 @@ impl SparsityPattern {
     ///
     /// # Panics
     /// If the lengths do not match the pattern.
-    pub fn mul_vec_dot(
+    pub fn mul_vec_dot<T: MatrixValue>(
         &self,
-        values: &[f64],
+        values: &[T],
         x: &[f64],
         y: &mut [f64],
         partials: &mut Vec<f64>,
@@ -120,7 +150,7 @@ impl SparsityPattern {
 
     /// Rows `c·4096 ..` of A x into `ys`; returns Σ x_i (A x)_i over them.
     #[inline]
-    fn rows_times(&self, values: &[f64], x: &[f64], c: usize, ys: &mut [f64]) -> f64 {
+    fn rows_times<T: MatrixValue>(&self, values: &[T], x: &[f64], c: usize, ys: &mut [f64]) -> f64 {
         let mut dot = 0.0;
         for (k, yi) in ys.iter_mut().enumerate() {
             let i = c * MUL_CHUNK + k;
@@ -131,11 +161,11 @@ impl SparsityPattern {
             let (mut a0, mut a1) = (0.0, 0.0);
             let mut pairs = cols.chunks_exact(2).zip(vals.chunks_exact(2));
             for (c2, v2) in &mut pairs {
-                a0 += v2[0] * x[c2[0] as usize];
-                a1 += v2[1] * x[c2[1] as usize];
+                a0 += v2[0].get() * x[c2[0] as usize];
+                a1 += v2[1].get() * x[c2[1] as usize];
             }
             if cols.len() % 2 == 1 {
-                a0 += vals[vals.len() - 1] * x[cols[cols.len() - 1] as usize];
+                a0 += vals[vals.len() - 1].get() * x[cols[cols.len() - 1] as usize];
             }
             *yi = a0 + a1;
             dot += x[i] * *yi;

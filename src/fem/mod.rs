@@ -21,7 +21,8 @@ pub mod p2;
 pub mod quadrature;
 
 pub use assembly::{
-    assemble_consistent_mass, assemble_stiffness, lumped_mass, SparsityPattern, TensorField,
+    assemble_consistent_mass, assemble_stiffness, lumped_mass, MatrixValue, SparsityPattern,
+    TensorField,
 };
 pub use p1::P1Triangle;
 pub use quadrature::QuadratureRule;

@@ -26,38 +26,8 @@
 //! for any number of threads (resumed runs continue bitwise).
 
 use super::linear::{CgError, CgInfo, CgParams};
-use crate::fem::SparsityPattern;
+use crate::fem::{MatrixValue, SparsityPattern};
 use rayon::prelude::*;
-
-/// Storage type of the operator values: `f32` or `f64`, always read into `f64` arithmetic.
-pub trait OperatorScalar: Copy + Send + Sync + Default + 'static {
-    /// Rounds an assembled value to the storage type.
-    fn from_f64(x: f64) -> Self;
-    /// The stored value in double precision.
-    fn get(self) -> f64;
-}
-
-impl OperatorScalar for f32 {
-    #[inline]
-    fn from_f64(x: f64) -> Self {
-        x as f32
-    }
-    #[inline]
-    fn get(self) -> f64 {
-        f64::from(self)
-    }
-}
-
-impl OperatorScalar for f64 {
-    #[inline]
-    fn from_f64(x: f64) -> Self {
-        x
-    }
-    #[inline]
-    fn get(self) -> f64 {
-        self
-    }
-}
 
 const CHUNK: usize = 4096;
 
@@ -76,7 +46,7 @@ pub struct IncrementCg<T> {
     partials1: Vec<f64>,
 }
 
-impl<T: OperatorScalar> IncrementCg<T> {
+impl<T: MatrixValue> IncrementCg<T> {
     /// Work space for a pattern with `n` rows and `nnz` entries.
     pub fn new(n: usize, nnz: usize, params: CgParams) -> Self {
         Self {
@@ -171,32 +141,7 @@ impl<T: OperatorScalar> IncrementCg<T> {
                 });
             }
             // q = A p and pᵀq.
-            let p: &[f64] = &self.p;
-            self.q
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, q)| {
-                    let mut dot = 0.0;
-                    for l in 0..q.len() {
-                        let i = c * CHUNK + l;
-                        let (s, e) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
-                        let (cols, vals) = (&col_idx[s..e], &a[s..e]);
-                        let (mut a0, mut a1) = (0.0, 0.0);
-                        let mut pairs = cols.chunks_exact(2).zip(vals.chunks_exact(2));
-                        for (c2, v2) in &mut pairs {
-                            a0 += v2[0].get() * p[c2[0] as usize];
-                            a1 += v2[1].get() * p[c2[1] as usize];
-                        }
-                        if cols.len() % 2 == 1 {
-                            a0 += vals[vals.len() - 1].get() * p[cols[cols.len() - 1] as usize];
-                        }
-                        q[l] = a0 + a1;
-                        dot += p[i] * q[l];
-                    }
-                    dot
-                })
-                .collect_into_vec(&mut self.partials1);
-            let pq: f64 = self.partials1.iter().sum();
+            let pq = pattern.mul_vec_dot(a, &self.p, &mut self.q, &mut self.partials1);
             if !(pq > 0.0) {
                 return Err(CgError::Breakdown { iteration: it });
             }
