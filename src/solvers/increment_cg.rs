@@ -208,11 +208,7 @@ fn sum2(partials: &[(f64, f64)]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fem::{
-        assemble_consistent_mass, assemble_stiffness, assembly::p1_elements, QuadratureRule,
-        TensorField,
-    };
-    use crate::mesh::unstructured_rectangle;
+    use crate::solvers::linear::mass_and_stiffness;
     use crate::solvers::SparseCholesky;
     use nalgebra::Matrix2;
 
@@ -220,17 +216,7 @@ mod tests {
     /// single precision, and a uniform V* gives exactly d = 0 in both.
     #[test]
     fn increment_solve_matches_the_direct_solve_of_the_full_system() {
-        let m = unstructured_rectangle(6.0, 4.0, 0.3).unwrap();
-        let el = p1_elements(&m);
-        let p = SparsityPattern::p1(&m);
-        let (mut mass, mut k) = (vec![0.0; p.nnz()], vec![0.0; p.nnz()]);
-        assemble_consistent_mass(&el, &p, &mut mass);
-        let d = TensorField::constant(
-            &m,
-            QuadratureRule::triangle(1),
-            Matrix2::new(2.0, 0.3, 0.3, 0.5),
-        );
-        assemble_stiffness(&m, &el, &p, &d, &mut Vec::new(), &mut k);
+        let (m, p, mass, k) = mass_and_stiffness(6.0, 4.0, 0.3, Matrix2::new(2.0, 0.3, 0.3, 0.5));
         let dt = 0.05;
         let a: Vec<f64> = mass.iter().zip(&k).map(|(m, k)| m + dt * k).collect();
         let v_star: Vec<f64> = m

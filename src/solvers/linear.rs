@@ -327,29 +327,37 @@ impl ConjugateGradient {
     }
 }
 
+/// Test fixture of the solver tests: an unstructured mesh of [0, lx] × [0, ly] (size h), its P1
+/// pattern, consistent mass and the stiffness of the constant tensor `d`.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) fn mass_and_stiffness(
+    lx: f64,
+    ly: f64,
+    h: f64,
+    d: nalgebra::Matrix2<f64>,
+) -> (crate::mesh::Mesh, SparsityPattern, Vec<f64>, Vec<f64>) {
     use crate::fem::{
         assemble_consistent_mass, assemble_stiffness, assembly::p1_elements, QuadratureRule,
         TensorField,
     };
-    use crate::mesh::unstructured_rectangle;
+    let m = crate::mesh::unstructured_rectangle(lx, ly, h).unwrap();
+    let el = p1_elements(&m);
+    let p = SparsityPattern::p1(&m);
+    let (mut mass, mut k) = (vec![0.0; p.nnz()], vec![0.0; p.nnz()]);
+    assemble_consistent_mass(&el, &p, &mut mass);
+    let d = TensorField::constant(&m, QuadratureRule::triangle(1), d);
+    assemble_stiffness(&m, &el, &p, &d, &mut Vec::new(), &mut k);
+    (m, p, mass, k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
     use nalgebra::Matrix2;
 
     #[test]
     fn cholesky_and_cg_solve_the_same_spd_system() {
-        let m = unstructured_rectangle(4.0, 3.0, 0.3).unwrap();
-        let el = p1_elements(&m);
-        let p = SparsityPattern::p1(&m);
-        let (mut a, mut k) = (vec![0.0; p.nnz()], vec![0.0; p.nnz()]);
-        assemble_consistent_mass(&el, &p, &mut a);
-        let d = TensorField::constant(
-            &m,
-            QuadratureRule::triangle(1),
-            Matrix2::new(2.0, 0.5, 0.5, 1.0),
-        );
-        assemble_stiffness(&m, &el, &p, &d, &mut Vec::new(), &mut k);
+        let (m, p, mut a, k) = mass_and_stiffness(4.0, 3.0, 0.3, Matrix2::new(2.0, 0.5, 0.5, 1.0));
         for (a, k) in a.iter_mut().zip(&k) {
             *a += 0.1 * k;
         }
