@@ -25,11 +25,11 @@
 //! per chunk of rows and the chunk sums added in index order, so the iteration is bitwise the same
 //! for any number of threads (resumed runs continue bitwise).
 
-use super::linear::{CgError, CgInfo, CgParams};
+use super::linear::{cg_iterate, sum2, CgError, CgInfo, CgParams, CgWork, CG_CHUNK};
 use crate::fem::{MatrixValue, SparsityPattern};
 use rayon::prelude::*;
 
-const CHUNK: usize = 4096;
+const CHUNK: usize = CG_CHUNK;
 
 /// Jacobi-preconditioned CG for (M + Δt K) d = −Δt K V*, with the operator stored as `T`.
 #[derive(Debug, Clone)]
@@ -39,11 +39,7 @@ pub struct IncrementCg<T> {
     stiffness: Vec<T>,
     system: Vec<T>,
     inv_diag: Vec<T>,
-    r: Vec<f64>,
-    p: Vec<f64>,
-    q: Vec<f64>,
-    partials2: Vec<(f64, f64)>,
-    partials1: Vec<f64>,
+    work: CgWork,
 }
 
 impl<T: MatrixValue> IncrementCg<T> {
@@ -54,11 +50,7 @@ impl<T: MatrixValue> IncrementCg<T> {
             stiffness: vec![T::default(); nnz],
             system: vec![T::default(); nnz],
             inv_diag: vec![T::default(); n],
-            r: vec![0.0; n],
-            p: vec![0.0; n],
-            q: vec![0.0; n],
-            partials2: Vec::new(),
-            partials1: Vec::new(),
+            work: CgWork::new(n),
         }
     }
 
@@ -98,15 +90,15 @@ impl<T: MatrixValue> IncrementCg<T> {
         x: &mut [f64],
     ) -> Result<CgInfo, CgError> {
         let n = pattern.n;
-        assert!(v_star.len() == n && x.len() == n && self.r.len() == n);
+        assert!(v_star.len() == n && x.len() == n && self.work.r.len() == n);
         let (k, a, inv_d) = (&self.stiffness, &self.system, &self.inv_diag);
         let (row_ptr, col_idx) = (&pattern.row_ptr, &pattern.col_idx);
         // r = −Δt K V* − A x, p = z = D⁻¹ r, and rᵀz, rᵀr, in one sweep.
         {
             let x: &[f64] = x;
-            self.r
-                .par_chunks_mut(CHUNK)
-                .zip(self.p.par_chunks_mut(CHUNK))
+            let w = &mut self.work;
+            w.r.par_chunks_mut(CHUNK)
+                .zip(w.p.par_chunks_mut(CHUNK))
                 .enumerate()
                 .map(|(c, (r, p))| {
                     let mut acc = (0.0, 0.0);
@@ -129,80 +121,21 @@ impl<T: MatrixValue> IncrementCg<T> {
                     }
                     acc
                 })
-                .collect_into_vec(&mut self.partials2);
+                .collect_into_vec(&mut w.partials2);
         }
-        let (mut rz, mut rr) = sum2(&self.partials2);
+        let rz_rr = sum2(&self.work.partials2);
         let target = (self.params.rel_tol * scale).max(self.params.abs_tol);
-        for it in 0..self.params.max_iter {
-            if rr.sqrt() <= target {
-                return Ok(CgInfo {
-                    iterations: it,
-                    residual: rr.sqrt(),
-                });
-            }
-            // q = A p and pᵀq.
-            let pq = pattern.mul_vec_dot(a, &self.p, &mut self.q, &mut self.partials1);
-            if !(pq > 0.0) {
-                return Err(CgError::Breakdown { iteration: it });
-            }
-            let alpha = rz / pq;
-            x.par_chunks_mut(CHUNK)
-                .zip(self.r.par_chunks_mut(CHUNK))
-                .zip(self.p.par_chunks(CHUNK))
-                .zip(self.q.par_chunks(CHUNK))
-                .zip(inv_d.par_chunks(CHUNK))
-                .map(|((((x, r), p), q), d)| {
-                    let mut acc = (0.0, 0.0);
-                    for ((((x, r), p), q), d) in x.iter_mut().zip(r).zip(p).zip(q).zip(d) {
-                        *x += alpha * p;
-                        *r -= alpha * q;
-                        let rr = *r * *r;
-                        acc.0 += rr * d.get();
-                        acc.1 += rr;
-                    }
-                    acc
-                })
-                .collect_into_vec(&mut self.partials2);
-            let (rz_new, rr_new) = sum2(&self.partials2);
-            if rr_new.sqrt() <= target {
-                // Converged: the next search direction is not needed (most steps end here,
-                // after one iteration, so this saves a pass per step).
-                return Ok(CgInfo {
-                    iterations: it + 1,
-                    residual: rr_new.sqrt(),
-                });
-            }
-            let beta = rz_new / rz;
-            rz = rz_new;
-            rr = rr_new;
-            self.p
-                .par_chunks_mut(CHUNK)
-                .zip(self.r.par_chunks(CHUNK))
-                .zip(inv_d.par_chunks(CHUNK))
-                .for_each(|((p, r), d)| {
-                    for ((p, r), d) in p.iter_mut().zip(r).zip(d) {
-                        *p = r * d.get() + beta * *p;
-                    }
-                });
-        }
-        if rr.sqrt() <= target {
-            return Ok(CgInfo {
-                iterations: self.params.max_iter,
-                residual: rr.sqrt(),
-            });
-        }
-        Err(CgError::NoConvergence {
-            iterations: self.params.max_iter,
-            residual: rr.sqrt(),
+        cg_iterate(
+            pattern,
+            a,
+            inv_d,
+            x,
+            &mut self.work,
+            rz_rr,
             target,
-        })
+            self.params.max_iter,
+        )
     }
-}
-
-fn sum2(partials: &[(f64, f64)]) -> (f64, f64) {
-    partials
-        .iter()
-        .fold((0.0, 0.0), |a, c| (a.0 + c.0, a.1 + c.1))
 }
 
 #[cfg(test)]

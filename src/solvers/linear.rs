@@ -8,7 +8,7 @@
 //! [`ConjugateGradient`] is Jacobi-preconditioned CG with preallocated vectors; for M + Δt K at
 //! the time steps of interest it converges in a handful of iterations.
 
-use crate::fem::SparsityPattern;
+use crate::fem::{MatrixValue, SparsityPattern};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -185,21 +185,134 @@ pub enum CgError {
     },
 }
 
-/// Jacobi-preconditioned conjugate gradient with preallocated work vectors.
+/// Rows per parallel task of the CG vector passes.
+pub(crate) const CG_CHUNK: usize = 4096;
+
+/// Work vectors of a Jacobi-preconditioned CG iteration, and the per-chunk partial sums of its
+/// dot products (added in index order afterwards: the iteration is bitwise the same for any
+/// number of threads).
+#[derive(Debug, Clone)]
+pub(crate) struct CgWork {
+    /// Residual.
+    pub r: Vec<f64>,
+    /// Search direction.
+    pub p: Vec<f64>,
+    q: Vec<f64>,
+    /// Partial sums (rᵀD⁻¹r, rᵀr) per chunk.
+    pub partials2: Vec<(f64, f64)>,
+    partials1: Vec<f64>,
+}
+
+impl CgWork {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            r: vec![0.0; n],
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            partials2: Vec::new(),
+            partials1: Vec::new(),
+        }
+    }
+}
+
+/// Sums per-chunk pairs in index order.
+pub(crate) fn sum2(partials: &[(f64, f64)]) -> (f64, f64) {
+    partials
+        .iter()
+        .fold((0.0, 0.0), |a, c| (a.0 + c.0, a.1 + c.1))
+}
+
+/// The iterations of Jacobi-preconditioned CG on the matrix `a` (in `pattern`) with
+/// preconditioner D⁻¹ = `inv_d`, from an initial residual in `w.r`, direction `w.p` = D⁻¹ r and
+/// (rz, rr) = (rᵀD⁻¹r, rᵀr); stops when ‖r‖₂ ≤ `target`. Each iteration is the product (with
+/// pᵀAp), one pass updating x and r with both dot products, and, unless that converged, the
+/// new direction p = D⁻¹r + βp.
+///
+/// # Errors
+/// [`CgError`] on non-convergence or breakdown; `x` then holds the last iterate.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn cg_iterate<T: MatrixValue>(
+    pattern: &SparsityPattern,
+    a: &[T],
+    inv_d: &[T],
+    x: &mut [f64],
+    w: &mut CgWork,
+    (mut rz, mut rr): (f64, f64),
+    target: f64,
+    max_iter: usize,
+) -> Result<CgInfo, CgError> {
+    const CHUNK: usize = CG_CHUNK;
+    for it in 0..max_iter {
+        if rr.sqrt() <= target {
+            return Ok(CgInfo {
+                iterations: it,
+                residual: rr.sqrt(),
+            });
+        }
+        let pq = pattern.mul_vec_dot(a, &w.p, &mut w.q, &mut w.partials1);
+        if !(pq > 0.0) {
+            return Err(CgError::Breakdown { iteration: it });
+        }
+        let alpha = rz / pq;
+        x.par_chunks_mut(CHUNK)
+            .zip(w.r.par_chunks_mut(CHUNK))
+            .zip(w.p.par_chunks(CHUNK))
+            .zip(w.q.par_chunks(CHUNK))
+            .zip(inv_d.par_chunks(CHUNK))
+            .map(|((((x, r), p), q), d)| {
+                let mut acc = (0.0, 0.0);
+                for ((((x, r), p), q), d) in x.iter_mut().zip(r).zip(p).zip(q).zip(d) {
+                    *x += alpha * p;
+                    *r -= alpha * q;
+                    let rr = *r * *r;
+                    acc.0 += rr * d.get();
+                    acc.1 += rr;
+                }
+                acc
+            })
+            .collect_into_vec(&mut w.partials2);
+        let (rz_new, rr_new) = sum2(&w.partials2);
+        if rr_new.sqrt() <= target {
+            // Converged: the next search direction is not needed (most monodomain steps end
+            // here, after one iteration, so this saves a pass per step).
+            return Ok(CgInfo {
+                iterations: it + 1,
+                residual: rr_new.sqrt(),
+            });
+        }
+        let beta = rz_new / rz;
+        rz = rz_new;
+        rr = rr_new;
+        w.p.par_chunks_mut(CHUNK)
+            .zip(w.r.par_chunks(CHUNK))
+            .zip(inv_d.par_chunks(CHUNK))
+            .for_each(|((p, r), d)| {
+                for ((p, r), d) in p.iter_mut().zip(r).zip(d) {
+                    *p = r * d.get() + beta * *p;
+                }
+            });
+    }
+    if rr.sqrt() <= target {
+        return Ok(CgInfo {
+            iterations: max_iter,
+            residual: rr.sqrt(),
+        });
+    }
+    Err(CgError::NoConvergence {
+        iterations: max_iter,
+        residual: rr.sqrt(),
+        target,
+    })
+}
+
+/// Jacobi-preconditioned conjugate gradient with preallocated work vectors, for A x = b.
 #[derive(Debug, Clone)]
 pub struct ConjugateGradient {
     /// Parameters.
     pub params: CgParams,
     inv_diag: Vec<f64>,
-    r: Vec<f64>,
-    z: Vec<f64>,
-    p: Vec<f64>,
-    q: Vec<f64>,
-    /// Per-chunk partial sums of the dot products, added in index order afterwards: the
-    /// iteration is bitwise the same for any number of threads.
+    work: CgWork,
     partials3: Vec<(f64, f64, f64)>,
-    partials2: Vec<(f64, f64)>,
-    partials1: Vec<f64>,
 }
 
 impl ConjugateGradient {
@@ -208,13 +321,8 @@ impl ConjugateGradient {
         Self {
             params,
             inv_diag: vec![0.0; n],
-            r: vec![0.0; n],
-            z: vec![0.0; n],
-            p: vec![0.0; n],
-            q: vec![0.0; n],
+            work: CgWork::new(n),
             partials3: Vec::new(),
-            partials2: Vec::new(),
-            partials1: Vec::new(),
         }
     }
 
@@ -226,10 +334,8 @@ impl ConjugateGradient {
         }
     }
 
-    /// Solves A x = b, starting from the `x` given (a good initial guess: the previous step).
-    ///
-    /// Vector updates are fused into two parallel passes per iteration (x, r, z and the dot
-    /// products; then p), so each iteration streams the matrix once and the vectors twice.
+    /// Solves A x = b, starting from the `x` given (a good initial guess: the previous step):
+    /// one pass for the initial residual, then [`cg_iterate`].
     ///
     /// # Errors
     /// [`CgError`] on non-convergence or breakdown; `x` then holds the last iterate.
@@ -240,90 +346,41 @@ impl ConjugateGradient {
         b: &[f64],
         x: &mut [f64],
     ) -> Result<CgInfo, CgError> {
-        const CHUNK: usize = 4096;
-        pattern.mul_vec(values, x, &mut self.q);
-        self.r
-            .par_chunks_mut(CHUNK)
-            .zip(self.z.par_chunks_mut(CHUNK))
-            .zip(self.p.par_chunks_mut(CHUNK))
-            .zip(self.q.par_chunks(CHUNK))
+        const CHUNK: usize = CG_CHUNK;
+        let w = &mut self.work;
+        pattern.mul_vec(values, x, &mut w.q);
+        w.r.par_chunks_mut(CHUNK)
+            .zip(w.p.par_chunks_mut(CHUNK))
+            .zip(w.q.par_chunks(CHUNK))
             .zip(b.par_chunks(CHUNK))
             .zip(self.inv_diag.par_chunks(CHUNK))
-            .map(|(((((r, z), p), q), b), d)| {
+            .map(|((((r, p), q), b), d)| {
                 let mut acc = (0.0, 0.0, 0.0);
-                for i in 0..r.len() {
-                    r[i] = b[i] - q[i];
-                    z[i] = r[i] * d[i];
-                    p[i] = z[i];
-                    acc.0 += b[i] * b[i];
-                    acc.1 += r[i] * z[i];
-                    acc.2 += r[i] * r[i];
+                for ((((r, p), q), b), d) in r.iter_mut().zip(p).zip(q).zip(b).zip(d) {
+                    *r = b - q;
+                    *p = *r * d;
+                    acc.0 += b * b;
+                    acc.1 += *r * *p;
+                    acc.2 += *r * *r;
                 }
                 acc
             })
             .collect_into_vec(&mut self.partials3);
-        let (bb, mut rz, mut rr) = self
+        let (bb, rz, rr) = self
             .partials3
             .iter()
             .fold((0.0, 0.0, 0.0), |a, c| (a.0 + c.0, a.1 + c.1, a.2 + c.2));
         let target = (self.params.rel_tol * bb.sqrt()).max(self.params.abs_tol);
-        for it in 0..self.params.max_iter {
-            if rr.sqrt() <= target {
-                return Ok(CgInfo {
-                    iterations: it,
-                    residual: rr.sqrt(),
-                });
-            }
-            let pq = pattern.mul_vec_dot(values, &self.p, &mut self.q, &mut self.partials1);
-            if !(pq > 0.0) {
-                return Err(CgError::Breakdown { iteration: it });
-            }
-            let alpha = rz / pq;
-            x.par_chunks_mut(CHUNK)
-                .zip(self.r.par_chunks_mut(CHUNK))
-                .zip(self.z.par_chunks_mut(CHUNK))
-                .zip(self.p.par_chunks(CHUNK))
-                .zip(self.q.par_chunks(CHUNK))
-                .zip(self.inv_diag.par_chunks(CHUNK))
-                .map(|(((((x, r), z), p), q), d)| {
-                    let mut acc = (0.0, 0.0);
-                    for i in 0..x.len() {
-                        x[i] += alpha * p[i];
-                        r[i] -= alpha * q[i];
-                        z[i] = r[i] * d[i];
-                        acc.0 += r[i] * z[i];
-                        acc.1 += r[i] * r[i];
-                    }
-                    acc
-                })
-                .collect_into_vec(&mut self.partials2);
-            let (rz_new, rr_new) = self
-                .partials2
-                .iter()
-                .fold((0.0, 0.0), |a, c| (a.0 + c.0, a.1 + c.1));
-            let beta = rz_new / rz;
-            rz = rz_new;
-            rr = rr_new;
-            self.p
-                .par_chunks_mut(CHUNK)
-                .zip(self.z.par_chunks(CHUNK))
-                .for_each(|(p, z)| {
-                    for (p, z) in p.iter_mut().zip(z) {
-                        *p = z + beta * *p;
-                    }
-                });
-        }
-        if rr.sqrt() <= target {
-            return Ok(CgInfo {
-                iterations: self.params.max_iter,
-                residual: rr.sqrt(),
-            });
-        }
-        Err(CgError::NoConvergence {
-            iterations: self.params.max_iter,
-            residual: rr.sqrt(),
+        cg_iterate(
+            pattern,
+            values,
+            &self.inv_diag,
+            x,
+            w,
+            (rz, rr),
             target,
-        })
+            self.params.max_iter,
+        )
     }
 }
 
