@@ -1,0 +1,122 @@
+//! Helpers shared by the integration tests: running the `mefsim` binary, the bundled scenario
+//! paths, output snapshots with the wall-clock fields removed, and the log–log rate fit of
+//! the convergence studies.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `mefsim` binary of this build, run from the repository root.
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mefsim"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// Runs `mefsim args…` to completion.
+pub fn mefsim(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the mefsim binary runs")
+}
+
+/// The standard error of a finished command, as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Path of a bundled scenario file (`name` with its extension).
+pub fn scenario(name: &str) -> String {
+    format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Keys of summary.json that measure wall-clock time: they vary between runs by nature.
+pub const WALL_CLOCK_KEYS: [&str; 4] = [
+    "wall_seconds",
+    "timings",
+    "mechanics_seconds",
+    "transfer_seconds",
+];
+
+/// Removes [`WALL_CLOCK_KEYS`] at every depth of a parsed summary.
+pub fn strip_wall_clock(v: &mut serde_json::Value) {
+    if let Some(m) = v.as_object_mut() {
+        for k in WALL_CLOCK_KEYS {
+            m.remove(k);
+        }
+        for (_, x) in m.iter_mut() {
+            strip_wall_clock(x);
+        }
+    }
+}
+
+/// The lines of a pretty-printed summary.json without the wall-clock entries (a `"timings": {`
+/// block is dropped up to its closing brace). Text, not parsed values, so that a comparison is
+/// bitwise whatever the JSON parser does with the last digit of a float.
+pub fn summary_lines_without_wall_clock(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut skip_block_at: Option<usize> = None;
+    for line in text.lines() {
+        let indent = line.len() - line.trim_start().len();
+        if let Some(level) = skip_block_at {
+            if indent == level && line.trim_start().starts_with('}') {
+                skip_block_at = None;
+            }
+            continue;
+        }
+        let t = line.trim_start();
+        let key = t
+            .strip_prefix('"')
+            .and_then(|r| r.split_once("\":"))
+            .map(|(k, _)| k);
+        match key {
+            Some(k) if WALL_CLOCK_KEYS.contains(&k) => {
+                if t.ends_with('{') {
+                    skip_block_at = Some(indent);
+                }
+            }
+            _ => out.push(line.to_string()),
+        }
+    }
+    out
+}
+
+/// Every file under `dir` except `checkpoints/` (relative path → bytes, sorted by path; none
+/// when `dir` does not exist), with
+/// summary.json reduced to [`summary_lines_without_wall_clock`].
+pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    fn walk(root: &Path, d: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {
+        let Ok(rd) = std::fs::read_dir(d) else {
+            return;
+        };
+        let mut entries: Vec<_> = rd.flatten().collect();
+        entries.sort_by_key(|e| e.path());
+        for e in entries {
+            let p = e.path();
+            let rel = p.strip_prefix(root).unwrap().to_path_buf();
+            if rel.starts_with("checkpoints") {
+                continue;
+            }
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else if rel == Path::new("summary.json") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                let lines = summary_lines_without_wall_clock(&text);
+                out.push((rel, lines.join("\n").into_bytes()));
+            } else {
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// 64-bit FNV-1a of `bytes`, as 16 hex digits (a content fingerprint, not a security hash).
+pub fn fnv1a64_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
