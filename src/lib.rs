@@ -38,4 +38,5 @@ pub mod fem;
 pub mod io;
 pub mod mesh;
 pub mod physics;
+pub mod sim;
 pub mod solvers;

@@ -1,8 +1,12 @@
 //! `mefsim`: command-line front end. All work is done by the library (`mefsim::app`).
 
 use clap::{Parser, Subcommand};
-use mefsim::app::{bench, mechanics_run, reproduce, run, sweep, AppError};
+use mefsim::app::{bench, reproduce, sweep, AppError};
 use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
+use mefsim::sim::driver::{MeshSummary, TimeSummary};
+use mefsim::sim::observers::CvSummary;
+use mefsim::sim::quasi_static::{DofsEntry, IncrementEntry};
+use mefsim::sim::scenario::{self as run, build_quasi_static, build_simulation};
 use mefsim::solvers::mechanics::EliminationOrder;
 use mefsim::solvers::{MassKind, OperatorPrecision, SaddleMethod};
 use std::io::IsTerminal;
@@ -219,49 +223,59 @@ fn main() -> ExitCode {
                 resume,
                 refuse_previous_run: !force,
             };
-            if s.scenario.model == ModelKind::Mechanics {
-                return match mechanics_run::run(&s, &opts) {
-                    Ok(summary) => {
-                        let its: usize =
-                            summary.increments.iter().map(|i| i.newton_iterations).sum();
+            match run::run(&s, &opts) {
+                Ok(summary) => {
+                    let nodes = summary
+                        .get::<MeshSummary>("mesh")
+                        .map_or(0, |m| m.quality.nodes);
+                    let wall = summary.get::<f64>("wall_seconds").copied().unwrap_or(0.0);
+                    if s.scenario.model == ModelKind::Mechanics {
+                        let incs = summary
+                            .get::<Vec<IncrementEntry>>("increments")
+                            .cloned()
+                            .unwrap_or_default();
+                        let its: usize = incs.iter().map(|i| i.newton_iterations).sum();
+                        let dofs = summary.get::<DofsEntry>("dofs");
                         eprintln!(
                             "done: {} vertices, {} displacement + {} pressure dofs, {} increments, {} Newton iterations, {:.1} s wall",
-                            summary.mesh.quality.nodes,
-                            summary.dofs.displacement,
-                            summary.dofs.pressure,
-                            summary.increments.len(),
+                            nodes,
+                            dofs.map_or(0, |d| d.displacement),
+                            dofs.map_or(0, |d| d.pressure),
+                            incs.len(),
                             its,
-                            summary.wall_seconds
+                            wall
                         );
-                        for (name, p) in &summary.probes {
+                        let probes = summary
+                            .get::<serde_json::Map<String, serde_json::Value>>("probes")
+                            .cloned()
+                            .unwrap_or_default();
+                        for (name, p) in &probes {
                             eprintln!(
                                 "  probe {name}: cauchy_stress [s11, s22, s12] = {}",
                                 p["cauchy_stress"]
                             );
                         }
-                        eprintln!("outputs in {}", out_dir.display());
-                        ExitCode::SUCCESS
+                    } else {
+                        let cv = summary
+                            .get::<CvSummary>("conduction_velocity")
+                            .cloned()
+                            .unwrap_or_default();
+                        let time = summary.get::<TimeSummary>("time");
+                        eprintln!(
+                            "done: {} nodes, {} steps to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
+                            nodes,
+                            time.map_or(0, |t| t.steps),
+                            time.map_or(0.0, |t| t.t_end),
+                            wall,
+                            fmt_opt(cv.x),
+                            fmt_opt(cv.y),
+                            fmt_opt(cv.ratio)
+                        );
                     }
-                    Err(e) => fail(&e),
-                };
-            }
-            match run::run(&s, &opts) {
-                Ok(summary) => {
-                    let cv = &summary.conduction_velocity;
-                    eprintln!(
-                        "done: {} nodes, {} steps to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
-                        summary.mesh.quality.nodes,
-                        summary.time.steps,
-                        summary.time.t_end,
-                        summary.wall_seconds,
-                        fmt_opt(cv.x),
-                        fmt_opt(cv.y),
-                        fmt_opt(cv.ratio)
-                    );
                     eprintln!("outputs in {}", out_dir.display());
                     ExitCode::SUCCESS
                 }
-                Err(e) => fail(&e),
+                Err(e) => fail(&AppError::from(e)),
             }
         }
         Command::Check { scenario, set } => {
@@ -270,10 +284,10 @@ fn main() -> ExitCode {
                 Err(e) => return fail(&AppError::Config(e)),
             };
             if s.scenario.model == ModelKind::Mechanics {
-                return match mechanics_run::prepare(&s) {
+                return match build_quasi_static(&s) {
                     Ok(p) => {
-                        let q = p.mesh.quality();
-                        let c = p.solver.dof_counts();
+                        let q = p.mesh().quality();
+                        let c = p.solver().dof_counts();
                         println!(
                             "{}: ok (mechanics, {}: {} vertices, {} triangles, min angle {:.1}°, {} dofs, {} constrained, {} increments, {} probes)",
                             scenario.display(),
@@ -281,32 +295,32 @@ fn main() -> ExitCode {
                             q.nodes,
                             q.triangles,
                             q.min_angle_deg,
-                            p.solver.n_dofs(),
+                            p.solver().n_dofs(),
                             c.constrained,
-                            p.schedule.len(),
-                            p.probes.len()
+                            p.schedule().len(),
+                            p.probes().len()
                         );
                         ExitCode::SUCCESS
                     }
-                    Err(e) => fail(&e),
+                    Err(e) => fail(&AppError::from(e)),
                 };
             }
-            match run::prepare(&s) {
+            match build_simulation(&s) {
                 Ok(p) => {
-                    let q = p.mesh.quality();
+                    let q = p.mesh().quality();
                     println!(
                         "{}: ok ({} nodes, {} triangles, min angle {:.1}°, {} steps of dt = {}, {} probes)",
                         scenario.display(),
                         q.nodes,
                         q.triangles,
                         q.min_angle_deg,
-                        p.steps,
+                        p.steps_to(s.time.t_end),
                         s.time.dt,
-                        p.probes.len()
+                        p.probes().len()
                     );
                     ExitCode::SUCCESS
                 }
-                Err(e) => fail(&e),
+                Err(e) => fail(&AppError::from(e)),
             }
         }
         Command::Sweep {

@@ -390,8 +390,9 @@ fn one_and_two_threads_give_bitwise_identical_outputs() {
 /// another scenario.
 #[test]
 fn run_or_resume_continues_or_starts_afresh() {
-    use mefsim::app::run::{run_or_resume, RunOptions};
     use mefsim::io::config::Scenario;
+    use mefsim::sim::driver::TimeSummary;
+    use mefsim::sim::scenario::{run_or_resume, RunOptions};
     let tmp = tempfile::tempdir().unwrap();
     let load = |extra: &[&str]| {
         let mut o: Vec<String> = [
@@ -413,14 +414,15 @@ fn run_or_resume_continues_or_starts_afresh() {
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let s = load(&[]);
     let first = run_or_resume(&s, &opts(&a)).unwrap();
-    assert_eq!(first.status, "completed");
+    assert_eq!(first.get::<String>("status").unwrap(), "completed");
     // b: another scenario's run first, then this scenario: a fresh run over it.
     run_or_resume(&load(&["diffusion.d0=1.2"]), &opts(&b)).unwrap();
     run_or_resume(&s, &opts(&b)).unwrap();
     assert_same_outputs(&a, &b);
     // b again: resumed from its last checkpoint (t = 80), the same outputs once more.
     let again = run_or_resume(&s, &opts(&b)).unwrap();
-    assert_eq!(again.time.steps, first.time.steps);
+    let steps = |s: &mefsim::sim::Summary| s.get::<TimeSummary>("time").unwrap().steps;
+    assert_eq!(steps(&again), steps(&first));
     assert_same_outputs(&a, &b);
 }
 

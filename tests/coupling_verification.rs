@@ -13,11 +13,21 @@
 //! √q(s) in the physical body.
 
 use mefsim::analysis::ellipticity::predicted_cv_ratio;
-use mefsim::app::run::{run, RunOptions};
 use mefsim::io::config::Scenario;
+use mefsim::sim::observers::CvSummary;
+use mefsim::sim::scenario::{run, RunOptions};
+use mefsim::sim::Summary;
 
 /// Runs `scenarios/target-pattern-stretched.toml` with `overrides` in a temporary folder.
-fn run_stretched(overrides: &[String]) -> mefsim::app::run::Summary {
+/// The conduction velocities of a run's summary.
+fn cv_of(summary: &Summary) -> CvSummary {
+    summary
+        .get::<CvSummary>("conduction_velocity")
+        .cloned()
+        .expect("conduction velocities measured")
+}
+
+fn run_stretched(overrides: &[String]) -> Summary {
     let dir = env!("CARGO_MANIFEST_DIR");
     let s = Scenario::load(
         std::path::Path::new(&format!("{dir}/scenarios/target-pattern-stretched.toml")),
@@ -58,11 +68,8 @@ fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
     .chain([format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")])
     .collect();
     let summary = run_stretched(&o);
-    let v = serde_json::to_value(&summary).unwrap();
-    let ratio = summary
-        .conduction_velocity
-        .ratio
-        .expect("both CVs measured");
+    let v = summary.to_value();
+    let ratio = cv_of(&summary).ratio.expect("both CVs measured");
     (ratio, v)
 }
 
@@ -124,7 +131,7 @@ fn planar_cv(d1: f64, d2: f64, axis: usize) -> f64 {
         format!("diffusion.d2={d2}"),
     ];
     let summary = run_stretched(&o);
-    let cv = &summary.conduction_velocity;
+    let cv = cv_of(&summary);
     if axis == 0 { cv.x } else { cv.y }.expect("front reached both probes")
 }
 
@@ -193,8 +200,8 @@ fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
         ])
         .collect();
         let summary = run_stretched(&o);
-        let v = serde_json::to_value(&summary).unwrap();
-        (summary.conduction_velocity.ratio.expect("measured"), v)
+        let v = summary.to_value();
+        (cv_of(&summary).ratio.expect("measured"), v)
     };
     let (fp, v) = ratio("fixed-point", 0.05);
     let c = &v["coupling"];

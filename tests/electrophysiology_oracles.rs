@@ -456,8 +456,9 @@ fn nan_in_the_state_is_reported_with_the_node() -> Result<()> {
 /// centroid).
 #[test]
 fn unstretched_spiral_circles_a_fixed_core() -> Result<()> {
-    use mefsim::app::run::{run, RunOptions};
     use mefsim::io::config::Scenario;
+    use mefsim::sim::observers::{CvSummary, TipsSummary};
+    use mefsim::sim::scenario::{run, RunOptions};
     let dir = env!("CARGO_MANIFEST_DIR");
     let overrides: Vec<String> = [
         "mesh.h=2.5",
@@ -481,7 +482,14 @@ fn unstretched_spiral_circles_a_fixed_core() -> Result<()> {
             ..RunOptions::default()
         },
     )?;
-    let tips = summary.tips.ok_or_else(|| anyhow!("no tips"))?;
+    let tips = summary
+        .get::<TipsSummary>("tips")
+        .cloned()
+        .ok_or_else(|| anyhow!("no tips"))?;
+    let cv = summary
+        .get::<CvSummary>("conduction_velocity")
+        .cloned()
+        .unwrap_or_default();
     let iso = tips.isolines.ok_or_else(|| anyhow!("no isoline tips"))?;
     let gm = tips
         .gradient_max
@@ -501,7 +509,7 @@ fn unstretched_spiral_circles_a_fixed_core() -> Result<()> {
         st.rotations,
         st.core_centre,
         st.core_radius,
-        summary.conduction_velocity.x,
+        cv.x,
         gm.mean_position,
         iso.trajectories,
         gm.trajectories

@@ -13,7 +13,7 @@ pub mod ellipticity;
 pub mod tips;
 
 use crate::mesh::{Mesh, PointLocation, PointLocator};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// First upward threshold crossing per entry, linearly interpolated in time.
 #[derive(Debug, Clone, PartialEq)]
@@ -120,7 +120,7 @@ impl Probe {
 }
 
 /// A conduction velocity measured between two probes.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ConductionVelocity {
     /// First and second probe names.
     pub probes: [String; 2],

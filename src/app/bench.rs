@@ -414,25 +414,26 @@ pub fn run_coupled_bench(
     steps_between: usize,
 ) -> Result<CoupledBenchRow, super::AppError> {
     use super::AppError;
-    let mut p = super::run::prepare(s)?;
-    let Some(c) = p.coupled.as_mut() else {
+    let mut sim = crate::sim::scenario::build_simulation(s)?;
+    let Some((mesh, stepper, state, c)) = sim.coupled_parts_mut() else {
         return Err(AppError::Input(
             "bench --coupled needs a scenario with scenario.model = \"electromechanics\"".into(),
         ));
     };
-    let stim = vec![0.0; p.mesh.n_nodes()];
+    let stim = vec![0.0; mesh.n_nodes()];
     let dt = s.time.dt;
     let (mut ep, mut n_ep) = (0.0, 0usize);
     let mut stage = [0.0f64; 5];
     let mut newton = 0usize;
     let mut t = 0.0;
-    let (mut ux, mut uy) = (vec![0.0; p.mesh.n_nodes()], vec![0.0; p.mesh.n_nodes()]);
+    let (mut ux, mut uy) = (vec![0.0; mesh.n_nodes()], vec![0.0; mesh.n_nodes()]);
+    let sim_err = |e: crate::sim::SimError| AppError::from(e);
     for _ in 0..updates.max(1) {
         let t0 = Instant::now();
         for _ in 0..steps_between.max(1) {
-            p.stepper
-                .step(&mut p.state, &stim)
-                .map_err(|e| super::run::step_error(e, t, &p.mesh))?;
+            stepper
+                .step(state, &stim)
+                .map_err(|e| sim_err(e.at(t, mesh).into()))?;
             t += dt;
             n_ep += 1;
         }
@@ -442,23 +443,33 @@ pub fn run_coupled_bench(
             stage[k] += clock.elapsed().as_secs_f64();
             *clock = Instant::now();
         };
-        c.coupling.potential_to_tension(&p.mesh, &p.state.ta);
+        c.transfers
+            .potential_to_tension(mesh, &state.ta, &mut c.tension);
         lap(0, &mut clock);
+        let t_prev = t - dt * steps_between.max(1) as f64;
         let infos = c
-            .coupling
-            .solve_mechanics(t - dt * steps_between.max(1) as f64, t)
-            .map_err(super::coupled::coupling_err)?;
+            .solver
+            .solve_increment(&mut c.state, &c.tension, (t_prev, 1.0), (t, 1.0))
+            .map_err(|e| sim_err(e.into()))?;
         newton += infos.iter().map(|i| i.iterations).sum::<usize>();
         lap(1, &mut clock);
-        c.coupling
-            .stress_to_diffusion(&mut c.field)
-            .map_err(super::coupled::coupling_err)?;
+        let view = crate::coupling::transfers::MechanicsState {
+            solver: &c.solver,
+            mesh: &c.mesh,
+            state: &c.state,
+            tension: &c.tension,
+            law: &*c.law,
+        };
+        c.transfers
+            .stress_to_diffusion(&view, &mut c.field)
+            .map_err(|e| sim_err(e.into()))?;
         lap(2, &mut clock);
-        c.coupling.displacement_at_ep_nodes_into(&mut ux, &mut uy);
+        c.transfers
+            .displacement_at_ep_nodes_into(&c.solver, &c.state, &mut ux, &mut uy);
         lap(3, &mut clock);
-        p.stepper
-            .set_diffusion(&p.mesh, &c.field)
-            .map_err(|e| super::run::step_error(e, t, &p.mesh))?;
+        stepper
+            .set_diffusion(mesh, &c.field)
+            .map_err(|e| sim_err(e.at(t, mesh).into()))?;
         lap(4, &mut clock);
     }
     let u = updates.max(1) as f64;
@@ -470,9 +481,9 @@ pub fn run_coupled_bench(
         crate::io::config::CouplingMode::FixedPoint => 1.0,
     };
     Ok(CoupledBenchRow {
-        ep_nodes: p.mesh.n_nodes(),
-        mechanics_vertices: c.coupling.mesh.n_nodes(),
-        mechanics_dofs: c.coupling.solver.n_dofs(),
+        ep_nodes: mesh.n_nodes(),
+        mechanics_vertices: c.mesh.n_nodes(),
+        mechanics_dofs: c.solver.n_dofs(),
         threads: rayon::current_num_threads(),
         updates: updates.max(1),
         ep_step_ms,

@@ -16,13 +16,8 @@
 //! | 7 | loss of ellipticity of d(σ) during a coupled run (time, element, position, σ, eigenvalues) |
 
 pub mod bench;
-pub mod coupled;
-pub mod glyphs;
-pub mod mechanics_run;
 pub mod reproduce;
-pub mod run;
 pub mod sweep;
-pub mod tip_tracking;
 
 use crate::io::config::ConfigError;
 
@@ -67,6 +62,27 @@ impl AppError {
             AppError::Nonlinear(_) => 5,
             AppError::Inverted(_) => 6,
             AppError::Ellipticity(_) => 7,
+        }
+    }
+}
+
+impl From<crate::sim::SimError> for AppError {
+    fn from(e: crate::sim::SimError) -> Self {
+        use crate::sim::{ErrorCategory as C, SimError};
+        match e {
+            SimError::Config(c) => AppError::Config(c),
+            other => {
+                let m = other.to_string();
+                match other.category() {
+                    C::Output => AppError::Output(m),
+                    C::Input => AppError::Input(m),
+                    C::Numerical => AppError::Numerical(m),
+                    C::LinearSolver => AppError::LinearSolver(m),
+                    C::Nonlinear => AppError::Nonlinear(m),
+                    C::Inverted => AppError::Inverted(m),
+                    C::Ellipticity => AppError::Ellipticity(m),
+                }
+            }
         }
     }
 }

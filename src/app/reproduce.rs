@@ -29,14 +29,16 @@
 //! fig4–fig6 also write `report.md` (parameters, mesh, Δt, wall time, measured numbers).
 //! Grey grid cells are not admissible. `--quick` uses coarser grids and meshes (for CI).
 
-use super::mechanics_run;
-use super::run::{run_or_resume, RunOptions};
 use super::AppError;
 use crate::analysis::ellipticity::{paper_unit_stress_map, predicted_cv_ratio};
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::io::png::{render_field, tile, Canvas, Colormap, FieldImage};
 use crate::physics::diffusion::symmetric_eigenvalues;
+use crate::sim::driver::{MeshSummary, TimeSummary};
+use crate::sim::observers::{CvSummary, TipsSummary};
+use crate::sim::scenario::{run_or_resume, RunOptions};
+use crate::sim::{ErrorCategory, Summary};
 use nalgebra::Matrix2;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -206,7 +208,7 @@ fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppErro
     o.extend(set.iter().cloned());
     let s = Scenario::parse(UNIAXIAL, "uniaxial-stretch.toml", &o)?;
     let dir = out.join("uniaxial-stretch");
-    let summary = mechanics_run::run(
+    let summary = crate::sim::scenario::run(
         &s,
         &RunOptions {
             out_dir: dir,
@@ -217,7 +219,11 @@ fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppErro
     let mut csv = String::from("probe,x,y,x_deformed,y_deformed,sigma11,sigma22,sigma12\n");
     let mut stresses = Vec::new();
     let mut lines = Vec::new();
-    for (name, p) in &summary.probes {
+    let probes = summary
+        .get::<serde_json::Map<String, serde_json::Value>>("probes")
+        .cloned()
+        .unwrap_or_default();
+    for (name, p) in &probes {
         let v = |k: &str, i: usize| p[k][i].as_f64().unwrap_or(f64::NAN);
         let sig = [
             v("cauchy_stress", 0),
@@ -401,7 +407,10 @@ fn fig3(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError
                 ..RunOptions::default()
             },
         )?;
-        let cv = &summary.conduction_velocity;
+        let cv = summary
+            .get::<CvSummary>("conduction_velocity")
+            .cloned()
+            .unwrap_or_default();
         let predicted = predicted_cv_ratio(d1, d2, [stress, 0.0]);
         let f = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.4}"));
         writeln!(
@@ -448,7 +457,7 @@ struct SpiralCase {
     d1: f64,
     d2: f64,
     dir: std::path::PathBuf,
-    summary: Option<super::run::Summary>,
+    summary: Option<Summary>,
     error: Option<String>,
     wall: f64,
 }
@@ -486,26 +495,35 @@ fn run_case(
         },
         // A numerical stop (e.g. loss of ellipticity) is a result of the figure, not a failure
         // of the command: summary.json and the outputs up to the stop are in `dir`.
-        Err(
-            e @ (AppError::Ellipticity(_)
-            | AppError::Nonlinear(_)
-            | AppError::Inverted(_)
-            | AppError::Numerical(_)),
-        ) => SpiralCase {
-            d1,
-            d2,
-            dir,
-            summary: None,
-            error: Some(e.to_string()),
-            wall,
-        },
-        Err(e) => return Err(e),
+        Err(e)
+            if matches!(
+                e.category(),
+                ErrorCategory::Ellipticity
+                    | ErrorCategory::Nonlinear
+                    | ErrorCategory::Inverted
+                    | ErrorCategory::Numerical
+            ) =>
+        {
+            SpiralCase {
+                d1,
+                d2,
+                dir,
+                summary: None,
+                error: Some(e.to_string()),
+                wall,
+            }
+        }
+        Err(e) => return Err(e.into()),
     })
 }
 
 fn tip_line(c: &SpiralCase) -> String {
     let f = |v: Option<f64>, d: usize| v.map_or("n/a".to_string(), |x| format!("{x:.d$}"));
-    let Some(t) = c.summary.as_ref().and_then(|s| s.tips.as_ref()) else {
+    let Some(t) = c
+        .summary
+        .as_ref()
+        .and_then(|s| s.get::<TipsSummary>("tips"))
+    else {
         return "no tips".into();
     };
     let mut parts = Vec::new();
@@ -546,15 +564,17 @@ fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<
     let mut md = format!("# {title}\n\n{notes}\n\n| (D1, D2) | status | EP mesh | dt | t reached | wall (s) | tips (deformed configuration) |\n|---|---|---|---|---|---|---|\n");
     for c in cases {
         let (status, mesh, dt, t) = match &c.summary {
-            Some(s) => (
-                s.status.clone(),
-                format!(
-                    "{} nodes, h_max {:.2}",
-                    s.mesh.quality.nodes, s.mesh.quality.h_max
-                ),
-                format!("{}", s.time.dt),
-                format!("{:.1}", s.time.t_end),
-            ),
+            Some(s) => {
+                let (mesh, time) = (s.get::<MeshSummary>("mesh"), s.get::<TimeSummary>("time"));
+                (
+                    s.get::<String>("status").cloned().unwrap_or_default(),
+                    mesh.map_or("-".into(), |m| {
+                        format!("{} nodes, h_max {:.2}", m.quality.nodes, m.quality.h_max)
+                    }),
+                    time.map_or("-".into(), |t| format!("{}", t.dt)),
+                    time.map_or("-".into(), |t| format!("{:.1}", t.t_end)),
+                )
+            }
             None => ("stopped".into(), "-".into(), "-".into(), "-".into()),
         };
         writeln!(

@@ -20,11 +20,13 @@
 //! non-admissible, non-propagating and failed points left grey. Points run in parallel over
 //! `--jobs` threads (default: the number of cores).
 
-use super::run::{run_or_resume, RunOptions};
 use super::AppError;
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::io::png::{render_field, Colormap, FieldImage};
+use crate::sim::observers::CvSummary;
+use crate::sim::scenario::{run_or_resume, RunOptions};
+use crate::sim::{InputError, SimError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -181,15 +183,16 @@ fn run_point(
             };
             match run_or_resume(&s, &opts) {
                 Ok(summary) => {
-                    result.status = summary.status.clone();
-                    result.reason = summary.error.clone();
-                    result.cv_x = summary.conduction_velocity.x;
-                    result.cv_y = summary.conduction_velocity.y;
-                    result.ratio = summary.conduction_velocity.ratio;
+                    result.status = summary.get::<String>("status").cloned().unwrap_or_default();
+                    result.reason = summary.get::<Option<String>>("error").cloned().flatten();
+                    let cv = summary.get::<CvSummary>("conduction_velocity");
+                    result.cv_x = cv.and_then(|c| c.x);
+                    result.cv_y = cv.and_then(|c| c.y);
+                    result.ratio = cv.and_then(|c| c.ratio);
                 }
-                Err(AppError::Input(m)) if m.contains("loss of ellipticity") => {
+                Err(e @ SimError::Input(InputError::NotAdmissible(_))) => {
                     result.status = "propagation-fault".into();
-                    result.reason = Some(m);
+                    result.reason = Some(e.to_string());
                 }
                 Err(e) => result.reason = Some(e.to_string()),
             }

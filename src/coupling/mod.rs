@@ -1,31 +1,36 @@
-//! The electrophysiology ↔ mechanics coupling: named transfers and the ellipticity check.
+//! The electrophysiology ↔ mechanics coupling: the mechanics on its own mesh, the named
+//! transfers of the paper's time loop (§3), the coupling strategies and the ellipticity policy.
 //!
-//! Owns the two transfers of the paper's time loop (§3) between the EP mesh (P1, fine) and the
-//! mechanics mesh (Taylor–Hood, possibly coarser, as in Chaste):
-//!
-//! * **potential → tension** ([`MechanicsCoupling::potential_to_tension`]): the active tension
-//!   Tₐ, integrated on the EP nodes (eq. 2.2), interpolated (P1) at the mechanics vertices;
-//! * **stress → diffusion** ([`MechanicsCoupling::stress_to_diffusion`]): at every EP quadrature
-//!   point, F and the total Cauchy stress σ of the mechanics solution (evaluated in the mechanics
-//!   element containing the point), the spatial tensor d(σ) = D0 (A + D1σ + D2σσ) (eq. 2.5), its
-//!   eigenvalues (ellipticity), and the reference-configuration tensor D = J F⁻¹ d F⁻ᵀ.
-//!
-//! Plus the displacement at the EP nodes (deformed positions of probes and of the output mesh).
-//! The reference configuration never changes, so all point locations are computed once.
-//! Strategies (one mechanics solve every N steps, or a fixed-point iteration per step) live in
-//! the runner; this module only provides the transfers.
+//! * [`CoupledMechanics`] ([`mechanics`], [`transfers`]): the mechanics solver and state on its
+//!   mesh (Taylor–Hood or mixed-primal, possibly coarser than the EP mesh, as in Chaste), the
+//!   diffusion law d(σ) (eq. 2.5), the reference diffusion tensor at every EP quadrature point
+//!   and the displacement at the EP nodes, with the transfers
+//!   **potential → tension** (Tₐ of eq. 2.2 interpolated at the mechanics vertices) and
+//!   **stress → diffusion** (D = J F⁻¹ d(σ) F⁻ᵀ at every EP quadrature point, and where d is
+//!   least elliptic).
+//! * [`CouplingStrategy`]: how one time step interleaves the EP step with the mechanics:
+//!   [`Staggered`] (a mechanics update every N steps, multirate) or [`FixedPoint`] (the
+//!   paper's per-step iteration until D settles).
+//! * [`Coupling`]: the mechanics, the chosen strategy and the [`EllipticityPolicy`], applied in
+//!   [`Coupling::advance`] and nowhere else.
 
-use crate::fem::{QuadratureRule, TensorField};
-use crate::mesh::{Mesh, PointLocation, PointLocator};
-use crate::physics::diffusion::{symmetric_eigenvalues, DiffusionLaw, StressAssistedDiffusion};
-use crate::solvers::formulation::Mechanics;
-use crate::solvers::mechanics::{MechanicsError, PointStress};
-use crate::solvers::newton::NewtonInfo;
-use nalgebra::Matrix2;
-use rayon::prelude::*;
+pub mod fixed_point;
+pub mod mechanics;
+pub mod staggered;
+pub mod transfers;
+
+pub use fixed_point::FixedPoint;
+pub use mechanics::{CoupledMechanics, MechanicsSnapshot};
+pub use staggered::Staggered;
+pub use transfers::ElementTensors;
+
+use crate::mesh::Mesh;
+use crate::solvers::mechanics::MechanicsError;
+use crate::solvers::{EpState, MonodomainStepper, StepFailure};
+use serde::{Deserialize, Serialize};
 
 /// Where d(σ) is least elliptic, at one update.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EllipticityRecord {
     /// Smallest eigenvalue of d over all EP quadrature points.
     pub min_eigenvalue: f64,
@@ -39,14 +44,51 @@ pub struct EllipticityRecord {
     pub stress: [f64; 3],
 }
 
-fn inverted_element(e: &CouplingError) -> usize {
-    match e {
-        CouplingError::Inverted { element, .. } => *element,
-        _ => usize::MAX,
+impl EllipticityRecord {
+    /// Whether d is positive definite at every point (false for NaN).
+    pub fn is_elliptic(&self) -> bool {
+        self.min_eigenvalue > 0.0
     }
 }
 
-/// Failure of a transfer.
+/// What to do when d(σ) is not positive definite at some EP quadrature point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EllipticityPolicy {
+    /// Stop with an error naming time, element, position, σ and the eigenvalues.
+    Stop,
+    /// Stop the simulation but finish the run as a "propagation-fault" result, with
+    /// not-reached probes reported as not activated: for parameter sweeps.
+    PropagationFault,
+}
+
+/// A loss of ellipticity: when, where, and the law that lost it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EllipticityLoss {
+    /// Time of the update.
+    pub t: f64,
+    /// The least elliptic point.
+    pub record: EllipticityRecord,
+    /// The law in words ([`crate::physics::DiffusionLaw::describe`]).
+    pub law: String,
+}
+
+impl std::fmt::Display for EllipticityLoss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = &self.record;
+        write!(
+            f,
+            "loss of ellipticity at t = {}: {} has eigenvalues ({:.4e}, {:.4e}) at EP element {} (reference position ({:.3}, {:.3})), where σ = [σ11, σ22, σ12] = [{:.4}, {:.4}, {:.4}]",
+            self.t, self.law, r.min_eigenvalue, r.max_eigenvalue, r.element, r.position[0],
+            r.position[1], r.stress[0], r.stress[1], r.stress[2]
+        )
+    }
+}
+
+impl std::error::Error for EllipticityLoss {}
+
+/// Failure of the coupling: of a transfer, the mechanics, the EP step inside a coupled step,
+/// or the fixed point.
 #[derive(Debug, thiserror::Error)]
 pub enum CouplingError {
     /// A point of the EP mesh lies outside the mechanics mesh.
@@ -63,290 +105,254 @@ pub enum CouplingError {
         /// J there.
         j: f64,
     },
+    /// J ≤ 0 at an EP point after the mechanics update at time `t`.
+    #[error("the mechanics state is inverted at t = {t}: J = {j:.3e} in EP element {element} (reference centroid ({:.3}, {:.3})); the load (or the active stress) is more than the mesh and the material law can carry: reduce the loading or refine the mechanics mesh", centroid[0], centroid[1])]
+    InvertedAt {
+        /// Time of the update.
+        t: f64,
+        /// EP triangle.
+        element: usize,
+        /// J there.
+        j: f64,
+        /// Its reference centroid.
+        centroid: [f64; 2],
+    },
     /// The mechanics solve failed.
     #[error(transparent)]
     Mechanics(#[from] MechanicsError),
+    /// The EP step inside a coupled step failed.
+    #[error(transparent)]
+    Step(#[from] StepFailure),
+    /// The fixed point did not settle.
+    #[error("coupled fixed point did not reach coupling.fixed_point_tol = {tol} at t = {t} in {max_iter} iterations; relative changes of D: {}", increments.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>().join(", "))]
+    FixedPointNotConverged {
+        /// Time at the end of the step.
+        t: f64,
+        /// The tolerance.
+        tol: f64,
+        /// Iterations done.
+        max_iter: usize,
+        /// max ‖ΔD‖_F / ‖D‖_F of each iteration.
+        increments: Vec<f64>,
+    },
+    /// d(σ) lost positive definiteness under [`EllipticityPolicy::Stop`].
+    #[error(transparent)]
+    Ellipticity(#[from] Box<EllipticityLoss>),
 }
 
-/// Mechanics state coupled to an EP mesh.
-pub struct MechanicsCoupling {
-    /// The mechanics Newton solver (problem, model, factorisation).
-    pub solver: Mechanics,
-    /// Mechanics mesh.
-    pub mesh: Mesh,
-    /// Current mechanics state (u, p).
-    pub state: Vec<f64>,
-    /// Active tension at the mechanics vertices.
-    pub tension: Vec<f64>,
-    /// Diffusion law.
-    pub law: StressAssistedDiffusion,
-    /// Quadrature rule of the EP tensor field.
-    pub rule: QuadratureRule,
-    /// Location of every EP quadrature point in the mechanics mesh.
-    qp_in_mechanics: Vec<PointLocation>,
-    /// Location of every EP node in the mechanics mesh.
-    nodes_in_mechanics: Vec<PointLocation>,
-    /// Location of every mechanics vertex in the EP mesh.
-    vertices_in_ep: Vec<PointLocation>,
+/// `summary.json`, `coupling` entry.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CouplingSummary {
+    /// `staggered` or `fixed-point`.
+    pub strategy: String,
+    /// Time between mechanics updates.
+    pub mechanics_every: f64,
+    /// Mechanics mesh vertices.
+    pub mechanics_vertices: usize,
+    /// Mechanics dofs.
+    pub mechanics_dofs: usize,
+    /// Mechanics solves done (the t = 0 ramp counts as one).
+    pub mechanics_updates: usize,
+    /// Newton iterations over all solves.
+    pub newton_iterations: usize,
+    /// Newton iterations of the initial load ramp.
+    pub initial_newton_iterations: usize,
+    /// Least elliptic point of d(σ) at t = 0.
+    pub initial_ellipticity: EllipticityRecord,
+    /// Least elliptic point over the run.
+    pub min_ellipticity: EllipticityRecord,
+    /// Seconds in mechanics solves.
+    pub mechanics_seconds: f64,
+    /// Seconds in the transfers and the reassembly of the diffusion operator.
+    pub transfer_seconds: f64,
+    /// Fixed-point mode: iterations over all steps.
+    pub fixed_point_iterations: usize,
+    /// Fixed-point mode: most iterations in one step.
+    pub fixed_point_max_iterations: usize,
+    /// Fixed-point mode: largest final increment (max ‖ΔD‖_F/‖D‖_F) of any step.
+    pub fixed_point_max_final_increment: f64,
 }
 
-impl std::fmt::Debug for MechanicsCoupling {
+/// What one coupled step did to the mechanics (a row of coupling.csv).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CouplingUpdate {
+    /// A staggered mechanics update at time `t`.
+    Staggered {
+        /// Time of the update.
+        t: f64,
+        /// Newton iterations of the update.
+        newton_iterations: usize,
+        /// The least elliptic point after it.
+        record: EllipticityRecord,
+    },
+    /// A converged fixed-point step ending at time `t`.
+    FixedPoint {
+        /// Time at the end of the step.
+        t: f64,
+        /// Iterations (EP step + mechanics solve each).
+        iterations: usize,
+        /// max ‖D^{k+1} − D^k‖_F / ‖D^k‖_F at the last iteration.
+        increment: f64,
+        /// The least elliptic point after the last iteration.
+        record: EllipticityRecord,
+    },
+}
+
+impl CouplingUpdate {
+    /// The least elliptic point after the update.
+    pub fn record(&self) -> &EllipticityRecord {
+        match self {
+            Self::Staggered { record, .. } | Self::FixedPoint { record, .. } => record,
+        }
+    }
+
+    /// The time of the update.
+    pub fn time(&self) -> f64 {
+        match *self {
+            Self::Staggered { t, .. } | Self::FixedPoint { t, .. } => t,
+        }
+    }
+}
+
+/// The EP side of one coupled time step: the stepper, the mesh, the state and the stimulus
+/// current of the step.
+pub struct EpStep<'a> {
+    /// The monodomain stepper (its diffusion operator follows D).
+    pub stepper: &'a mut MonodomainStepper,
+    /// The EP mesh.
+    pub mesh: &'a Mesh,
+    /// The nodal state, advanced in place.
+    pub state: &'a mut EpState,
+    /// Stimulus current of the step.
+    pub stimulus: &'a [f64],
+    /// Time at the start of the step.
+    pub t: f64,
+    /// Set once the EP step of this time step has completed.
+    pub ep_done: bool,
+    /// Set when the mechanics failed after a completed EP step.
+    pub mechanics_failed: bool,
+}
+
+/// How a time step interleaves the EP step and the mechanics. A strategy is chosen once and
+/// stepped; [`Coupling::advance`] applies the ellipticity policy to what it returns.
+pub trait CouplingStrategy: Send {
+    /// `staggered` or `fixed-point` (summary.json).
+    fn name(&self) -> &'static str;
+
+    /// Advances the EP state by one step ending at `step_after` (time `t_next`) together with
+    /// the mechanics, and says what it did to the mechanics. Sets `ep.ep_done` once the EP step
+    /// is complete (a failure after it fails the mechanics, not the EP step).
+    ///
+    /// # Errors
+    /// The EP step, the mechanics or the transfers.
+    fn advance(
+        &mut self,
+        ep: &mut EpStep<'_>,
+        mechanics: &mut CoupledMechanics,
+        step_after: u64,
+        t_next: f64,
+    ) -> Result<Option<CouplingUpdate>, CouplingError>;
+
+    /// Whether the EP operator must be reassembled with the new D once the update is accepted
+    /// (the fixed point reassembles inside its iteration).
+    fn reassembles_after_update(&self) -> bool;
+
+    /// Whether the step ending at `step_after` can complete its EP step and then fail in the
+    /// mechanics, so that a failure checkpoint of the last converged state needs the state
+    /// from before the step.
+    fn may_fail_after_ep_step(&self, step_after: u64) -> bool;
+}
+
+/// The mechanics, the strategy that steps it with the EP, and the ellipticity policy.
+pub struct Coupling {
+    /// The mechanics on its mesh, with the transfers.
+    pub mechanics: CoupledMechanics,
+    strategy: Box<dyn CouplingStrategy>,
+    policy: EllipticityPolicy,
+}
+
+impl std::fmt::Debug for Coupling {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MechanicsCoupling")
-            .field("mechanics_vertices", &self.mesh.n_nodes())
-            .field("law", &self.law)
+        f.debug_struct("Coupling")
+            .field("strategy", &self.strategy.name())
+            .field("policy", &self.policy)
             .finish()
     }
 }
 
-fn locate_all(
-    target: &Mesh,
-    locator: &PointLocator,
-    points: &[[f64; 2]],
-) -> Result<Vec<PointLocation>, CouplingError> {
-    points
-        .par_iter()
-        .map(|&p| {
-            locator
-                .locate(target, p)
-                .ok_or(CouplingError::Outside { point: p })
-        })
-        .collect()
+/// The end of a coupled step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CoupledStep {
+    /// The step completed (with or without a mechanics update).
+    Completed,
+    /// d(σ) lost ellipticity and the policy ends the run as a propagation fault.
+    PropagationFault(Box<EllipticityLoss>),
 }
 
-impl MechanicsCoupling {
-    /// Precomputes the point locations between `ep_mesh` and the solver's mesh `mesh`.
-    ///
-    /// # Errors
-    /// [`CouplingError::Outside`] if the meshes do not cover the same body.
+impl Coupling {
+    /// Couples `mechanics` with `strategy` under `policy`.
     pub fn new(
-        solver: Mechanics,
-        mesh: Mesh,
-        state: Vec<f64>,
-        tension: Vec<f64>,
-        law: StressAssistedDiffusion,
-        ep_mesh: &Mesh,
-        rule: QuadratureRule,
-    ) -> Result<Self, CouplingError> {
-        let mech_locator = PointLocator::new(&mesh);
-        let ep_locator = PointLocator::new(ep_mesh);
-        let mut qps = Vec::with_capacity(ep_mesh.n_triangles() * rule.len());
-        for t in 0..ep_mesh.n_triangles() {
-            let p = ep_mesh.triangle_points(t);
-            for q in 0..rule.len() {
-                qps.push(rule.position(q, &p));
-            }
+        mechanics: CoupledMechanics,
+        strategy: Box<dyn CouplingStrategy>,
+        policy: EllipticityPolicy,
+    ) -> Self {
+        Self {
+            mechanics,
+            strategy,
+            policy,
         }
-        let qp_in_mechanics = locate_all(&mesh, &mech_locator, &qps)?;
-        let nodes_in_mechanics = locate_all(&mesh, &mech_locator, &ep_mesh.points)?;
-        let vertices_in_ep = locate_all(ep_mesh, &ep_locator, &mesh.points)?;
-        Ok(Self {
-            solver,
-            mesh,
-            state,
-            tension,
-            law,
-            rule,
-            qp_in_mechanics,
-            nodes_in_mechanics,
-            vertices_in_ep,
-        })
     }
 
-    /// potential → tension: Tₐ from the EP nodes to the mechanics vertices (P1 interpolation).
-    pub fn potential_to_tension(&mut self, ep_mesh: &Mesh, ta_ep: &[f64]) {
-        self.tension
-            .par_iter_mut()
-            .zip(&self.vertices_in_ep)
-            .for_each(|(t, loc)| *t = loc.interpolate(ep_mesh, ta_ep));
+    /// The strategy's name.
+    pub fn strategy_name(&self) -> &'static str {
+        self.strategy.name()
     }
 
-    /// Solves the mechanics at time `t` (load factor 1) from the current state, with step cuts.
+    /// Whether the step ending at `step_after` can complete its EP step and then fail in the
+    /// mechanics ([`CouplingStrategy::may_fail_after_ep_step`]).
+    pub fn may_fail_after_ep_step(&self, step_after: u64) -> bool {
+        self.strategy.may_fail_after_ep_step(step_after)
+    }
+
+    /// One coupled step: the strategy's EP step and mechanics, then the ellipticity policy on
+    /// the update, then (if the update is accepted) the EP operator with the new D. `update`
+    /// receives what the step did to the mechanics, also when the step then fails.
     ///
     /// # Errors
-    /// The mechanics failure (the state is left at its previous value).
-    pub fn solve_mechanics(
+    /// The strategy's failures, [`CouplingError::Ellipticity`] under
+    /// [`EllipticityPolicy::Stop`], a failed reassembly.
+    pub fn advance(
         &mut self,
-        t_prev: f64,
-        t: f64,
-    ) -> Result<Vec<NewtonInfo>, CouplingError> {
-        let infos =
-            self.solver
-                .solve_increment(&mut self.state, &self.tension, (t_prev, 1.0), (t, 1.0))?;
-        Ok(infos)
-    }
-
-    /// stress → diffusion: D = J F⁻¹ d(σ) F⁻ᵀ at every EP quadrature point, written into
-    /// `field` (same rule), and where d is least elliptic.
-    ///
-    /// # Errors
-    /// [`CouplingError::Inverted`] if J ≤ 0 at an EP point.
-    pub fn stress_to_diffusion(
-        &self,
-        field: &mut TensorField,
-    ) -> Result<EllipticityRecord, CouplingError> {
-        let nq = self.rule.len();
-        let none = EllipticityRecord {
-            min_eigenvalue: f64::INFINITY,
-            max_eigenvalue: f64::INFINITY,
-            element: 0,
-            position: [0.0; 2],
-            stress: [0.0; 3],
+        ep: &mut EpStep<'_>,
+        step_after: u64,
+        t_next: f64,
+        update: &mut Option<CouplingUpdate>,
+    ) -> Result<CoupledStep, CouplingError> {
+        *update = self
+            .strategy
+            .advance(ep, &mut self.mechanics, step_after, t_next)
+            .inspect_err(|_| ep.mechanics_failed = ep.ep_done)?;
+        let Some(u) = update.as_ref() else {
+            return Ok(CoupledStep::Completed);
         };
-        // A parallel reduction: no per-element allocation.
-        field
-            .values
-            .par_chunks_mut(nq)
-            .enumerate()
-            .map(|(t, out)| {
-                let mut worst = EllipticityRecord { element: t, ..none };
-                for (q, d_out) in out.iter_mut().enumerate() {
-                    let loc = self.qp_in_mechanics[t * nq + q];
-                    let ps = self.stress_at(t, q)?;
-                    let sigma = symmetrize(&ps.cauchy);
-                    let d = self.law.spatial(&sigma);
-                    let [lo, hi] = symmetric_eigenvalues(&d);
-                    if lo < worst.min_eigenvalue {
-                        worst.min_eigenvalue = lo;
-                        worst.max_eigenvalue = hi;
-                        worst.position = position(&self.mesh, loc);
-                        worst.stress = [sigma[(0, 0)], sigma[(1, 1)], sigma[(0, 1)]];
-                    }
-                    *d_out = self
-                        .law
-                        .reference(&ps.f, &sigma)
-                        .ok_or(CouplingError::Inverted {
-                            element: t,
-                            j: ps.j,
-                        })?;
-                }
-                Ok(worst)
-            })
-            .reduce(
-                || Ok(none),
-                |a, b| match (a, b) {
-                    (Ok(a), Ok(b)) => {
-                        // Deterministic tie-break by element index.
-                        let b_wins = b.min_eigenvalue < a.min_eigenvalue
-                            || (b.min_eigenvalue == a.min_eigenvalue && b.element < a.element);
-                        Ok(if b_wins { b } else { a })
-                    }
-                    // The inverted element of lowest index: the same report for any thread
-                    // count (a short-circuiting reduction would report whichever came first).
-                    (Err(ea), Err(eb)) => Err(if inverted_element(&eb) < inverted_element(&ea) {
-                        eb
-                    } else {
-                        ea
-                    }),
-                    (Err(e), Ok(_)) | (Ok(_), Err(e)) => Err(e),
-                },
-            )
-    }
-
-    /// Displacement (u_x, u_y) at the EP nodes, written into `ux`, `uy` (no allocation).
-    pub fn displacement_at_ep_nodes_into(&self, ux: &mut [f64], uy: &mut [f64]) {
-        ux.par_iter_mut()
-            .zip(uy.par_iter_mut())
-            .zip(&self.nodes_in_mechanics)
-            .for_each(|((x, y), loc)| {
-                let u = self
-                    .solver
-                    .displacement_at(&self.state, loc.triangle, loc.barycentric);
-                *x = u[0];
-                *y = u[1];
+        if !u.record().is_elliptic() {
+            let loss = Box::new(EllipticityLoss {
+                t: t_next,
+                record: *u.record(),
+                law: self.mechanics.law.describe(),
             });
-    }
-
-    /// Displacement (u_x, u_y) at the EP nodes (evaluated in the mechanics element containing
-    /// each node).
-    pub fn displacement_at_ep_nodes(&self) -> (Vec<f64>, Vec<f64>) {
-        self.nodes_in_mechanics
-            .par_iter()
-            .map(|loc| {
-                let u = self
-                    .solver
-                    .displacement_at(&self.state, loc.triangle, loc.barycentric);
-                (u[0], u[1])
-            })
-            .unzip()
-    }
-}
-
-/// The tensors of one EP element (means over its quadrature points), for output and glyphs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ElementTensors {
-    /// The Piola pull-back of constant diffusion, D0 J F⁻¹ A F⁻ᵀ (= D0 C⁻¹ for A = I, J = 1).
-    pub pullback: Matrix2<f64>,
-    /// The stress-assisted reference tensor D = J F⁻¹ d(σ) F⁻ᵀ.
-    pub diffusion: Matrix2<f64>,
-    /// Second Piola–Kirchhoff stress S.
-    pub pk2: Matrix2<f64>,
-    /// Total Cauchy stress σ.
-    pub cauchy: Matrix2<f64>,
-    /// Pressure p.
-    pub pressure: f64,
-}
-
-impl MechanicsCoupling {
-    /// The mechanics state's stresses at quadrature point `q` of EP triangle `t`.
-    fn stress_at(&self, t: usize, q: usize) -> Result<PointStress, CouplingError> {
-        let loc = self.qp_in_mechanics[t * self.rule.len() + q];
-        self.solver
-            .point_stress(&self.state, &self.tension, loc.triangle, loc.barycentric)
-            .map_err(|inv| CouplingError::Inverted {
-                element: t,
-                j: inv.j,
-            })
-    }
-
-    /// [`ElementTensors`] of EP element `t`: means over its quadrature points of the tensors
-    /// at the current mechanics state.
-    ///
-    /// # Errors
-    /// [`CouplingError::Inverted`] if J ≤ 0 at one of its points.
-    pub fn element_tensors(&self, t: usize) -> Result<ElementTensors, CouplingError> {
-        let nq = self.rule.len();
-        let mut acc = ElementTensors {
-            pullback: Matrix2::zeros(),
-            diffusion: Matrix2::zeros(),
-            pk2: Matrix2::zeros(),
-            cauchy: Matrix2::zeros(),
-            pressure: 0.0,
-        };
-        for q in 0..nq {
-            let ps = self.stress_at(t, q)?;
-            let sigma = symmetrize(&ps.cauchy);
-            let inverted = || CouplingError::Inverted {
-                element: t,
-                j: ps.j,
+            return match self.policy {
+                EllipticityPolicy::Stop => Err(CouplingError::Ellipticity(loss)),
+                EllipticityPolicy::PropagationFault => Ok(CoupledStep::PropagationFault(loss)),
             };
-            let finv = ps.f.try_inverse().ok_or_else(inverted)?;
-            acc.pullback += finv * self.law.base * finv.transpose() * (ps.j * self.law.d0);
-            acc.diffusion += self.law.reference(&ps.f, &sigma).ok_or_else(inverted)?;
-            acc.pk2 += symmetrize(&ps.pk2);
-            acc.cauchy += sigma;
-            acc.pressure += ps.p;
         }
-        let w = 1.0 / nq as f64;
-        acc.pullback *= w;
-        acc.diffusion *= w;
-        acc.pk2 *= w;
-        acc.cauchy *= w;
-        acc.pressure *= w;
-        Ok(acc)
+        if self.strategy.reassembles_after_update() {
+            let start = std::time::Instant::now();
+            ep.stepper
+                .set_diffusion(ep.mesh, &self.mechanics.field)
+                .map_err(|e| e.at(t_next, ep.mesh))?;
+            self.mechanics.summary.transfer_seconds += start.elapsed().as_secs_f64();
+        }
+        Ok(CoupledStep::Completed)
     }
-}
-
-fn symmetrize(m: &Matrix2<f64>) -> Matrix2<f64> {
-    (m + m.transpose()) * 0.5
-}
-
-fn position(mesh: &Mesh, loc: PointLocation) -> [f64; 2] {
-    let t = mesh.triangles[loc.triangle];
-    let mut p = [0.0; 2];
-    for (i, &v) in t.iter().enumerate() {
-        p[0] += loc.barycentric[i] * mesh.points[v][0];
-        p[1] += loc.barycentric[i] * mesh.points[v][1];
-    }
-    p
 }

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"MEFSIMCK";
 /// Format version; bump when the payload layout changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8 + 8;
 
 /// Why a checkpoint cannot be used.
@@ -40,7 +40,7 @@ pub enum CheckpointError {
     #[error("not a mefsim checkpoint (bad magic)")]
     BadMagic,
     /// Written by a format this build does not read.
-    #[error("format version {found}, this mefsim reads version {expected}")]
+    #[error("format version {found}, this mefsim reads version {expected} (written by another mefsim version: its state cannot be read)")]
     Version {
         /// version in the file
         found: u32,
@@ -120,6 +120,31 @@ impl Encoder {
             self.f64(p[0]);
             self.f64(p[1]);
         }
+    }
+    /// A named, length-prefixed section written by `body`: a reader checks the name and that
+    /// the section is read to its end ([`Decoder::section`]).
+    pub fn section(&mut self, name: &str, body: impl FnOnce(&mut Encoder)) {
+        let mut inner = Encoder::new();
+        body(&mut inner);
+        self.tag(name);
+        self.u64(inner.buf.len() as u64);
+        self.buf.extend_from_slice(&inner.buf);
+    }
+    /// As [`Self::section`] for a body that can fail.
+    ///
+    /// # Errors
+    /// The body's error (nothing is written then).
+    pub fn try_section<E>(
+        &mut self,
+        name: &str,
+        body: impl FnOnce(&mut Encoder) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let mut inner = Encoder::new();
+        body(&mut inner)?;
+        self.tag(name);
+        self.u64(inner.buf.len() as u64);
+        self.buf.extend_from_slice(&inner.buf);
+        Ok(())
     }
     /// The encoded bytes.
     pub fn into_bytes(self) -> Vec<u8> {
@@ -239,6 +264,17 @@ impl<'a> Decoder<'a> {
     pub fn points(&mut self) -> Result<Vec<[f64; 2]>, CheckpointError> {
         let n = self.len(16, "point array")?;
         (0..n).map(|_| Ok([self.f64()?, self.f64()?])).collect()
+    }
+    /// The section `name` that [`Encoder::section`] wrote next, as a decoder of its own; the
+    /// caller reads it to its end and calls [`Decoder::finish`] on it.
+    ///
+    /// # Errors
+    /// [`CheckpointError::Payload`] for another section, [`CheckpointError::Truncated`].
+    pub fn section(&mut self, name: &str) -> Result<Decoder<'a>, CheckpointError> {
+        self.tag(name)?;
+        let n = self.len(1, "section")?;
+        let body = self.take(n, name)?;
+        Ok(Decoder::new(body))
     }
     /// Checks that everything was read.
     ///

@@ -11,6 +11,7 @@
 //! array-of-table entries are addressed by index (`--set stimulus.0.value=0.8`).
 
 pub use super::mechanics_config::MechanicsConfig;
+pub use crate::coupling::EllipticityPolicy;
 use crate::physics::stimulus::{Stimulus, StimulusKind};
 use crate::physics::{ActiveTension, AlievPanfilov};
 use crate::solvers::{LinearSolverKind, MassKind, OperatorPrecision, TimeScheme};
@@ -406,17 +407,6 @@ pub struct Scenario {
     pub mechanics: MechanicsConfig,
     /// `[coupling]` (used when `scenario.model = "electromechanics"`).
     pub coupling: CouplingConfig,
-}
-
-/// What to do when d(σ) loses positive definiteness somewhere.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EllipticityPolicy {
-    /// Stop with an error naming time, element, position, σ and the eigenvalues (exit 7).
-    Stop,
-    /// Stop the simulation but finish the run as a "propagation-fault" result (exit 0), with
-    /// not-reached probes reported as not activated: for parameter sweeps.
-    PropagationFault,
 }
 
 /// Coupling strategy.

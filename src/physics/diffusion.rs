@@ -7,10 +7,24 @@
 
 use nalgebra::Matrix2;
 
-/// A law d(σ) giving the spatial diffusion tensor from the Cauchy stress.
-pub trait DiffusionLaw {
+/// A law d(σ) giving the spatial diffusion tensor from the Cauchy stress. The coupling
+/// evaluates it at every EP quadrature point in parallel, so it is `Send + Sync`.
+pub trait DiffusionLaw: Send + Sync + std::fmt::Debug {
     /// Spatial diffusion tensor d at Cauchy stress `sigma`.
     fn spatial(&self, sigma: &Matrix2<f64>) -> Matrix2<f64>;
+
+    /// The law and its parameters in words, for messages (e.g. a loss of ellipticity).
+    fn describe(&self) -> String {
+        "d(σ)".into()
+    }
+
+    /// The unstressed tensor d(0) pulled back to the reference configuration, J F⁻¹ d(0) F⁻ᵀ:
+    /// the diffusion the deformation alone produces (the Piola pull-back of Figure 5).
+    /// `None` if F is singular.
+    fn unstressed_reference(&self, f: &Matrix2<f64>, j: f64) -> Option<Matrix2<f64>> {
+        let f_inv = f.try_inverse()?;
+        Some(f_inv * self.spatial(&Matrix2::zeros()) * f_inv.transpose() * j)
+    }
 
     /// Reference-configuration tensor D = J F⁻¹ d(σ) F⁻ᵀ. Returns `None` if det F ≤ 0.
     fn reference(&self, f: &Matrix2<f64>, sigma: &Matrix2<f64>) -> Option<Matrix2<f64>> {
@@ -40,6 +54,19 @@ pub struct StressAssistedDiffusion {
 impl DiffusionLaw for StressAssistedDiffusion {
     fn spatial(&self, sigma: &Matrix2<f64>) -> Matrix2<f64> {
         (self.base + sigma * self.d1 + sigma * sigma * self.d2) * self.d0
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "d(σ) = D0 (I + D1 σ + D2 σσ) with (D1, D2) = ({}, {})",
+            self.d1, self.d2
+        )
+    }
+
+    /// D0 J F⁻¹ A F⁻ᵀ (= D0 C⁻¹ for A = I and J = 1).
+    fn unstressed_reference(&self, f: &Matrix2<f64>, j: f64) -> Option<Matrix2<f64>> {
+        let f_inv = f.try_inverse()?;
+        Some(f_inv * self.base * f_inv.transpose() * (j * self.d0))
     }
 }
 

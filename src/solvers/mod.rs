@@ -25,12 +25,13 @@ pub mod mechanics;
 pub mod mixed_primal;
 pub mod monodomain;
 pub mod newton;
+pub mod recovery;
 pub mod saddle;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
-    StepError, StepTimings, TimeScheme,
+    StepError, StepFailure, StepTimings, TimeScheme,
 };
 pub use saddle::{
     PivotSigns, SaddleError, SaddleFactorInfo, SaddleMethod, SaddleParams, SaddlePointSolver,

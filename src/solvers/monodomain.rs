@@ -178,6 +178,60 @@ pub enum StepError {
     Iterative(#[from] CgError),
 }
 
+/// A failed step with its time and, for a non-finite value, the node's position.
+#[derive(Debug)]
+pub struct StepFailure {
+    /// Time at the start of the failed step.
+    pub t: f64,
+    /// What failed.
+    pub source: StepError,
+    /// Position of the node of a [`StepError::NonFinite`] (NaN if unknown).
+    pub position: [f64; 2],
+}
+
+impl std::fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = self.t;
+        match &self.source {
+            StepError::NonFinite {
+                variable,
+                node,
+                value,
+            } => write!(
+                f,
+                "numerical failure at t = {t}: {variable} = {value} at node {node} (X = {:?}); \
+                 reduce time.dt or check the kinetics parameters",
+                self.position
+            ),
+            e @ StepError::Unstable { .. } => write!(f, "time.dt: {e}"),
+            other => write!(f, "linear solver failed at t = {t}: {other}"),
+        }
+    }
+}
+
+impl std::error::Error for StepFailure {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.source)
+    }
+}
+
+impl StepError {
+    /// This failure at time `t` on `mesh` (which gives the position of a non-finite node).
+    pub fn at(self, t: f64, mesh: &Mesh) -> StepFailure {
+        let position = match &self {
+            StepError::NonFinite { node, .. } => {
+                mesh.points.get(*node).copied().unwrap_or([f64::NAN; 2])
+            }
+            _ => [f64::NAN; 2],
+        };
+        StepFailure {
+            t,
+            source: self,
+            position,
+        }
+    }
+}
+
 /// Accumulated wall time per phase.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct StepTimings {

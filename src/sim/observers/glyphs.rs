@@ -1,55 +1,80 @@
-//! Tensor pictures of an electromechanics state (the paper's Figure 5): for the Piola pull-back
-//! of constant diffusion D0 C⁻¹, the stress-assisted reference tensor D = J F⁻¹ d(σ) F⁻ᵀ and the
-//! second Piola–Kirchhoff stress S, ellipse glyphs (eigenvectors and eigenvalues) on a regular
-//! sub-sample of the reference body, outlines coloured by the pressure, over a colour map of
-//! the tensor's Frobenius norm. The same tensors go to the VTU cell data (`run.rs`), where
-//! ParaView's Tensor Glyph filter draws them.
+//! Tensor pictures of the final state of a coupled run (the paper's Figure 5): for the Piola
+//! pull-back of the unstressed diffusion (D0 C⁻¹ for the paper's law), the stress-assisted
+//! reference tensor D = J F⁻¹ d(σ) F⁻ᵀ and the second Piola–Kirchhoff stress S, ellipse glyphs
+//! (eigenvectors and eigenvalues) on a regular sub-sample of the reference body, outlines
+//! coloured by the pressure, over a colour map of the tensor's Frobenius norm:
+//! `png/glyphs_pullback.png`, `png/glyphs_diffusion.png`, `png/glyphs_pk2.png`. The same
+//! tensors are the VTU cell data ([`super::VtuObserver`]), where ParaView's Tensor Glyph filter
+//! draws them.
 
-use super::coupled::CoupledSetup;
-use super::AppError;
 use crate::coupling::ElementTensors;
 use crate::io::plot::{render_tensor_glyphs, sample_glyph_points, Background, Glyph, GlyphFigure};
 use crate::io::png::Colormap;
-use crate::mesh::{Mesh, PointLocator};
+use crate::mesh::PointLocator;
+use crate::sim::error::SimError;
+use crate::sim::observer::{Observer, RunEnd};
+use crate::sim::summary::Summary;
+use crate::sim::Simulation;
 use nalgebra::Matrix2;
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// Tensors of every EP element at the current state; NaN where J ≤ 0.
-pub fn element_tensors(mesh: &Mesh, c: &CoupledSetup) -> Vec<ElementTensors> {
-    let nan = Matrix2::from_element(f64::NAN);
-    (0..mesh.n_triangles())
-        .into_par_iter()
-        .map(|t| {
-            c.coupling.element_tensors(t).unwrap_or(ElementTensors {
-                pullback: nan,
-                diffusion: nan,
-                pk2: nan,
-                cauchy: nan,
-                pressure: f64::NAN,
-            })
-        })
-        .collect()
+/// Draws the glyph pictures at the end of a coupled run (whatever its outcome).
+pub struct GlyphsObserver {
+    dir: PathBuf,
+    per_side: usize,
+    width: u32,
+}
+
+impl GlyphsObserver {
+    /// `per_side` × `per_side` glyphs, pictures `width` pixels wide, into `dir/png/`.
+    pub fn new(dir: PathBuf, per_side: usize, width: u32) -> Self {
+        Self {
+            dir,
+            per_side,
+            width,
+        }
+    }
+}
+
+impl Observer for GlyphsObserver {
+    fn name(&self) -> &str {
+        "glyphs"
+    }
+
+    fn finish(
+        &mut self,
+        sim: &Simulation,
+        _end: &RunEnd,
+        _summary: &mut Summary,
+    ) -> Result<(), SimError> {
+        if sim.coupling().is_some() {
+            write_glyph_pictures(&self.dir, sim, self.per_side, self.width)?;
+        }
+        Ok(())
+    }
 }
 
 fn sym(m: &Matrix2<f64>) -> [f64; 3] {
     [m[(0, 0)], m[(1, 1)], 0.5 * (m[(0, 1)] + m[(1, 0)])]
 }
 
-/// Writes `png/glyphs_pullback.png`, `png/glyphs_diffusion.png`, `png/glyphs_pk2.png` with
-/// `per_side` × `per_side` glyphs; returns the paths.
+/// Writes `png/glyphs_pullback.png`, `png/glyphs_diffusion.png`, `png/glyphs_pk2.png` of the
+/// state of the coupled `sim` with `per_side` × `per_side` glyphs; returns the paths (none
+/// without mechanics).
 ///
 /// # Errors
 /// Output failures.
 pub fn write_glyph_pictures(
     dir: &Path,
-    mesh: &Mesh,
-    c: &CoupledSetup,
+    sim: &Simulation,
     per_side: usize,
     width: u32,
-    t: f64,
-) -> Result<Vec<PathBuf>, AppError> {
-    let tensors = element_tensors(mesh, c);
+) -> Result<Vec<PathBuf>, SimError> {
+    let Some(c) = sim.coupling() else {
+        return Ok(Vec::new());
+    };
+    let (mesh, t) = (sim.mesh(), sim.time());
+    let tensors = c.mechanics.element_tensors(mesh);
     let locator = PointLocator::new(mesh);
     let (lo, hi) = mesh.bounding_box();
     let centres = sample_glyph_points([lo, hi], per_side, per_side);
@@ -130,7 +155,7 @@ pub fn write_glyph_pictures(
         let path = dir.join(format!("png/glyphs_{name}.png"));
         render_tensor_glyphs(&fig)
             .and_then(|canvas| canvas.save(&path))
-            .map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))?;
+            .map_err(|e| SimError::output(&path, e))?;
         paths.push(path);
     }
     Ok(paths)

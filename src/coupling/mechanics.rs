@@ -1,0 +1,295 @@
+//! The mechanics of a coupled run on its own mesh, next to the EP stepper: the solver and its
+//! state (u, p, …), the active tension at its vertices, the diffusion law, the reference
+//! diffusion tensor D at the EP quadrature points, the displacement at the EP nodes, and the
+//! counters of summary.json.
+//!
+//! [`CoupledMechanics::new`] solves the load ramp at t = 0 with a uniform Tₐ and fills D by
+//! the stress → diffusion transfer. [`CoupledMechanics::update`] is one mechanics update at
+//! time t: potential → tension, Newton solve from the last update's time, stress → diffusion,
+//! displacement at the EP nodes. [`MechanicsSnapshot`] keeps what an update changes, so that a
+//! failed update can be undone.
+
+use super::transfers::{MechanicsState, Transfers};
+use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord};
+use crate::fem::{QuadratureRule, TensorField};
+use crate::mesh::Mesh;
+use crate::physics::DiffusionLaw;
+use crate::solvers::formulation::Mechanics;
+use nalgebra::Matrix2;
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The mechanics of a coupled run (see the module documentation).
+pub struct CoupledMechanics {
+    /// The mechanics Newton solver (problem, model, factorisation).
+    pub solver: Mechanics,
+    /// Mechanics mesh.
+    pub mesh: Mesh,
+    /// Current mechanics state.
+    pub state: Vec<f64>,
+    /// Active tension at the mechanics vertices.
+    pub tension: Vec<f64>,
+    /// The diffusion law d(σ).
+    pub law: Arc<dyn DiffusionLaw>,
+    /// Point locations between the two meshes.
+    pub transfers: Transfers,
+    /// Reference-configuration diffusion tensor at the EP quadrature points.
+    pub field: TensorField,
+    /// Displacement at the EP nodes.
+    pub displacement: (Vec<f64>, Vec<f64>),
+    /// Bookkeeping for summary.json.
+    pub summary: CouplingSummary,
+    /// Time of the last mechanics solve.
+    pub last_time: f64,
+    /// The least elliptic point after the last solve.
+    pub last_record: EllipticityRecord,
+    scratch: Vec<f64>,
+}
+
+impl std::fmt::Debug for CoupledMechanics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CoupledMechanics")
+            .field("mechanics_vertices", &self.mesh.n_nodes())
+            .field("law", &self.law)
+            .finish()
+    }
+}
+
+/// What a mechanics update changes: kept before an update so that a failed one can be undone
+/// (and a failure checkpoint written from the last converged state).
+#[derive(Debug, Clone, Default)]
+pub struct MechanicsSnapshot {
+    /// Mechanics state.
+    pub state: Vec<f64>,
+    /// Active tension.
+    pub tension: Vec<f64>,
+    /// The EP diffusion field (a failing transfer stops part-way).
+    pub field: Vec<Matrix2<f64>>,
+    /// The time of the last solve.
+    pub last_time: f64,
+    /// The counters (a failing update may have counted its Newton iterations).
+    pub summary: Option<CouplingSummary>,
+}
+
+/// The parts of the coupled mechanics.
+pub struct MechanicsParts {
+    /// The solver, boundary conditions resolved and the symbolic factorisation done.
+    pub solver: Mechanics,
+    /// Its mesh.
+    pub mesh: Mesh,
+    /// The diffusion law.
+    pub law: Arc<dyn DiffusionLaw>,
+    /// Increments of the load ramp at t = 0 (≥ 1).
+    pub load_steps: usize,
+    /// Uniform Tₐ of the ramp.
+    pub initial_tension: f64,
+    /// `summary.json` `coupling.strategy`.
+    pub strategy: &'static str,
+    /// `summary.json` `coupling.mechanics_every`.
+    pub mechanics_every: f64,
+}
+
+impl CoupledMechanics {
+    /// Solves the load ramp of `parts` at t = 0 and the initial D on `ep_mesh` (one-point
+    /// quadrature, as the EP assembly). The caller checks the returned state's
+    /// [`Self::last_record`] for ellipticity.
+    ///
+    /// # Errors
+    /// The mechanics failure of the ramp; [`CouplingError::Outside`] for meshes that do not
+    /// cover the same body; [`CouplingError::Inverted`] for J ≤ 0 at an EP point.
+    pub fn new(parts: MechanicsParts, ep_mesh: &Mesh) -> Result<Self, CouplingError> {
+        let MechanicsParts {
+            mut solver,
+            mesh,
+            law,
+            load_steps,
+            initial_tension,
+            strategy,
+            mechanics_every,
+        } = parts;
+        let tension = vec![initial_tension; mesh.n_nodes()];
+        let mut state = solver.reference_state();
+        let start = Instant::now();
+        let mut its = 0;
+        for k in 1..=load_steps {
+            let (s0, s1) = (
+                (k - 1) as f64 / load_steps as f64,
+                k as f64 / load_steps as f64,
+            );
+            let infos = solver.solve_increment(&mut state, &tension, (0.0, s0), (0.0, s1))?;
+            its += infos.iter().map(|i| i.iterations).sum::<usize>();
+        }
+        let mechanics_seconds = start.elapsed().as_secs_f64();
+        let rule = QuadratureRule::triangle(1);
+        let transfers = Transfers::new(ep_mesh, &mesh, rule.clone())?;
+        let mut field = TensorField::constant(ep_mesh, rule, Matrix2::zeros());
+        let start = Instant::now();
+        let view = MechanicsState {
+            solver: &solver,
+            mesh: &mesh,
+            state: &state,
+            tension: &tension,
+            law: &*law,
+        };
+        let record = transfers.stress_to_diffusion(&view, &mut field)?;
+        let n = ep_mesh.n_nodes();
+        let mut displacement = (vec![0.0; n], vec![0.0; n]);
+        transfers.displacement_at_ep_nodes_into(
+            &solver,
+            &state,
+            &mut displacement.0,
+            &mut displacement.1,
+        );
+        let summary = CouplingSummary {
+            strategy: strategy.into(),
+            mechanics_every,
+            mechanics_vertices: mesh.n_nodes(),
+            mechanics_dofs: solver.n_dofs(),
+            mechanics_updates: 1,
+            newton_iterations: its,
+            initial_newton_iterations: its,
+            initial_ellipticity: record,
+            min_ellipticity: record,
+            mechanics_seconds,
+            transfer_seconds: start.elapsed().as_secs_f64(),
+            fixed_point_iterations: 0,
+            fixed_point_max_iterations: 0,
+            fixed_point_max_final_increment: 0.0,
+        };
+        Ok(Self {
+            scratch: vec![0.0; mesh.n_nodes()],
+            solver,
+            mesh,
+            state,
+            tension,
+            law,
+            transfers,
+            field,
+            displacement,
+            summary,
+            last_time: 0.0,
+            last_record: record,
+        })
+    }
+
+    fn view(&self) -> MechanicsState<'_> {
+        MechanicsState {
+            solver: &self.solver,
+            mesh: &self.mesh,
+            state: &self.state,
+            tension: &self.tension,
+            law: &*self.law,
+        }
+    }
+
+    /// The displacement at the EP nodes as slices (u_x, u_y).
+    pub fn displacement(&self) -> (&[f64], &[f64]) {
+        (&self.displacement.0, &self.displacement.1)
+    }
+
+    /// One mechanics update at time `t`: potential → tension (from the EP Tₐ), Newton solve
+    /// from the last update's time, stress → diffusion into [`Self::field`], displacement at
+    /// the EP nodes. Returns the least elliptic point; the caller applies the ellipticity
+    /// policy and reassembles the EP operator.
+    ///
+    /// # Errors
+    /// The mechanics failure; [`CouplingError::InvertedAt`] for J ≤ 0 at an EP point.
+    pub fn update(
+        &mut self,
+        ep_mesh: &Mesh,
+        ta_ep: &[f64],
+        t: f64,
+    ) -> Result<EllipticityRecord, CouplingError> {
+        let start = Instant::now();
+        self.scratch.copy_from_slice(&self.tension);
+        self.transfers
+            .potential_to_tension(ep_mesh, ta_ep, &mut self.tension);
+        if t == self.last_time && self.scratch == self.tension {
+            // Same time, same tension (a fixed-point iteration after the first: with the
+            // explicit tension update Tₐⁿ⁺¹ does not depend on the new D): the mechanics state,
+            // and so D, cannot change.
+            self.summary.transfer_seconds += start.elapsed().as_secs_f64();
+            return Ok(self.last_record);
+        }
+        let infos = self.solver.solve_increment(
+            &mut self.state,
+            &self.tension,
+            (self.last_time, 1.0),
+            (t, 1.0),
+        )?;
+        self.last_time = t;
+        let mid = Instant::now();
+        self.summary.mechanics_seconds += (mid - start).as_secs_f64();
+        self.summary.mechanics_updates += 1;
+        self.summary.newton_iterations += infos.iter().map(|i| i.iterations).sum::<usize>();
+        let view = MechanicsState {
+            solver: &self.solver,
+            mesh: &self.mesh,
+            state: &self.state,
+            tension: &self.tension,
+            law: &*self.law,
+        };
+        let record = self
+            .transfers
+            .stress_to_diffusion(&view, &mut self.field)
+            .map_err(|e| match e {
+                CouplingError::Inverted { element, j } => {
+                    let c = ep_mesh.triangle_points(element);
+                    CouplingError::InvertedAt {
+                        t,
+                        element,
+                        j,
+                        centroid: [
+                            (c[0][0] + c[1][0] + c[2][0]) / 3.0,
+                            (c[0][1] + c[1][1] + c[2][1]) / 3.0,
+                        ],
+                    }
+                }
+                other => other,
+            })?;
+        self.last_record = record;
+        if record.min_eigenvalue < self.summary.min_ellipticity.min_eigenvalue {
+            self.summary.min_ellipticity = record;
+        }
+        let (ux, uy) = &mut self.displacement;
+        self.transfers
+            .displacement_at_ep_nodes_into(&self.solver, &self.state, ux, uy);
+        self.summary.transfer_seconds += mid.elapsed().as_secs_f64();
+        Ok(record)
+    }
+
+    /// Keeps what [`Self::update`] changes in `snap` (reusing its buffers).
+    pub fn save_to(&self, snap: &mut MechanicsSnapshot) {
+        snap.state.clone_from(&self.state);
+        snap.tension.clone_from(&self.tension);
+        snap.field.clone_from(&self.field.values);
+        snap.last_time = self.last_time;
+        match &mut snap.summary {
+            Some(s) => s.clone_from(&self.summary),
+            None => snap.summary = Some(self.summary.clone()),
+        }
+    }
+
+    /// Undoes an update: the state, tension, field and time of `snap`; the counters stay those
+    /// of the attempt (summary.json reports the work done).
+    pub fn restore_from(&mut self, snap: &MechanicsSnapshot) {
+        self.state.clone_from(&snap.state);
+        self.tension.clone_from(&snap.tension);
+        self.field.values.clone_from(&snap.field);
+        self.last_time = snap.last_time;
+    }
+
+    /// The tensors of every EP element at the current state (NaN where J ≤ 0).
+    pub fn element_tensors(&self, ep_mesh: &Mesh) -> Vec<ElementTensors> {
+        let view = self.view();
+        (0..ep_mesh.n_triangles())
+            .into_par_iter()
+            .map(|t| {
+                self.transfers
+                    .element_tensors(&view, t)
+                    .unwrap_or_else(|_| ElementTensors::undefined())
+            })
+            .collect()
+    }
+}

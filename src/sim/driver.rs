@@ -1,0 +1,133 @@
+//! The time loop: steps the simulation to a final step while the observers watch, writes the
+//! checkpoints, and ends at the first failure (after a failure checkpoint of the last
+//! converged state when the failed step can be undone).
+
+use super::checkpoint::Checkpointer;
+use super::observer::{Observers, RunEnd};
+use super::simulation::{Simulation, StepOutcome};
+use super::summary::Summary;
+
+impl Simulation {
+    /// Runs to step `final_step` with `observers` watching and, if given, `checkpoints`
+    /// written. The observers must have been started ([`Observers::start`]) or resumed.
+    pub fn run_to_step(
+        &mut self,
+        final_step: u64,
+        observers: &mut Observers,
+        mut checkpoints: Option<&mut Checkpointer>,
+    ) -> RunEnd {
+        self.keep_rollback(checkpoints.as_ref().is_some_and(|c| c.is_enabled()));
+        while self.step_count() < final_step {
+            observers.before_step(self);
+            let outcome = self.step();
+            if let Err(e) = observers.after_attempt(self) {
+                return RunEnd::Failed(e);
+            }
+            match outcome {
+                Ok(StepOutcome::Completed) => {}
+                Ok(StepOutcome::PropagationFault(loss)) => return RunEnd::PropagationFault(loss),
+                Err(e) => {
+                    if let (true, Some(c)) = (self.rolled_back(), checkpoints.as_deref_mut()) {
+                        if let Err(w) = c.write(self, observers, true) {
+                            return RunEnd::Failed(w);
+                        }
+                    }
+                    return RunEnd::Failed(e);
+                }
+            }
+            let last = self.step_count() == final_step;
+            if let Err(e) = observers.after_step(self, last) {
+                return RunEnd::Failed(e);
+            }
+            if let Some(c) = checkpoints.as_deref_mut() {
+                if c.is_due(self.step_count(), last) {
+                    if let Err(e) = c.write(self, observers, false) {
+                        return RunEnd::Failed(e);
+                    }
+                }
+            }
+        }
+        RunEnd::Completed
+    }
+
+    /// Starts `observers` and runs to `t_end` without checkpoints: the loop of a program
+    /// that uses the library.
+    pub fn run_until(&mut self, t_end: f64, observers: &mut Observers) -> RunEnd {
+        if let Err(e) = observers.start(self) {
+            return RunEnd::Failed(e);
+        }
+        let final_step = self.steps_to(t_end);
+        self.run_to_step(final_step, observers, None)
+    }
+
+    /// The simulation's sections of summary.json: `mesh`, `time` and (coupled) `coupling`.
+    pub fn summarize(&self, summary: &mut Summary) {
+        let p = self.stepper().params();
+        let timings = self.stepper().timings();
+        summary.insert(
+            "mesh",
+            MeshSummary {
+                source: self.mesh_source().to_string(),
+                quality: self.mesh().quality(),
+            },
+        );
+        summary.insert(
+            "time",
+            TimeSummary {
+                dt: p.dt,
+                t_end: self.time(),
+                steps: self.step_count(),
+                scheme: p.scheme,
+                linear_solver: p.solver,
+                mass: p.mass,
+                cg_iterations_per_step: timings.cg_iterations as f64
+                    / (timings.steps.max(1)) as f64,
+            },
+        );
+        if let Some(c) = self.coupling() {
+            summary.insert("coupling", c.mechanics.summary.clone());
+        }
+    }
+}
+
+/// `summary.json`, mesh entry.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MeshSummary {
+    /// Generator or file.
+    pub source: String,
+    /// Quality figures.
+    #[serde(flatten)]
+    pub quality: crate::mesh::MeshQuality,
+}
+
+/// `summary.json`, time entry.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TimeSummary {
+    /// Δt.
+    pub dt: f64,
+    /// Final time reached.
+    pub t_end: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Diffusion scheme.
+    pub scheme: crate::solvers::TimeScheme,
+    /// Linear solver.
+    pub linear_solver: crate::solvers::LinearSolverKind,
+    /// Mass matrix.
+    pub mass: crate::solvers::MassKind,
+    /// Mean CG iterations per step (0 for Cholesky).
+    pub cg_iterations_per_step: f64,
+}
+
+/// `summary.json`, wall-clock split (seconds; varies between runs).
+#[derive(Debug, Clone, serde::Serialize, Default)]
+pub struct TimingSummary {
+    /// Mesh, assembly, factorisation.
+    pub setup: f64,
+    /// Reaction updates.
+    pub reaction: f64,
+    /// Linear solves.
+    pub solve: f64,
+    /// Observers: outputs, analysis, checkpoints.
+    pub output: f64,
+}

@@ -1,0 +1,284 @@
+//! The error of a simulation run: every lower layer's error, converted with `From`, plus the
+//! run's own input problems (mesh, probes, stimuli, resume, output folder) and output failures.
+//! [`SimError::category`] classifies them; the command line maps categories to exit codes.
+
+use crate::coupling::{CouplingError, EllipticityLoss};
+use crate::io::checkpoint::CheckpointError;
+use crate::io::config::ConfigError;
+use crate::mesh::gmsh::GmshError;
+use crate::mesh::MeshError;
+use crate::physics::Region;
+use crate::solvers::mechanics::{BcError, Inversion, MechanicsError};
+use crate::solvers::{SaddleError, StepError, StepFailure};
+use std::path::PathBuf;
+
+/// What kind of failure ended a run (the command line gives each its exit code).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorCategory {
+    /// Writing outputs failed.
+    Output,
+    /// Invalid input: scenario, mesh, probes, stimuli, Δt, boundary conditions, resume.
+    Input,
+    /// NaN/Inf in the state.
+    Numerical,
+    /// A linear solver failed.
+    LinearSolver,
+    /// Newton (or the coupled fixed point) did not converge.
+    Nonlinear,
+    /// An element inverted (J ≤ 0).
+    Inverted,
+    /// d(σ) lost positive definiteness during a coupled run.
+    Ellipticity,
+}
+
+/// Why a run's inputs are refused.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// The Gmsh file cannot be read.
+    #[error("mesh.file: {0}")]
+    MeshFile(#[from] GmshError),
+    /// The Gmsh file's mesh is invalid.
+    #[error("mesh.file {path}: {source}", path = path.display())]
+    MeshInvalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: MeshError,
+    },
+    /// A mesh generator failed (`key`: `mesh` or `mechanics.mesh_h`).
+    #[error("{key}: {source}")]
+    MeshGenerator {
+        /// The scenario key of the mesh.
+        key: &'static str,
+        /// What is wrong.
+        source: MeshError,
+    },
+    /// A stimulus region holds no mesh node.
+    #[error(
+        "stimulus.{index}: region {region:?} contains no mesh node (mesh bounding box {bbox:?})"
+    )]
+    EmptyStimulus {
+        /// Index in the scenario.
+        index: usize,
+        /// The region.
+        region: Region,
+        /// The mesh's bounding box.
+        bbox: ([f64; 2], [f64; 2]),
+    },
+    /// A probe lies outside the mesh.
+    #[error("probe `{name}` at {position:?} lies outside the mesh (bounding box {bbox:?})")]
+    ProbeOutside {
+        /// Probe name.
+        name: String,
+        /// Its position.
+        position: [f64; 2],
+        /// The mesh's bounding box.
+        bbox: ([f64; 2], [f64; 2]),
+    },
+    /// The mechanics boundary conditions are invalid.
+    #[error("[mechanics] boundary conditions: {0}")]
+    Boundary(#[from] BcError),
+    /// (D1, D2) make d(σ) indefinite in the initial loaded state.
+    #[error("diffusion.d1/d2: {0}; such (D1, D2) are not admissible for this loading (see `mefsim ellipticity`)")]
+    NotAdmissible(Box<EllipticityLoss>),
+    /// A run cannot be resumed.
+    #[error(transparent)]
+    Resume(#[from] ResumeError),
+    /// The output folder cannot take this run.
+    #[error(transparent)]
+    OutputFolder(#[from] OutputFolderError),
+}
+
+/// Why `--resume` cannot continue a run.
+#[derive(Debug, thiserror::Error)]
+pub enum ResumeError {
+    /// The checkpoint folder cannot be read.
+    #[error("--resume: {0}")]
+    Listing(CheckpointError),
+    /// No checkpoint passed the checks.
+    #[error("--resume: no usable checkpoint in {}{}; run without --resume to start afresh", dir.display(), reasons_text(skipped))]
+    NoCheckpoint {
+        /// The checkpoint folder.
+        dir: PathBuf,
+        /// Each file skipped and why.
+        skipped: Vec<(PathBuf, CheckpointError)>,
+    },
+    /// The checkpoint is at or past the run's last step.
+    #[error("--resume: the checkpoint is at step {step} but the run has {steps} steps")]
+    PastTheEnd {
+        /// Step of the checkpoint.
+        step: u64,
+        /// Steps of the run.
+        steps: u64,
+    },
+    /// A section of the checkpoint does not fit this run.
+    #[error("--resume: checkpoint: {section}: {source}")]
+    Section {
+        /// The section (`simulation`, an observer's name).
+        section: String,
+        /// What does not fit.
+        source: CheckpointError,
+    },
+    /// A table of the run is shorter than the checkpoint recorded.
+    #[error("--resume: {}: {source}", path.display())]
+    Table {
+        /// The table.
+        path: PathBuf,
+        /// Why it cannot be cut back.
+        source: std::io::Error,
+    },
+    /// Quasi-static mechanics runs have no checkpoints.
+    #[error("--resume: a model = \"mechanics\" run is a quasi-static load ramp without checkpoints; run it again (with --force)")]
+    Mechanics,
+}
+
+fn reasons_text(skipped: &[(PathBuf, CheckpointError)]) -> String {
+    if skipped.is_empty() {
+        return String::new();
+    }
+    let why: Vec<String> = skipped
+        .iter()
+        .map(|(p, e)| format!("{}: {e}", p.display()))
+        .collect();
+    format!(" ({})", why.join("; "))
+}
+
+/// Why an output folder cannot take a run.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputFolderError {
+    /// It holds a previous run's outputs (and `--force` was not given).
+    #[error("--out {}: it holds the outputs of a previous run{}; `--force` overwrites them, or choose another output folder", dir.display(), if *resumable { "; `--resume` continues it from its newest checkpoint" } else { "" })]
+    PreviousRun {
+        /// The folder.
+        dir: PathBuf,
+        /// It has checkpoints.
+        resumable: bool,
+    },
+    /// It holds a `vtu/` or `png/` folder that mefsim did not write.
+    #[error("--out {}: it already holds a {sub}/ folder that mefsim did not write; choose another output folder", dir.display())]
+    Foreign {
+        /// The folder.
+        dir: PathBuf,
+        /// `vtu` or `png`.
+        sub: &'static str,
+    },
+}
+
+/// Writing an output failed.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {}: {source}", path.display())]
+pub struct OutputError {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// The cause.
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+impl OutputError {
+    /// Writing `path` failed with `source`.
+    pub fn new(
+        path: impl Into<PathBuf>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Self {
+            path: path.into(),
+            source: source.into(),
+        }
+    }
+}
+
+/// The failure of a simulation run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Invalid scenario.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Invalid input other than a scenario key.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// Writing outputs failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// An EP step failed.
+    #[error(transparent)]
+    Step(#[from] StepFailure),
+    /// The coupled mechanics failed.
+    #[error(transparent)]
+    Coupling(#[from] CouplingError),
+    /// A quasi-static mechanics increment failed.
+    #[error(transparent)]
+    Mechanics(#[from] MechanicsError),
+    /// An element of a converged mechanics state is inverted (stress recovery).
+    #[error("element {} is inverted (J = {:.3e} at ({:.3}, {:.3}))", .0.element, .0.j, .0.position[0], .0.position[1])]
+    Recovery(Inversion),
+    /// The symbolic analysis of the mechanics Jacobian failed.
+    #[error("mechanics symbolic analysis: {0}")]
+    Symbolic(SaddleError),
+}
+
+impl From<ResumeError> for SimError {
+    fn from(e: ResumeError) -> Self {
+        Self::Input(InputError::Resume(e))
+    }
+}
+
+impl From<OutputFolderError> for SimError {
+    fn from(e: OutputFolderError) -> Self {
+        Self::Input(InputError::OutputFolder(e))
+    }
+}
+
+impl From<BcError> for SimError {
+    fn from(e: BcError) -> Self {
+        Self::Input(InputError::Boundary(e))
+    }
+}
+
+fn step_category(e: &StepError) -> ErrorCategory {
+    match e {
+        StepError::NonFinite { .. } => ErrorCategory::Numerical,
+        StepError::Unstable { .. } => ErrorCategory::Input,
+        StepError::Direct(_) | StepError::Iterative(_) => ErrorCategory::LinearSolver,
+    }
+}
+
+fn mechanics_category(e: &MechanicsError) -> ErrorCategory {
+    match e {
+        MechanicsError::NoConvergence { .. } => ErrorCategory::Nonlinear,
+        MechanicsError::Inverted { .. } => ErrorCategory::Inverted,
+        MechanicsError::NonFinite { .. } => ErrorCategory::Numerical,
+        MechanicsError::Linear { .. } => ErrorCategory::LinearSolver,
+    }
+}
+
+impl SimError {
+    /// The kind of failure.
+    pub fn category(&self) -> ErrorCategory {
+        match self {
+            Self::Config(_) | Self::Input(_) => ErrorCategory::Input,
+            Self::Output(_) => ErrorCategory::Output,
+            Self::Step(f) => step_category(&f.source),
+            Self::Mechanics(e) => mechanics_category(e),
+            Self::Recovery(_) => ErrorCategory::Inverted,
+            Self::Symbolic(_) => ErrorCategory::LinearSolver,
+            Self::Coupling(c) => match c {
+                CouplingError::Outside { .. } => ErrorCategory::Input,
+                CouplingError::Inverted { .. } | CouplingError::InvertedAt { .. } => {
+                    ErrorCategory::Inverted
+                }
+                CouplingError::Mechanics(e) => mechanics_category(e),
+                CouplingError::Step(f) => step_category(&f.source),
+                CouplingError::FixedPointNotConverged { .. } => ErrorCategory::Nonlinear,
+                CouplingError::Ellipticity(_) => ErrorCategory::Ellipticity,
+            },
+        }
+    }
+
+    /// Writing `path` failed with `source`.
+    pub fn output(
+        path: impl Into<PathBuf>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Self::Output(OutputError::new(path, source))
+    }
+}

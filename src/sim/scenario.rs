@@ -1,0 +1,546 @@
+//! A scenario file is one way to make the parts of a simulation: this module turns a validated
+//! [`Scenario`] into the mesh, the [`Simulation`] (or the [`QuasiStatic`] mechanics run) and the
+//! observers of `mefsim run`, and runs it into an output folder with checkpoints, resume and
+//! summary.json.
+
+use super::checkpoint::Checkpointer;
+use super::error::{InputError, ResumeError, SimError};
+use super::observer::{Cadence, Observers, RunEnd};
+use super::observers::mechanics::{MechanicsPictures, MechanicsVtu};
+use super::observers::{
+    ActivationObserver, ConductionObserver, CouplingTable, GlyphsObserver, PicturesObserver,
+    ProbeTable, ProgressObserver, TipsObserver, VtuObserver,
+};
+use super::output_dir::prepare_output_dir;
+use super::quasi_static::{MechanicsTimings, QuasiStatic, Schedule};
+use super::simulation::{CouplingParts, MechanicsParts, Simulation};
+use super::summary::Summary;
+use crate::coupling::{CouplingStrategy, FixedPoint, Staggered};
+use crate::io::checkpoint::fnv1a64;
+use crate::io::config::{CouplingMode, MeshKind, ModelKind, Scenario};
+use crate::io::mechanics_config::{Formulation, MechanicsConfig, MechanicsLinearSolver};
+use crate::mesh::{
+    diffusion_aligned_stretch, gmsh, structured_rectangle, unstructured_rectangle_with_vertices,
+    Mesh,
+};
+use crate::physics::diffusion::StressAssistedDiffusion;
+use crate::solvers::formulation::Mechanics;
+use crate::solvers::mechanics::{newton_linear_params, MechanicsSolver, TaylorHood};
+use crate::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
+use crate::solvers::{CgParams, MonodomainParams, SaddleMethod};
+use nalgebra::Matrix2;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Options of [`run`].
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// Show a progress bar (on a terminal).
+    pub progress: bool,
+    /// Continue from the newest valid checkpoint in `out_dir/checkpoints/`.
+    pub resume: bool,
+    /// Refuse an output folder that holds a previous run's outputs (the CLI without
+    /// `--force`); library callers that manage their own folders leave it off.
+    pub refuse_previous_run: bool,
+}
+
+/// Builds the mesh of a scenario (generator or Gmsh file), renumbered for locality.
+///
+/// # Errors
+/// [`InputError`] for unreadable or invalid mesh files or generator failures.
+pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), InputError> {
+    let m = &s.mesh;
+    match &m.file {
+        Some(path) => {
+            let g = gmsh::read_gmsh(path)?;
+            let mut mesh = Mesh::new(g.nodes, g.triangles, g.lines).map_err(|source| {
+                InputError::MeshInvalid {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
+            mesh.renumber_spatially();
+            Ok((mesh, format!("file {}", path.display())))
+        }
+        None => {
+            let [lx, ly] = m.size;
+            let stretch = if m.align_to_diffusion {
+                let [axx, ayy, _] = s.diffusion.anisotropy;
+                diffusion_aligned_stretch(axx, ayy)
+            } else {
+                [1.0, 1.0]
+            };
+            let (lx, ly) = (lx / stretch[0], ly / stretch[1]);
+            let mut mesh = match m.kind {
+                MeshKind::Unstructured => {
+                    // The mechanics on this mesh needs its pinned points as vertices.
+                    let pins: Vec<[f64; 2]> = match s.scenario.model {
+                        ModelKind::Electrophysiology => vec![],
+                        _ if s.mechanics.mesh_h.is_some() => vec![],
+                        _ => s.mechanics.pin.iter().map(|p| p.position).collect(),
+                    };
+                    unstructured_rectangle_with_vertices(lx, ly, m.h, &pins)
+                }
+                MeshKind::Structured => structured_rectangle(
+                    lx,
+                    ly,
+                    (lx / m.h).round().max(1.0) as usize,
+                    (ly / m.h).round().max(1.0) as usize,
+                ),
+            }
+            .map_err(|source| InputError::MeshGenerator {
+                key: "mesh",
+                source,
+            })?;
+            let kind = match m.kind {
+                MeshKind::Unstructured => "unstructured",
+                MeshKind::Structured => "structured",
+            };
+            let [lx, ly] = m.size;
+            if m.align_to_diffusion {
+                mesh.stretch(stretch);
+                Ok((
+                    mesh,
+                    format!(
+                        "{kind} rectangle {lx} x {ly}, h = {} aligned to the diffusion tensor \
+                         (stretched {:.4} along x, {:.4} along y)",
+                        m.h, stretch[0], stretch[1]
+                    ),
+                ))
+            } else {
+                Ok((mesh, format!("{kind} rectangle {lx} x {ly}, h = {}", m.h)))
+            }
+        }
+    }
+}
+
+/// The mechanics solver of `mechanics.formulation` on `mesh`, boundary conditions resolved and
+/// the symbolic factorisation done.
+///
+/// # Errors
+/// [`InputError::Boundary`] for boundary-condition problems, [`SimError::Symbolic`] if the
+/// symbolic analysis fails.
+pub fn build_mechanics(mesh: &Mesh, m: &MechanicsConfig) -> Result<Mechanics, SimError> {
+    let model = m.model();
+    let bc_err = InputError::Boundary;
+    let sym_err = SimError::Symbolic;
+    Ok(match m.formulation {
+        Formulation::TaylorHood => {
+            let problem = TaylorHood::new(mesh, &m.bcs(), &model).map_err(bc_err)?;
+            let linear = newton_linear_params(match m.linear {
+                MechanicsLinearSolver::Ldlt => SaddleMethod::Ldlt,
+                MechanicsLinearSolver::Lu => SaddleMethod::Lu,
+            });
+            Mechanics::TaylorHood(
+                MechanicsSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
+            )
+        }
+        Formulation::MixedPrimal => {
+            let params = MixedPrimalParams {
+                penalty: m.interior_penalty,
+                exact_incompressibility: model.incompressibility
+                    == crate::solvers::mechanics::Incompressibility::Exact,
+                ..MixedPrimalParams::default()
+            };
+            let problem = MixedPrimal::new(mesh, &m.bcs(), params).map_err(bc_err)?;
+            let linear = newton_linear_params(SaddleMethod::Lu);
+            Mechanics::MixedPrimal(
+                MixedPrimalSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
+            )
+        }
+    })
+}
+
+/// The monodomain stepper settings of a scenario.
+pub fn monodomain_params(s: &Scenario) -> MonodomainParams {
+    MonodomainParams {
+        dt: s.time.dt,
+        scheme: s.time.scheme,
+        mass: s.solver.mass,
+        solver: s.solver.linear,
+        cg: CgParams {
+            rel_tol: s.solver.cg_rel_tol,
+            max_iter: s.solver.cg_max_iter,
+            ..CgParams::default()
+        },
+        precision: s.solver.cg_precision,
+        kinetics: s.electro.kinetics(),
+        tension: s.electro.tension(),
+    }
+}
+
+/// The coupled mechanics of an electromechanics scenario: the mechanics mesh (the EP mesh, or
+/// a rectangle of `mechanics.mesh_h`), the solver, the law d(σ) = D0 (A + D1 σ + D2 σσ), the
+/// strategy of `[coupling]` and its ellipticity policy.
+///
+/// # Errors
+/// Mesh generation, boundary conditions, symbolic analysis.
+pub fn coupling_parts(s: &Scenario, ep_mesh: &Mesh) -> Result<CouplingParts, SimError> {
+    let m = &s.mechanics;
+    let mesh = match m.mesh_h {
+        None => ep_mesh.clone(),
+        Some(h) => {
+            let pins: Vec<[f64; 2]> = m.pin.iter().map(|p| p.position).collect();
+            let mut mm =
+                unstructured_rectangle_with_vertices(s.mesh.size[0], s.mesh.size[1], h, &pins)
+                    .map_err(|source| InputError::MeshGenerator {
+                        key: "mechanics.mesh_h",
+                        source,
+                    })?;
+            mm.renumber_spatially();
+            mm
+        }
+    };
+    let solver = build_mechanics(&mesh, m)?;
+    let [axx, ayy, axy] = s.diffusion.anisotropy;
+    let law = StressAssistedDiffusion {
+        d0: s.diffusion.d0,
+        d1: s.diffusion.d1,
+        d2: s.diffusion.d2,
+        base: Matrix2::new(axx, axy, axy, ayy),
+    };
+    let c = &s.coupling;
+    let strategy: Box<dyn CouplingStrategy> = match c.mode {
+        CouplingMode::Staggered => Box::new(Staggered::new(
+            Cadence::from_interval(c.mechanics_every, s.time.dt)
+                .every_steps
+                .unwrap_or(1),
+        )),
+        CouplingMode::FixedPoint => {
+            Box::new(FixedPoint::new(c.fixed_point_tol, c.fixed_point_max_iter))
+        }
+    };
+    Ok(CouplingParts {
+        mechanics: MechanicsParts {
+            solver,
+            mesh,
+            law: Arc::new(law),
+            load_steps: m.load_steps,
+            initial_tension: s.electro.ta_init,
+            strategy: strategy.name(),
+            mechanics_every: c.mechanics_every,
+        },
+        strategy,
+        policy: c.ellipticity,
+    })
+}
+
+/// The simulation of an electrophysiology or electromechanics scenario: everything `mefsim
+/// check` verifies (the mechanics' load ramp at t = 0 included) and the set-up of `mefsim run`.
+///
+/// # Errors
+/// Mesh, mechanics, stimulus and probe problems, an unstable Δt, a failing factorisation.
+pub fn build_simulation(s: &Scenario) -> Result<Simulation, SimError> {
+    let (mesh, source) = build_mesh(s)?;
+    let coupling = match s.scenario.model {
+        ModelKind::Electromechanics => Some(coupling_parts(s, &mesh)?),
+        _ => None,
+    };
+    let [axx, ayy, axy] = s.diffusion.anisotropy;
+    let e = &s.electro;
+    let mut b = Simulation::builder(mesh)
+        .mesh_source(&source)
+        .params(monodomain_params(s))
+        .diffusion(Matrix2::new(axx, axy, axy, ayy) * s.diffusion.d0)
+        .initial_state(e.v_init, e.r_init, e.ta_init);
+    for st in &s.stimulus {
+        b = b.stimulus(*st);
+    }
+    for p in &s.probe {
+        b = b.probe(&p.name, p.position);
+    }
+    if let Some(c) = coupling {
+        b = b.coupling(c);
+    }
+    b.build()
+}
+
+/// The quasi-static run of a mechanics scenario: mesh, solver with its boundary conditions
+/// (every error reported before any solve), probes, and the increments: the load ramp, then
+/// one solve per time step when a law depends on time.
+///
+/// # Errors
+/// Mesh, boundary-condition or probe problems; a failing symbolic analysis.
+pub fn build_quasi_static(s: &Scenario) -> Result<QuasiStatic, SimError> {
+    let (mesh, source) = build_mesh(s)?;
+    let m = &s.mechanics;
+    let solver = build_mechanics(&mesh, m)?;
+    let schedule = Schedule {
+        load_steps: m.load_steps,
+        time_steps: if solver.is_time_dependent() {
+            (s.time.t_end / s.time.dt - 1e-9).ceil().max(1.0) as u64
+        } else {
+            0
+        },
+        dt: s.time.dt,
+    };
+    let probes: Vec<(String, [f64; 2])> = s
+        .probe
+        .iter()
+        .map(|p| (p.name.clone(), p.position))
+        .collect();
+    QuasiStatic::new(mesh, &source, solver, m.active_tension, &probes, schedule)
+}
+
+/// Identifies the run a checkpoint belongs to: the scenario as resolved (file and `--set`
+/// overrides, but not `[checkpoint]`, which may change between the run and its resume) and
+/// the mesh's coordinates and connectivity (a mesh file may change on disk).
+pub fn run_fingerprint(s: &Scenario, mesh: &Mesh) -> u64 {
+    let mut resolved = s.clone();
+    resolved.checkpoint = Default::default();
+    let mut bytes = serde_json::to_vec(&resolved).unwrap_or_default();
+    for p in &mesh.points {
+        bytes.extend_from_slice(&p[0].to_le_bytes());
+        bytes.extend_from_slice(&p[1].to_le_bytes());
+    }
+    for t in &mesh.triangles {
+        for &v in t {
+            bytes.extend_from_slice(&(v as u64).to_le_bytes());
+        }
+    }
+    fnv1a64(&bytes)
+}
+
+/// The observers of `mefsim run` for a scenario, writing into `dir`, in the order the loop
+/// calls them.
+pub fn scenario_observers(
+    s: &Scenario,
+    dir: &std::path::Path,
+    final_step: u64,
+    progress: bool,
+) -> Observers {
+    let dt = s.time.dt;
+    let out = &s.output;
+    let mut obs = Observers::new();
+    let activation = ActivationObserver::new(
+        s.analysis.activation_threshold,
+        Some((dir.to_path_buf(), out.png_width)),
+    );
+    let nodal = activation.nodal_times();
+    obs.push(activation);
+    obs.push(ConductionObserver::new(
+        s.analysis.cv_x.clone(),
+        s.analysis.cv_y.clone(),
+    ));
+    if s.tips.every > 0.0 {
+        obs.push(TipsObserver::new(&s.tips, dt, dir, out.png_width));
+    }
+    let probe_cadence = match Cadence::from_interval(out.probe_every, dt) {
+        c if c.is_set() => c,
+        _ => Cadence::every_step(),
+    };
+    obs.push(ProbeTable::new(dir, probe_cadence));
+    if s.scenario.model == ModelKind::Electromechanics {
+        obs.push(CouplingTable::new(dir));
+    }
+    obs.push(VtuObserver::new(
+        dir.to_path_buf(),
+        Cadence::from_interval(out.vtu_every, dt),
+        Some(nodal),
+    ));
+    obs.push(PicturesObserver::new(
+        dir.to_path_buf(),
+        out.png_every,
+        dt,
+        out.png_width,
+    ));
+    if s.scenario.model == ModelKind::Electromechanics && out.glyphs > 0 {
+        obs.push(GlyphsObserver::new(
+            dir.to_path_buf(),
+            out.glyphs,
+            out.png_width,
+        ));
+    }
+    obs.push(ProgressObserver::new(final_step, progress));
+    obs
+}
+
+/// Runs a scenario (any model), writing all outputs into `opts.out_dir`; returns the summary
+/// (also written to summary.json, with `status` `completed` or `propagation-fault`).
+///
+/// # Errors
+/// Input errors before anything is written; the failure that stopped the run otherwise (the
+/// outputs written so far are kept, and summary.json says `failed` with the message).
+pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
+    if s.scenario.model == ModelKind::Mechanics {
+        return run_quasi_static(s, opts);
+    }
+    let wall = Instant::now();
+    let mut sim = build_simulation(s)?;
+    let setup = wall.elapsed().as_secs_f64();
+    let dir = opts.out_dir.as_path();
+    let final_step = sim.steps_to(s.time.t_end);
+    let mut checkpoints = Checkpointer::new(
+        &dir.join("checkpoints"),
+        run_fingerprint(s, sim.mesh()),
+        Cadence::from_interval(s.checkpoint.every, s.time.dt),
+        s.checkpoint.keep,
+    )
+    .started_at(wall);
+    let mut observers = scenario_observers(s, dir, final_step, opts.progress);
+    let end = if opts.resume {
+        checkpoints.resume(&mut sim, &mut observers, final_step)?;
+        // A resumed run's summary describes the resumed outputs; the old one goes.
+        let stale = dir.join("summary.json");
+        if stale.exists() {
+            std::fs::remove_file(&stale).map_err(|e| SimError::output(&stale, e))?;
+        }
+        sim.run_to_step(final_step, &mut observers, Some(&mut checkpoints))
+    } else {
+        prepare_output_dir(dir, opts.refuse_previous_run)?;
+        match observers.start(&sim) {
+            Ok(()) => sim.run_to_step(final_step, &mut observers, Some(&mut checkpoints)),
+            Err(e) => RunEnd::Failed(e),
+        }
+    };
+    let mut summary = Summary::new();
+    sim.summarize(&mut summary);
+    let end = finish_observers(&sim, &mut observers, end, &mut summary);
+    let reaction_solve = sim.stepper().timings();
+    summary.insert("wall_seconds", checkpoints.wall_seconds());
+    summary.insert(
+        "timings",
+        super::driver::TimingSummary {
+            setup,
+            reaction: reaction_solve.reaction.as_secs_f64(),
+            solve: reaction_solve.solve.as_secs_f64(),
+            output: observers.seconds(),
+        },
+    );
+    let end = write_summary(s, dir, end, &mut summary);
+    if let RunEnd::Failed(_) = &end {
+        report_newest_checkpoint(dir, s.time.dt);
+    }
+    match end {
+        RunEnd::Failed(e) => Err(e),
+        _ => Ok(summary),
+    }
+}
+
+/// [`Observers::finish`], whose failure fails a run that had not failed.
+fn finish_observers<S>(
+    sim: &S,
+    observers: &mut Observers<S>,
+    end: RunEnd,
+    summary: &mut Summary,
+) -> RunEnd {
+    match (observers.finish(sim, &end, summary), end) {
+        (Err(e), RunEnd::Completed | RunEnd::PropagationFault(_)) => RunEnd::Failed(e),
+        (_, end) => end,
+    }
+}
+
+/// Adds the run's identity and outcome to `summary` and writes summary.json into `dir`; a
+/// failure to write fails a run that had not failed.
+fn write_summary(
+    s: &Scenario,
+    dir: &std::path::Path,
+    end: RunEnd,
+    summary: &mut Summary,
+) -> RunEnd {
+    summary.insert("scenario", s.name().to_string());
+    summary.insert("status", end.status().to_string());
+    summary.insert("error", end.message());
+    summary.insert("version", env!("CARGO_PKG_VERSION").to_string());
+    match (summary.write(&dir.join("summary.json")), end) {
+        (Err(e), RunEnd::Completed | RunEnd::PropagationFault(_)) => RunEnd::Failed(e),
+        (_, end) => end,
+    }
+}
+
+/// After a failure: where the outputs are and the last converged state a run can continue
+/// from (a resume meets the same fault unless the cause is removed, which changes the
+/// scenario: see docs/reliability.md).
+fn report_newest_checkpoint(dir: &std::path::Path, dt: f64) {
+    let ck_dir = dir.join("checkpoints");
+    if let Ok(steps) = crate::io::checkpoint::list_steps(&ck_dir) {
+        if let Some(last) = steps.iter().copied().max() {
+            eprintln!(
+                "mefsim: the outputs up to the failure are in {}; the newest checkpoint is {} (t = {})",
+                dir.display(),
+                ck_dir.join(crate::io::checkpoint::checkpoint_name(last)).display(),
+                last as f64 * dt
+            );
+        }
+    }
+}
+
+/// The quasi-static mechanics run of [`run`].
+fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
+    let wall = Instant::now();
+    let mut sim = build_quasi_static(s)?;
+    let setup = wall.elapsed().as_secs_f64();
+    if opts.resume {
+        return Err(ResumeError::Mechanics.into());
+    }
+    let dir = opts.out_dir.as_path();
+    prepare_output_dir(dir, opts.refuse_previous_run)?;
+    let out = &s.output;
+    let mut observers: Observers<QuasiStatic> = Observers::new();
+    observers.push(MechanicsVtu::new(
+        dir.to_path_buf(),
+        Cadence::from_interval(out.vtu_every, s.time.dt),
+    ));
+    observers.push(MechanicsPictures::new(
+        dir.to_path_buf(),
+        Cadence::from_interval(out.png_every, s.time.dt),
+        out.png_width,
+    ));
+    let end = sim.run(&mut observers);
+    let mut summary = Summary::new();
+    let end = finish_observers(&sim, &mut observers, end, &mut summary);
+    let linear = match sim.solver() {
+        Mechanics::TaylorHood(_) => format!("{:?}", s.mechanics.linear).to_lowercase(),
+        Mechanics::MixedPrimal(_) => "lu".into(),
+    };
+    sim.summarize(&mut summary, &linear);
+    summary.insert("model", "mechanics".to_string());
+    summary.insert("wall_seconds", wall.elapsed().as_secs_f64());
+    let t = sim.timings();
+    summary.insert(
+        "timings",
+        MechanicsTimings {
+            setup,
+            output: observers.seconds(),
+            ..t.clone()
+        },
+    );
+    match write_summary(s, dir, end, &mut summary) {
+        RunEnd::Failed(e) => Err(e),
+        _ => Ok(summary),
+    }
+}
+
+/// [`run`] that continues from `opts.out_dir`'s newest checkpoint when it has one of this
+/// scenario, and otherwise starts afresh (overwriting the folder): what `sweep` and
+/// `reproduce` do with each of their runs, so that a killed command, run again, loses at most
+/// one checkpoint interval per run (a finished run is redone from its last checkpoint, which
+/// rewrites the same outputs).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_or_resume(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
+    let has_checkpoint = crate::io::checkpoint::list_steps(&opts.out_dir.join("checkpoints"))
+        .is_ok_and(|v| !v.is_empty());
+    if has_checkpoint {
+        let resume = RunOptions {
+            resume: true,
+            ..opts.clone()
+        };
+        match run(s, &resume) {
+            Err(SimError::Input(InputError::Resume(_))) => {}
+            other => return other,
+        }
+    }
+    run(
+        s,
+        &RunOptions {
+            resume: false,
+            refuse_previous_run: false,
+            ..opts.clone()
+        },
+    )
+}
