@@ -32,7 +32,6 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analysis;
-pub mod app;
 pub mod coupling;
 pub mod fem;
 pub mod io;
@@ -40,3 +39,4 @@ pub mod mesh;
 pub mod physics;
 pub mod sim;
 pub mod solvers;
+pub mod studies;

@@ -12,6 +12,7 @@
 //! `--coupled` times each stage of a coupled mechanics update of an electromechanics scenario
 //! against the EP step in the same command ([`run_coupled_bench`]).
 
+use super::StudyError;
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::unstructured_rectangle;
 use crate::solvers::{
@@ -89,20 +90,37 @@ pub fn triad_bandwidth() -> f64 {
     (3 * n * 8) as f64 / best
 }
 
+/// The EP benchmark: the machine's bandwidth, the rows measured, and the configurations that
+/// could not run, with the reason.
+#[derive(Debug, Clone)]
+pub struct BenchRun {
+    /// Triad bandwidth (bytes/s) measured in the same command.
+    pub bandwidth: f64,
+    /// One row per node count and solver.
+    pub rows: Vec<BenchRow>,
+    /// Configurations that failed (e.g. a direct factorisation out of memory), and why.
+    pub skipped: Vec<String>,
+}
+
 /// Runs the benchmark for each node count and solver; `steps` steps of Δt = `dt`.
+///
+/// # Errors
+/// [`StudyError::Parameter`] for a node count the mesh generator cannot make.
 pub fn run_bench(
     node_counts: &[usize],
     steps: u64,
     dt: f64,
     mass: MassKind,
-) -> (f64, Vec<BenchRow>) {
+) -> Result<BenchRun, StudyError> {
     let bandwidth = triad_bandwidth();
     let mut rows = Vec::new();
+    let mut skipped = Vec::new();
     for &target in node_counts {
         let h = (NODES_PER_AREA_AT_H1 * 250.0 * 250.0 / target as f64).sqrt();
-        let Ok(mesh) = unstructured_rectangle(250.0, 250.0, h) else {
-            continue;
-        };
+        let mesh = unstructured_rectangle(250.0, 250.0, h).map_err(|e| StudyError::Parameter {
+            what: "--nodes",
+            message: format!("{target} nodes (h = {h:.4}): {e}"),
+        })?;
         let d = TensorField::constant(&mesh, QuadratureRule::triangle(1), Matrix2::identity());
         for (solver, precision) in [
             (LinearSolverKind::Cg, Some(OperatorPrecision::Double)),
@@ -116,8 +134,12 @@ pub fn run_bench(
                 ..MonodomainParams::with_dt(dt)
             };
             let t0 = Instant::now();
-            let Ok(mut stepper) = MonodomainStepper::new(&mesh, &d, params) else {
-                continue;
+            let mut stepper = match MonodomainStepper::new(&mesh, &d, params) {
+                Ok(s) => s,
+                Err(e) => {
+                    skipped.push(format!("{} nodes, {solver:?}: {e}", mesh.n_nodes()));
+                    continue;
+                }
             };
             let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
             let mut state = EpState::uniform(mesh.n_nodes(), 0.0, 0.0, 0.0);
@@ -129,7 +151,8 @@ pub fn run_bench(
             let stim = vec![0.0; mesh.n_nodes()];
             let t = Instant::now();
             for _ in 0..steps {
-                if stepper.step(&mut state, &stim).is_err() {
+                if let Err(e) = stepper.step(&mut state, &stim) {
+                    skipped.push(format!("{} nodes, {solver:?}: {e}", mesh.n_nodes()));
                     break;
                 }
             }
@@ -183,7 +206,11 @@ pub fn run_bench(
             });
         }
     }
-    (bandwidth, rows)
+    Ok(BenchRun {
+        bandwidth,
+        rows,
+        skipped,
+    })
 }
 
 fn stepper_factor_nnz(s: &MonodomainStepper, fallback: f64) -> f64 {
@@ -244,14 +271,16 @@ pub struct MechanicsBenchRow {
 /// COLAMD, factorisations reused across Newton iterations when refinement converges).
 ///
 /// # Errors
-/// A message if the problem cannot be built or the solve fails.
+/// [`StudyError::Parameter`] for a grid the generator cannot make; the run's error if the
+/// problem cannot be built or the solve fails.
 pub fn run_mechanics_bench(
     side: usize,
     method: crate::solvers::SaddleMethod,
     order: crate::solvers::mechanics::EliminationOrder,
     mixed: bool,
-) -> Result<MechanicsBenchRow, String> {
+) -> Result<MechanicsBenchRow, StudyError> {
     use crate::mesh::structured_rectangle;
+    use crate::sim::SimError;
     use crate::solvers::formulation::Mechanics;
     use crate::solvers::mechanics::{
         newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
@@ -260,16 +289,20 @@ pub fn run_mechanics_bench(
     use crate::solvers::newton::NewtonParams;
     use crate::solvers::SaddleMethod;
     let total = Instant::now();
-    let mesh = structured_rectangle(250.0, 250.0, side, side).map_err(|e| e.to_string())?;
+    let mesh =
+        structured_rectangle(250.0, 250.0, side, side).map_err(|e| StudyError::Parameter {
+            what: "--side",
+            message: e.to_string(),
+        })?;
     let model = MechanicsModel::default();
     let bcs = MechanicsBcs::uniaxial_stretch(50.0, [0.0, 0.0]);
     let (th, mp) = if mixed {
-        let pb = MixedPrimal::new(&mesh, &bcs, MixedPrimalParams::default())
-            .map_err(|e| e.to_string())?;
+        let pb =
+            MixedPrimal::new(&mesh, &bcs, MixedPrimalParams::default()).map_err(SimError::from)?;
         (None, Some(pb))
     } else {
         (
-            Some(TaylorHood::new(&mesh, &bcs, &model).map_err(|e| e.to_string())?),
+            Some(TaylorHood::new(&mesh, &bcs, &model).map_err(SimError::from)?),
             None,
         )
     };
@@ -284,7 +317,7 @@ pub fn run_mechanics_bench(
                 newton_linear_params(method),
                 order,
             )
-            .map_err(|e| e.to_string())?,
+            .map_err(SimError::Symbolic)?,
         ),
         (_, Some(problem)) => Mechanics::MixedPrimal(
             MixedPrimalSolver::new(
@@ -293,7 +326,7 @@ pub fn run_mechanics_bench(
                 NewtonParams::default(),
                 newton_linear_params(SaddleMethod::Lu),
             )
-            .map_err(|e| e.to_string())?,
+            .map_err(SimError::Symbolic)?,
         ),
         _ => unreachable!("one problem is built"),
     };
@@ -303,15 +336,18 @@ pub fn run_mechanics_bench(
     let t = Instant::now();
     let infos = solver
         .solve_increment(&mut x, &ta, (0.0, 0.0), (0.0, 1.0))
-        .map_err(|e| e.to_string())?;
+        .map_err(SimError::from)?;
     let newton_s = t.elapsed().as_secs_f64();
     let locator = crate::mesh::PointLocator::new(&mesh);
     let at = locator
         .locate(&mesh, [150.0, 125.0])
-        .ok_or("probe outside the mesh")?;
+        .ok_or_else(|| StudyError::Parameter {
+            what: "--side",
+            message: "the probe (150, 125) lies outside the mesh".into(),
+        })?;
     let ps = solver
         .point_stress(&x, &ta, at.triangle, at.barycentric)
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(SimError::Recovery)?;
     let each: Vec<f64> = infos
         .iter()
         .flat_map(|i| i.factor_seconds_each.iter().copied())
@@ -412,13 +448,15 @@ pub fn run_coupled_bench(
     s: &crate::io::config::Scenario,
     updates: usize,
     steps_between: usize,
-) -> Result<CoupledBenchRow, super::AppError> {
-    use super::AppError;
+) -> Result<CoupledBenchRow, super::StudyError> {
+    use super::StudyError;
+    use crate::sim::SimError;
     let mut sim = crate::sim::scenario::build_simulation(s)?;
     let Some((mesh, stepper, state, c)) = sim.coupled_parts_mut() else {
-        return Err(AppError::Input(
-            "bench --coupled needs a scenario with scenario.model = \"electromechanics\"".into(),
-        ));
+        return Err(StudyError::Parameter {
+            what: "bench --coupled",
+            message: "needs a scenario with scenario.model = \"electromechanics\"".into(),
+        });
     };
     let stim = vec![0.0; mesh.n_nodes()];
     let dt = s.time.dt;
@@ -427,7 +465,7 @@ pub fn run_coupled_bench(
     let mut newton = 0usize;
     let mut t = 0.0;
     let (mut ux, mut uy) = (vec![0.0; mesh.n_nodes()], vec![0.0; mesh.n_nodes()]);
-    let sim_err = |e: crate::sim::SimError| AppError::from(e);
+    let sim_err = |e: SimError| StudyError::Run(e);
     for _ in 0..updates.max(1) {
         let t0 = Instant::now();
         for _ in 0..steps_between.max(1) {

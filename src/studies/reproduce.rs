@@ -29,7 +29,7 @@
 //! fig4–fig6 also write `report.md` (parameters, mesh, Δt, wall time, measured numbers).
 //! Grey grid cells are not admissible. `--quick` uses coarser grids and meshes (for CI).
 
-use super::AppError;
+use super::StudyError;
 use crate::analysis::ellipticity::{paper_unit_stress_map, predicted_cv_ratio};
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
@@ -87,11 +87,11 @@ impl std::str::FromStr for Figure {
     }
 }
 
-fn io_err(p: &Path, e: impl std::fmt::Display) -> AppError {
-    AppError::Output(format!("cannot write {}: {e}", p.display()))
+fn io_err(p: &Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::output(p, e.to_string())
 }
 
-fn write_text(p: &Path, text: &str) -> Result<(), AppError> {
+fn write_text(p: &Path, text: &str) -> Result<(), StudyError> {
     atomic_write(p, text.as_bytes()).map_err(|e| io_err(p, e))
 }
 
@@ -121,7 +121,7 @@ fn grid_png(
     values: &[f64],
     range: Option<(f64, f64)>,
     title: &str,
-) -> Result<Canvas, AppError> {
+) -> Result<Canvas, StudyError> {
     render_field(&FieldImage {
         points: pts,
         triangles: tris,
@@ -132,10 +132,13 @@ fn grid_png(
         width: 420,
         draw_edges: false,
     })
-    .map_err(|e| AppError::Output(e.to_string()))
+    .map_err(|e| StudyError::Parameter {
+        what: "figure",
+        message: format!("{title}: {e}"),
+    })
 }
 
-fn save(c: &Canvas, p: &Path) -> Result<(), AppError> {
+fn save(c: &Canvas, p: &Path) -> Result<(), StudyError> {
     c.save(p).map_err(|e| io_err(p, e))
 }
 
@@ -150,7 +153,7 @@ pub fn reproduce(
     out: &Path,
     quick: bool,
     set: &[String],
-) -> Result<Vec<String>, AppError> {
+) -> Result<Vec<String>, StudyError> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     match fig {
         Figure::Fig2a => fig2a(out, quick, set),
@@ -163,7 +166,7 @@ pub fn reproduce(
     }
 }
 
-fn fig2a(out: &Path, quick: bool, _set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig2a(out: &Path, quick: bool, _set: &[String]) -> Result<Vec<String>, StudyError> {
     let n = if quick { 41 } else { 201 };
     let (pts, tris) = grid(n, -1.0, 1.0);
     let mut csv = String::from("d1,d2,f,eigenvalue,admissible\n");
@@ -202,7 +205,7 @@ fn fig2a(out: &Path, quick: bool, _set: &[String]) -> Result<Vec<String>, AppErr
     )])
 }
 
-fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let h = if quick { "mesh.h=5" } else { "mesh.h=2.5" };
     let mut o = vec![h.to_string()];
     o.extend(set.iter().cloned());
@@ -282,8 +285,11 @@ fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppErro
     Ok(lines)
 }
 
-fn read_png(p: &Path) -> Result<Canvas, AppError> {
-    let bad = |e: String| AppError::Output(format!("cannot read {}: {e}", p.display()));
+fn read_png(p: &Path) -> Result<Canvas, StudyError> {
+    let bad = |message: String| StudyError::ReadBack {
+        path: p.to_path_buf(),
+        message,
+    };
     let file = std::fs::File::open(p).map_err(|e| bad(e.to_string()))?;
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
@@ -308,13 +314,13 @@ fn read_png(p: &Path) -> Result<Canvas, AppError> {
 
 /// Writes `text` to `p` unless `p` already holds it; refuses to replace different content
 /// (the folder then belongs to another sweep, whose results must not be mixed with these).
-fn write_input(p: &Path, text: &str) -> Result<(), AppError> {
+fn write_input(p: &Path, text: &str) -> Result<(), StudyError> {
     match std::fs::read_to_string(p) {
         Ok(old) if old == text => Ok(()),
-        Ok(_) => Err(AppError::Input(format!(
-            "{} differs from the bundled input of this figure: the output folder holds another sweep; choose another --out",
-            p.display()
-        ))),
+        Ok(_) => Err(StudyError::InputFile {
+            path: p.to_path_buf(),
+            message: "differs from the bundled input of this figure: the output folder holds another sweep; choose another --out".into(),
+        }),
         Err(_) => {
             if let Some(d) = p.parent() {
                 std::fs::create_dir_all(d).map_err(|e| io_err(d, e))?;
@@ -336,7 +342,7 @@ fn with_sweep_overrides(text: &str, set: &[String]) -> String {
     text.replacen("set = [", &format!("set = [{}, ", quoted.join(", ")), 1)
 }
 
-fn fig2c(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig2c(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let (name, text) = if quick {
         ("fig2c-quick.toml", FIG2C_QUICK)
     } else {
@@ -367,7 +373,7 @@ fn fig2c(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppErro
     Ok(lines)
 }
 
-fn fig3(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig3(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let cases = [
         (0.0, 0.0, "1 (no anisotropy)"),
         (-0.01, 0.01, "mild"),
@@ -469,7 +475,7 @@ fn run_case(
     d2: f64,
     extra: &[String],
     out: &Path,
-) -> Result<SpiralCase, AppError> {
+) -> Result<SpiralCase, StudyError> {
     let mut o = vec![format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")];
     o.extend(extra.iter().cloned());
     let s = Scenario::parse(text, name, &o)?;
@@ -560,7 +566,7 @@ fn tip_line(c: &SpiralCase) -> String {
     parts.join("; ")
 }
 
-fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<(), AppError> {
+fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<(), StudyError> {
     let mut md = format!("# {title}\n\n{notes}\n\n| (D1, D2) | status | EP mesh | dt | t reached | wall (s) | tips (deformed configuration) |\n|---|---|---|---|---|---|---|\n");
     for c in cases {
         let (status, mesh, dt, t) = match &c.summary {
@@ -617,7 +623,7 @@ fn placeholder(like: Option<&Canvas>, text: &str) -> Canvas {
     c
 }
 
-fn animate(dir: &Path, out: &Path) -> Result<Option<std::path::PathBuf>, AppError> {
+fn animate(dir: &Path, out: &Path) -> Result<Option<std::path::PathBuf>, StudyError> {
     let Ok(entries) = std::fs::read_dir(dir.join("png")) else {
         return Ok(None);
     };
@@ -642,7 +648,7 @@ fn animate(dir: &Path, out: &Path) -> Result<Option<std::path::PathBuf>, AppErro
     Ok(Some(out.to_path_buf()))
 }
 
-fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let cases = [(0.0, 0.0), (-0.015, 0.015), (0.15, 0.015)];
     let mut extra: Vec<String> = vec!["output.png_every=10".into()];
     if quick {
@@ -692,7 +698,7 @@ fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError
     Ok(lines)
 }
 
-fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let (d1, d2) = (-0.015, 0.015);
     let mut common: Vec<String> = vec![
         "output.png_every=0".into(),
@@ -748,7 +754,7 @@ fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError
     Ok(lines)
 }
 
-fn fig6(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, AppError> {
+fn fig6(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
     let cases = [(-0.015, 0.015), (0.275, -0.275), (-0.5, 0.5)];
     let mut extra: Vec<String> = vec!["output.png_every=50".into()];
     if quick {

@@ -20,7 +20,7 @@
 //! non-admissible, non-propagating and failed points left grey. Points run in parallel over
 //! `--jobs` threads (default: the number of cores).
 
-use super::AppError;
+use super::StudyError;
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::io::png::{render_field, Colormap, FieldImage};
@@ -107,8 +107,8 @@ pub struct SweepOptions {
     pub jobs: usize,
 }
 
-fn io_err(p: &Path, e: impl std::fmt::Display) -> AppError {
-    AppError::Output(format!("cannot write {}: {e}", p.display()))
+fn io_err(p: &Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::output(p, e.to_string())
 }
 
 /// A loaded sweep: the file, its grid points (D1, D2) in index order, the scenario path.
@@ -117,18 +117,22 @@ pub type LoadedSweep = (SweepFile, Vec<(f64, f64)>, PathBuf);
 /// Reads and checks a sweep file; returns it with the grid and the scenario path.
 ///
 /// # Errors
-/// [`AppError::Input`] for unreadable or malformed files, empty grids, a bad scenario.
-pub fn load(path: &Path) -> Result<LoadedSweep, AppError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| AppError::Input(format!("cannot read {}: {e}", path.display())))?;
-    let sweep: SweepFile = toml::from_str(&text)
-        .map_err(|e| AppError::Input(format!("{}: {}", path.display(), e.message())))?;
+/// [`StudyError`] for unreadable or malformed files, empty grids, a bad scenario.
+pub fn load(path: &Path) -> Result<LoadedSweep, StudyError> {
+    let text = std::fs::read_to_string(path).map_err(|source| StudyError::Unreadable {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let sweep: SweepFile = toml::from_str(&text).map_err(|e| StudyError::InputFile {
+        path: path.to_path_buf(),
+        message: e.message().to_string(),
+    })?;
     for (k, r) in [("d1", &sweep.d1), ("d2", &sweep.d2)] {
         if r.steps == 0 || r.steps > 1000 || !r.from.is_finite() || !r.to.is_finite() {
-            return Err(AppError::Input(format!(
-                "{}: {k} needs finite from/to and 1..=1000 steps",
-                path.display()
-            )));
+            return Err(StudyError::InputFile {
+                path: path.to_path_buf(),
+                message: format!("{k} needs finite from/to and 1..=1000 steps"),
+            });
         }
     }
     let scenario = path
@@ -206,7 +210,7 @@ fn run_point(
 ///
 /// # Errors
 /// Input errors of the sweep file; output failures. A failing point is recorded, not raised.
-pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, AppError> {
+pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, StudyError> {
     let (sweep, grid, scenario) = load(path)?;
     let results = opts.out.join("results");
     std::fs::create_dir_all(&results).map_err(|e| io_err(&results, e))?;
@@ -218,8 +222,11 @@ pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, AppError> 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
         .build()
-        .map_err(|e| AppError::Input(format!("--jobs: {e}")))?;
-    let written: Result<Vec<()>, AppError> = pool.install(|| {
+        .map_err(|e| StudyError::Parameter {
+            what: "--jobs",
+            message: e.to_string(),
+        })?;
+    let written: Result<Vec<()>, StudyError> = pool.install(|| {
         todo.par_iter()
             .map(|&k| {
                 let r = run_point(&scenario, &sweep, k, grid[k], &opts.out);
@@ -243,7 +250,7 @@ pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, AppError> 
 ///
 /// # Errors
 /// Input errors of the sweep file; unreadable results; output failures.
-pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
+pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, StudyError> {
     let (sweep, grid, _) = load(path)?;
     let results = out.join("results");
     let mut found: Vec<Option<PointResult>> = vec![None; grid.len()];
@@ -253,10 +260,15 @@ pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
             if p.extension().and_then(|x| x.to_str()) != Some("json") {
                 continue;
             }
-            let text = std::fs::read_to_string(&p)
-                .map_err(|e| AppError::Input(format!("cannot read {}: {e}", p.display())))?;
-            let r: PointResult = serde_json::from_str(&text)
-                .map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
+            let text = std::fs::read_to_string(&p).map_err(|source| StudyError::Unreadable {
+                path: p.clone(),
+                source,
+            })?;
+            let r: PointResult =
+                serde_json::from_str(&text).map_err(|e| StudyError::InputFile {
+                    path: p.clone(),
+                    message: e.to_string(),
+                })?;
             if r.index < grid.len() {
                 let k = r.index;
                 found[k] = Some(r);
@@ -328,7 +340,7 @@ pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, AppError> {
                 width: 480,
                 draw_edges: false,
             })
-            .map_err(|e| AppError::Output(e.to_string()))?;
+            .map_err(|e| StudyError::output(out.join("fig2c.png"), e))?;
             let png = out.join("fig2c.png");
             img.save(&png).map_err(|e| io_err(&png, e))?;
             lines.push(format!("sweep: map -> {}", png.display()));

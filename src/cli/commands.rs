@@ -1,0 +1,248 @@
+//! The commands other than `bench`: each loads its input, calls the library and prints the
+//! report a user reads.
+
+use super::exit::CommandError;
+use super::FigureArg;
+use mefsim::analysis::ellipticity::{diffusion_eigenvalues, predicted_cv_ratio};
+use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
+use mefsim::sim::driver::{MeshSummary, TimeSummary};
+use mefsim::sim::observers::CvSummary;
+use mefsim::sim::quasi_static::{DofsEntry, IncrementEntry};
+use mefsim::sim::scenario::{self, build_quasi_static, build_simulation, RunOptions};
+use mefsim::sim::Summary;
+use mefsim::studies::{reproduce, sweep as sweeps};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map_or("n/a".into(), |v| format!("{v:.4}"))
+}
+
+/// `mefsim run`.
+pub fn run(
+    file: &Path,
+    out: Option<PathBuf>,
+    set: &[String],
+    quiet: bool,
+    resume: bool,
+    force: bool,
+) -> Result<(), CommandError> {
+    let s = Scenario::load(file, set)?;
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(s.name()));
+    eprintln!(
+        "mefsim: running {} -> {}",
+        file.display(),
+        out_dir.display()
+    );
+    let opts = RunOptions {
+        out_dir: out_dir.clone(),
+        progress: !quiet && std::io::stderr().is_terminal(),
+        resume,
+        refuse_previous_run: !force,
+    };
+    let summary = scenario::run(&s, &opts)?;
+    if s.scenario.model == ModelKind::Mechanics {
+        report_mechanics(&summary);
+    } else {
+        report_electrophysiology(&summary);
+    }
+    eprintln!("outputs in {}", out_dir.display());
+    Ok(())
+}
+
+fn nodes_and_wall(summary: &Summary) -> (usize, f64) {
+    (
+        summary
+            .get::<MeshSummary>("mesh")
+            .map_or(0, |m| m.quality.nodes),
+        summary.get::<f64>("wall_seconds").copied().unwrap_or(0.0),
+    )
+}
+
+fn report_mechanics(summary: &Summary) {
+    let (nodes, wall) = nodes_and_wall(summary);
+    let incs = summary
+        .get::<Vec<IncrementEntry>>("increments")
+        .cloned()
+        .unwrap_or_default();
+    let its: usize = incs.iter().map(|i| i.newton_iterations).sum();
+    let dofs = summary.get::<DofsEntry>("dofs");
+    eprintln!(
+        "done: {} vertices, {} displacement + {} pressure dofs, {} increments, {} Newton iterations, {:.1} s wall",
+        nodes,
+        dofs.map_or(0, |d| d.displacement),
+        dofs.map_or(0, |d| d.pressure),
+        incs.len(),
+        its,
+        wall
+    );
+    let probes = summary
+        .get::<serde_json::Map<String, serde_json::Value>>("probes")
+        .cloned()
+        .unwrap_or_default();
+    for (name, p) in &probes {
+        eprintln!(
+            "  probe {name}: cauchy_stress [s11, s22, s12] = {}",
+            p["cauchy_stress"]
+        );
+    }
+}
+
+fn report_electrophysiology(summary: &Summary) {
+    let (nodes, wall) = nodes_and_wall(summary);
+    let cv = summary
+        .get::<CvSummary>("conduction_velocity")
+        .cloned()
+        .unwrap_or_default();
+    let time = summary.get::<TimeSummary>("time");
+    eprintln!(
+        "done: {} nodes, {} steps to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
+        nodes,
+        time.map_or(0, |t| t.steps),
+        time.map_or(0.0, |t| t.t_end),
+        wall,
+        fmt_opt(cv.x),
+        fmt_opt(cv.y),
+        fmt_opt(cv.ratio)
+    );
+}
+
+/// `mefsim check`.
+pub fn check(file: &Path, set: &[String]) -> Result<(), CommandError> {
+    let s = Scenario::load(file, set)?;
+    if s.scenario.model == ModelKind::Mechanics {
+        let p = build_quasi_static(&s)?;
+        let q = p.mesh().quality();
+        let c = p.solver().dof_counts();
+        println!(
+            "{}: ok (mechanics, {}: {} vertices, {} triangles, min angle {:.1}°, {} dofs, {} constrained, {} increments, {} probes)",
+            file.display(),
+            c.formulation,
+            q.nodes,
+            q.triangles,
+            q.min_angle_deg,
+            p.solver().n_dofs(),
+            c.constrained,
+            p.schedule().len(),
+            p.probes().len()
+        );
+        return Ok(());
+    }
+    let p = build_simulation(&s)?;
+    let q = p.mesh().quality();
+    println!(
+        "{}: ok ({} nodes, {} triangles, min angle {:.1}°, {} steps of dt = {}, {} probes)",
+        file.display(),
+        q.nodes,
+        q.triangles,
+        q.min_angle_deg,
+        p.steps_to(s.time.t_end),
+        s.time.dt,
+        p.probes().len()
+    );
+    Ok(())
+}
+
+/// `mefsim config`.
+pub fn config(default: bool) -> Result<(), CommandError> {
+    if default {
+        print!("{DEFAULT_SCENARIO}");
+    } else {
+        println!("use `mefsim config --default` to print the commented default scenario");
+    }
+    Ok(())
+}
+
+/// `mefsim reproduce`.
+pub fn reproduce(
+    figure: FigureArg,
+    out: Option<PathBuf>,
+    quick: bool,
+    set: &[String],
+) -> Result<(), CommandError> {
+    use reproduce::Figure;
+    let (fig, name) = match figure {
+        FigureArg::Fig2a => (Figure::Fig2a, "fig2a"),
+        FigureArg::Fig2b => (Figure::Fig2b, "fig2b"),
+        FigureArg::Fig2c => (Figure::Fig2c, "fig2c"),
+        FigureArg::Fig3 => (Figure::Fig3, "fig3"),
+        FigureArg::Fig4 => (Figure::Fig4, "fig4"),
+        FigureArg::Fig5 => (Figure::Fig5, "fig5"),
+        FigureArg::Fig6 => (Figure::Fig6, "fig6"),
+    };
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(name));
+    for l in reproduce::reproduce(fig, &out, quick, set)? {
+        println!("{l}");
+    }
+    Ok(())
+}
+
+/// `mefsim sweep`.
+pub fn sweep(
+    file: &Path,
+    out: Option<PathBuf>,
+    shard: Option<(usize, usize)>,
+    jobs: Option<u64>,
+    merge: bool,
+) -> Result<(), CommandError> {
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("out").join(
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "sweep".into()),
+        )
+    });
+    let lines = if merge {
+        sweeps::merge(file, &out)?
+    } else {
+        sweeps::sweep(
+            file,
+            &sweeps::SweepOptions {
+                out: out.clone(),
+                shard: shard.unwrap_or((0, 1)),
+                jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
+            },
+        )?
+    };
+    for l in lines {
+        println!("{l}");
+    }
+    Ok(())
+}
+
+/// `mefsim ellipticity`.
+pub fn ellipticity(d1: f64, d2: f64, d0: f64, stress: Option<&[f64]>) -> Result<(), CommandError> {
+    let s = match stress {
+        Some([a, b]) => [*a, *b],
+        Some(other) => {
+            return Err(CommandError::Usage(format!(
+                "--stress takes two principal stresses s1,s2, got {} values",
+                other.len()
+            )))
+        }
+        None => [
+            mefsim::physics::hyperelastic::MooneyRivlin::default().uniaxial_cauchy_stress(1.2),
+            0.0,
+        ],
+    };
+    if ![d0, d1, d2, s[0], s[1]].iter().all(|v| v.is_finite()) || d0 <= 0.0 {
+        return Err(CommandError::Usage(
+            "ellipticity: D0 must be > 0 and every value finite".into(),
+        ));
+    }
+    let [e1, e2] = diffusion_eigenvalues(d0, d1, d2, s);
+    println!(
+        "stress (s1, s2) = ({}, {}), D0 = {d0}, D1 = {d1}, D2 = {d2}",
+        s[0], s[1]
+    );
+    println!("eigenvalues of d: {e1:.6} (along s1), {e2:.6} (along s2)");
+    match predicted_cv_ratio(d1, d2, s) {
+        Some(r) => println!(
+            "elliptic (d positive definite); planar-front CV ratio along s1 / s2 = sqrt({e1:.6} / {e2:.6}) = {r:.4}"
+        ),
+        None => println!(
+            "NOT elliptic: d has a non-positive eigenvalue; the monodomain problem is ill-posed (mefsim refuses such runs or marks them as propagation faults)"
+        ),
+    }
+    Ok(())
+}

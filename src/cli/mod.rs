@@ -1,0 +1,238 @@
+//! The command line: the commands and their flags (clap), each handled by a function that
+//! calls the library and prints its report.
+
+mod bench;
+mod commands;
+pub mod exit;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// mefsim — mechano-electric feedback simulator: excitable reaction–diffusion (Nash–Panfilov)
+/// on 2D unstructured triangle meshes, with the stress-assisted diffusion law of Cherubini et al.
+#[derive(Parser)]
+#[command(version, about, long_about = None, after_help = exit::EXIT_CODES)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// A figure of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FigureArg {
+    /// Ellipticity map for unit stress.
+    Fig2a,
+    /// Stresses at the probes under 20 % stretch and the admissible (D1, D2) region.
+    Fig2b,
+    /// CV_x / CV_y over a (D1, D2) sweep of target patterns.
+    Fig2c,
+    /// Target patterns under stretch for three (D1, D2).
+    Fig3,
+    /// Spirals under stretch: V/r panels, GIF, tips.
+    Fig4,
+    /// Tensor glyphs of D0 C⁻¹, D and S.
+    Fig5,
+    /// Tip trajectories under mechanical pacing.
+    Fig6,
+}
+
+/// The saddle-point solver of the Taylor–Hood Newton systems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LinearArg {
+    /// Sign-regularised supernodal LDLᵀ with iterative refinement.
+    Ldlt,
+    /// Sparse LU with partial pivoting.
+    Lu,
+}
+
+/// A mechanics discretisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormulationArg {
+    /// P2 displacement, P1 pressure.
+    TaylorHood,
+    /// Row-wise RT0 stress, stabilised BDM1 displacement, P0 pressure (LU).
+    MixedPrimal,
+}
+
+/// The elimination order of the LDLᵀ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OrderingArg {
+    /// Geometric nested dissection of the P2 nodes.
+    Nd,
+    /// Approximate minimum degree.
+    Amd,
+}
+
+/// The mass matrix of the EP step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MassArg {
+    /// Row-sum lumped.
+    Lumped,
+    /// Consistent P1.
+    Consistent,
+    /// The average of the two (the bundled scenarios' default).
+    Mixed,
+}
+
+/// `I/N`: run only the points with index ≡ I (mod N).
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("`{s}`: --shard takes I/N, e.g. 0/4"))?;
+    match (i.trim().parse::<usize>(), n.trim().parse::<usize>()) {
+        (Ok(i), Ok(n)) if n >= 1 && i < n => Ok((i, n)),
+        _ => Err(format!("`{s}`: --shard I/N needs integers with 0 <= I < N")),
+    }
+}
+
+/// A time step: a finite number > 0.
+fn parse_dt(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}`: expected a finite number > 0")),
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario and write VTU/PVD, PNG, CSV and summary.json: the excitable medium
+    /// (`scenario.model = "electrophysiology"`, the default), the finite-strain mechanics
+    /// (`"mechanics"`) or both coupled (`"electromechanics"`).
+    Run {
+        /// Scenario file (TOML); see `mefsim config --default` for every key.
+        scenario: PathBuf,
+        /// Output folder [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scenario value, e.g. `--set diffusion.d0=2` or `--set stimulus.0.value=0.8`
+        /// (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Continue an interrupted run in the same --out folder from its newest valid
+        /// checkpoint (`[checkpoint] every`, default every 50 time units); the outputs are then
+        /// identical to those of an uninterrupted run. The scenario and --set overrides must
+        /// be the same (checked).
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
+        /// Overwrite the outputs of a previous run in the --out folder (without it such a
+        /// folder is refused, so a finished or interrupted run is never lost by accident).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Validate a scenario (keys, ranges, mesh, probes, stimuli, time step; electromechanics:
+    /// the boundary conditions and the ellipticity of the initial loaded state) without
+    /// time stepping.
+    Check {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// Overrides, as for `run`.
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Print configuration help.
+    Config {
+        /// Print the commented default scenario: every key, its unit, valid range and the paper
+        /// default.
+        #[arg(long)]
+        default: bool,
+    },
+    /// Reproduce a figure of the paper as PNG + CSV: fig2a (ellipticity map for unit stress),
+    /// fig2b (stresses at the probes under 20 % stretch and the admissible (D1, D2) region),
+    /// fig2c (CV_x / CV_y over a (D1, D2) sweep of target patterns: `mefsim sweep` on the
+    /// bundled sweeps/fig2c.toml, resumable), fig3 (target patterns under stretch for three
+    /// (D1, D2), CV ratios), fig4 (spirals under stretch: V/r panels, GIF, tips), fig5 (tensor
+    /// glyphs of D0 C⁻¹, D, S), fig6 (tip trajectories under mechanical pacing). fig4–fig6 also
+    /// write report.md.
+    Reproduce {
+        /// The figure.
+        #[arg(value_enum)]
+        figure: FigureArg,
+        /// Output folder [default: out/<figure>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Coarser grids and meshes (seconds instead of minutes; for CI).
+        #[arg(long)]
+        quick: bool,
+        /// Override a scenario value in every run of the figure, after the figure's own
+        /// settings (repeatable), e.g. `--set mechanics.formulation=mixed-primal`.
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Run a (D1, D2) sweep of a scenario (Figure 2c): points in parallel, one result file each
+    /// as it finishes, resumable, shardable; then merge into sweep.csv and fig2c.png.
+    Sweep {
+        /// Sweep file (TOML): scenario, set = [...], d1 = {from, to, steps}, d2 = {...}.
+        sweep: PathBuf,
+        /// Output folder [default: out/<sweep file stem>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only the points with index ≡ i (mod n), e.g. `--shard 3/16` in a job array.
+        #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+        /// Parallel points [default: number of cores].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: Option<u64>,
+        /// Only merge the results found (e.g. after all shards finished).
+        #[arg(long)]
+        merge: bool,
+    },
+    /// Eigenvalues of d(σ) = D0 (I + D1 σ + D2 σσ) for principal stresses (s1, s2), the
+    /// ellipticity verdict and the predicted planar-front ratio CV_x / CV_y = √(d_xx / d_yy).
+    Ellipticity {
+        /// D1 (1/stress).
+        #[arg(long, allow_hyphen_values = true)]
+        d1: f64,
+        /// D2 (1/stress²).
+        #[arg(long, allow_hyphen_values = true)]
+        d2: f64,
+        /// D0 (> 0).
+        #[arg(long, default_value_t = 1.0)]
+        d0: f64,
+        /// Principal stresses s1,s2 [default: the 20 % uniaxial stretch of incompressible
+        /// Mooney–Rivlin with c1 = 6, c2 = 2: σ11 = 2(c1+c2)(1.2² − 1.2⁻²) = 11.9289, σ22 = 0].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        stress: Option<Vec<f64>>,
+    },
+    /// Measure electrophysiology throughput (node-steps/s) on the 250 × 250 domain with CG (the
+    /// operator in f64, the default, and in f32) and Cholesky, with ratios to the default, or with
+    /// `--mechanics` one full Newton solve of the 20% uniaxial stretch (Taylor–Hood P2/P1),
+    /// or with `--coupled` each stage of a coupled mechanics update against the EP step.
+    Bench(bench::BenchArgs),
+}
+
+/// Runs the parsed command; returns the process exit code.
+pub fn dispatch(cli: Cli) -> std::process::ExitCode {
+    let result = match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            set,
+            quiet,
+            resume,
+            force,
+        } => commands::run(&scenario, out, &set, quiet, resume, force),
+        Command::Check { scenario, set } => commands::check(&scenario, &set),
+        Command::Config { default } => commands::config(default),
+        Command::Reproduce {
+            figure,
+            out,
+            quick,
+            set,
+        } => commands::reproduce(figure, out, quick, &set),
+        Command::Sweep {
+            sweep,
+            out,
+            shard,
+            jobs,
+            merge,
+        } => commands::sweep(&sweep, out, shard, jobs, merge),
+        Command::Ellipticity { d1, d2, d0, stress } => {
+            commands::ellipticity(d1, d2, d0, stress.as_deref())
+        }
+        Command::Bench(args) => bench::bench(&args),
+    };
+    exit::report(result)
+}

@@ -1,0 +1,87 @@
+//! Studies: programs of many runs over the library, behind `mefsim reproduce`, `mefsim sweep`
+//! and `mefsim bench`.
+//!
+//! * [`reproduce`]: every figure of the paper from one command, as PNG + CSV (+ report.md).
+//! * [`sweep`]: a (D1, D2) parameter sweep of a scenario, resumable and shardable.
+//! * [`bench`]: throughput of the EP step, the mechanics Newton solve, and each stage of a
+//!   coupled update against the EP step.
+//!
+//! [`StudyError`] is their failure: a run's [`SimError`], or the study's own inputs and
+//! outputs.
+
+pub mod bench;
+pub mod reproduce;
+pub mod sweep;
+
+use crate::sim::{ErrorCategory, OutputError, SimError};
+use std::path::PathBuf;
+
+/// The failure of a study.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// A run of the study failed, or its scenario is invalid.
+    #[error(transparent)]
+    Run(#[from] SimError),
+    /// An input file of the study cannot be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// An input file of the study is malformed or does not fit.
+    #[error("{}: {message}", path.display())]
+    InputFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A parameter of the study is out of range.
+    #[error("{what}: {message}")]
+    Parameter {
+        /// The flag or key.
+        what: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// Writing an output failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// Reading back an output of the study failed (a picture for a figure panel).
+    #[error("cannot read {}: {message}", path.display())]
+    ReadBack {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+}
+
+impl StudyError {
+    /// The kind of failure.
+    pub fn category(&self) -> ErrorCategory {
+        match self {
+            Self::Run(e) => e.category(),
+            Self::Unreadable { .. } | Self::InputFile { .. } | Self::Parameter { .. } => {
+                ErrorCategory::Input
+            }
+            Self::Output(_) | Self::ReadBack { .. } => ErrorCategory::Output,
+        }
+    }
+
+    /// Writing `path` failed with `source`.
+    pub fn output(
+        path: impl Into<PathBuf>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Self::Output(OutputError::new(path, source))
+    }
+}
+
+impl From<crate::io::config::ConfigError> for StudyError {
+    fn from(e: crate::io::config::ConfigError) -> Self {
+        Self::Run(SimError::Config(e))
+    }
+}
