@@ -7,12 +7,12 @@
 //! solves with the split and their ratio.
 
 use mefsim::mesh::structured_rectangle;
+use mefsim::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::mechanics::{
-    newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
+    newton_linear_params, MechanicsBcs, MechanicsModel, TaylorHood, TaylorHoodSolver,
 };
-use mefsim::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::newton::NewtonParams;
-use mefsim::solvers::SaddleMethod;
+use mefsim::solvers::DirectMethod;
 
 fn main() {
     divan::main();
@@ -21,16 +21,16 @@ fn main() {
 /// Cells per side: 60 → 3,721 vertices (33k dofs), 120 → 14,641 vertices (131k dofs).
 const SIDES: [usize; 2] = [60, 120];
 
-fn solver(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
+fn solver(side_cells: usize) -> (TaylorHoodSolver, Vec<f64>, Vec<f64>) {
     let mesh = structured_rectangle(250.0, 250.0, side_cells, side_cells).expect("mesh");
     let model = MechanicsModel::default();
     let bcs = MechanicsBcs::uniaxial_stretch(50.0, [0.0, 0.0]);
     let problem = TaylorHood::new(&mesh, &bcs, &model).expect("BCs");
-    let s = MechanicsSolver::new(
+    let s = TaylorHoodSolver::new(
         problem,
         model,
         NewtonParams::default(),
-        newton_linear_params(SaddleMethod::Ldlt),
+        newton_linear_params(DirectMethod::Ldlt),
     )
     .expect("symbolic");
     let x = s.problem.initial_state(&model);
@@ -38,7 +38,7 @@ fn solver(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
     (s, x, ta)
 }
 
-fn stretched(side_cells: usize) -> (MechanicsSolver, Vec<f64>, Vec<f64>) {
+fn stretched(side_cells: usize) -> (TaylorHoodSolver, Vec<f64>, Vec<f64>) {
     let (mut s, mut x, ta) = solver(side_cells);
     s.solve(&mut x, &ta, 0.0, 1.0).expect("converges");
     (s, x, ta)
@@ -76,7 +76,7 @@ fn mixed_solver(side_cells: usize) -> (MixedPrimalSolver, Vec<f64>, Vec<f64>) {
         problem,
         model,
         NewtonParams::default(),
-        newton_linear_params(SaddleMethod::Lu),
+        newton_linear_params(DirectMethod::Lu),
     )
     .expect("symbolic");
     let x = s.problem.initial_state(&model);

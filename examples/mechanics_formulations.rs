@@ -16,13 +16,13 @@
 //! the coarse mesh, located in the reference mesh), plus σ₁₁ at the centre and u_y at (125, 250).
 use mefsim::fem::QuadratureRule;
 use mefsim::mesh::{unstructured_rectangle, Mesh, PointLocator};
-use mefsim::solvers::formulation::Mechanics;
+use mefsim::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
+use mefsim::solvers::mechanics::Mechanics;
 use mefsim::solvers::mechanics::{
-    newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
+    newton_linear_params, MechanicsBcs, MechanicsModel, TaylorHood, TaylorHoodSolver,
 };
-use mefsim::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::newton::NewtonParams;
-use mefsim::solvers::SaddleMethod;
+use mefsim::solvers::DirectMethod;
 use nalgebra::Matrix2;
 use std::time::Instant;
 
@@ -54,13 +54,13 @@ fn solve(case: &str, h: f64, mixed: bool) -> Solved {
     let mut solver = if mixed {
         let pb = MixedPrimal::new(&mesh, &b, MixedPrimalParams::default()).expect("BCs");
         Mechanics::MixedPrimal(
-            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(SaddleMethod::Lu))
+            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Lu))
                 .expect("symbolic"),
         )
     } else {
         let pb = TaylorHood::new(&mesh, &b, &model).expect("BCs");
         Mechanics::TaylorHood(
-            MechanicsSolver::new(pb, model, newton, newton_linear_params(SaddleMethod::Ldlt))
+            TaylorHoodSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Ldlt))
                 .expect("symbolic"),
         )
     };

@@ -1,4 +1,4 @@
-//! Times [`SaddlePointSolver`] on a Stokes-like saddle-point system (P1-iso-P2 velocity / P1
+//! Times [`SparseDirectSolver`] on a Stokes-like saddle-point system (P1-iso-P2 velocity / P1
 //! pressure on a structured mesh, the pattern of Taylor–Hood P2/P1):
 //! `cargo run --release --example saddle_solver_timing -- [nc=250] [methods=ldlt,lu]
 //! [par=seq,rayon] [shift=0] [c=0] [delta=1e-8] [probe=true]` (`methods` may include `lblt`, the
@@ -15,7 +15,9 @@
 use mefsim::fem::p1::consistent_mass;
 use mefsim::fem::P1Triangle;
 use mefsim::mesh::structured_rectangle;
-use mefsim::solvers::saddle::{SaddleMethod, SaddleParams, SaddlePointSolver, SaddleSolveInfo};
+use mefsim::solvers::sparse_direct::{
+    DirectMethod, DirectSolveInfo, SparseDirectParams, SparseDirectSolver,
+};
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -244,12 +246,12 @@ fn main() {
                 continue;
             }
             let method = match method {
-                "ldlt" => SaddleMethod::Ldlt,
-                "lu" => SaddleMethod::Lu,
+                "ldlt" => DirectMethod::Ldlt,
+                "lu" => DirectMethod::Lu,
                 m => panic!("unknown method {m} (ldlt, lu, lblt)"),
             };
             let base = reset_peak_mib();
-            let params = SaddleParams {
+            let params = SparseDirectParams {
                 method,
                 parallel: par == "rayon",
                 regularization_delta: delta,
@@ -257,7 +259,7 @@ fn main() {
                 ..Default::default()
             };
             let t = Instant::now();
-            let mut s = SaddlePointSolver::new(n, &sys.row_ptr, &sys.col_idx, &sys.signs, params)
+            let mut s = SparseDirectSolver::new(n, &sys.row_ptr, &sys.col_idx, &sys.signs, params)
                 .expect("symbolic");
             let t_sym = t.elapsed().as_secs_f64();
             let t = Instant::now();
@@ -299,7 +301,7 @@ fn main() {
             };
             let (num_min, num_med) = stats(&mut t_num);
             let (solve_min, solve_med) = stats(&mut t_solve);
-            let fmt_info = |i: Option<SaddleSolveInfo>| {
+            let fmt_info = |i: Option<DirectSolveInfo>| {
                 i.map_or("-".to_string(), |i| {
                     format!(
                         "{} it, {:.1e}",

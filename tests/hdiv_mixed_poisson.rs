@@ -8,7 +8,7 @@
 //!   ∫ (∇·σ_h) v        = −∫ f v          for all v ∈ P0,
 //!
 //! assembled element by element into one `ElementSparsity` (local dofs: the 3 or 6 edge dofs of
-//! the triangle, then its P0 dof) and solved by `SaddlePointSolver` (LDLᵀ, the mechanics'
+//! the triangle, then its P0 dof) and solved by `SparseDirectSolver` (LDLᵀ, the mechanics'
 //! solver). Exact solution u = sin(πx) sin(πy) + xy (so g = xy ≠ 0 exercises the boundary
 //! term). Known rates (Brezzi–Fortin; Raviart–Thomas 1977, Brezzi–Douglas–Marini 1985):
 //! ‖σ − σ_h‖ = O(h) for RT0 and O(h²) for BDM1, ‖u − u_h‖ = O(h) for both (P0), and ∇·σ_h = −P0 f
@@ -18,7 +18,7 @@ use mefsim::fem::dofmap::ElementSparsity;
 use mefsim::fem::hdiv::{Bdm1Element, EdgeSpace, Rt0Element, EDGE_GAUSS};
 use mefsim::fem::QuadratureRule;
 use mefsim::mesh::{unstructured_rectangle, Mesh};
-use mefsim::solvers::{SaddleParams, SaddlePointSolver};
+use mefsim::solvers::{SparseDirectParams, SparseDirectSolver};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -164,12 +164,12 @@ fn solve(mesh: &Mesh, space: Space) -> (f64, f64, f64, f64) {
         }
     }
     let signs: Vec<i8> = (0..n).map(|i| if i < n_sigma { 1 } else { -1 }).collect();
-    let mut solver = SaddlePointSolver::new(
+    let mut solver = SparseDirectSolver::new(
         n,
         &pattern.row_ptr,
         &pattern.col_idx,
         &signs,
-        SaddleParams::default(),
+        SparseDirectParams::default(),
     )
     .unwrap();
     solver.factorize(&values).unwrap();

@@ -11,10 +11,10 @@ use mefsim::mesh::{side, structured_rectangle, unstructured_rectangle, Mesh};
 use mefsim::physics::hyperelastic::{ActiveStress, HyperelasticMaterial, MooneyRivlin};
 use mefsim::solvers::mechanics::{
     newton_linear_params, BcError, Component, DisplacementLaw, EdgeCondition, Incompressibility,
-    MechanicsBcs, MechanicsError, MechanicsModel, MechanicsSolver, TaylorHood,
+    MechanicsBcs, MechanicsError, MechanicsModel, TaylorHood, TaylorHoodSolver,
 };
 use mefsim::solvers::newton::{observed_order, NewtonParams};
-use mefsim::solvers::SaddleMethod;
+use mefsim::solvers::DirectMethod;
 use nalgebra::{Matrix2, Vector2};
 use std::sync::Arc;
 
@@ -25,13 +25,13 @@ fn sci(v: &[f64]) -> String {
         .join(", ")
 }
 
-fn solver(mesh: &Mesh, bcs: &MechanicsBcs, model: MechanicsModel) -> MechanicsSolver {
+fn solver(mesh: &Mesh, bcs: &MechanicsBcs, model: MechanicsModel) -> TaylorHoodSolver {
     let problem = TaylorHood::new(mesh, bcs, &model).expect("valid BCs");
-    MechanicsSolver::new(
+    TaylorHoodSolver::new(
         problem,
         model,
         NewtonParams::default(),
-        newton_linear_params(SaddleMethod::Ldlt),
+        newton_linear_params(DirectMethod::Ldlt),
     )
     .unwrap()
 }
@@ -383,11 +383,11 @@ fn manufactured_solution_rates() {
                 .unwrap();
         }
         pb.pin_pressure(0, p_exact(mesh.points[0]));
-        let mut s = MechanicsSolver::new(
+        let mut s = TaylorHoodSolver::new(
             pb,
             model,
             NewtonParams::default(),
-            newton_linear_params(SaddleMethod::Ldlt),
+            newton_linear_params(DirectMethod::Ldlt),
         )
         .unwrap();
         s.body_force = Some(Arc::new(body));

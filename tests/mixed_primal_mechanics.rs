@@ -10,14 +10,14 @@
 //!   before any solve.
 
 use mefsim::mesh::{side, unstructured_rectangle, Mesh, PointLocator};
-use mefsim::solvers::formulation::Mechanics;
+use mefsim::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
+use mefsim::solvers::mechanics::Mechanics;
 use mefsim::solvers::mechanics::{
-    newton_linear_params, BcError, EdgeCondition, MechanicsBcs, MechanicsModel, MechanicsSolver,
-    TaylorHood,
+    newton_linear_params, BcError, EdgeCondition, MechanicsBcs, MechanicsModel, TaylorHood,
+    TaylorHoodSolver,
 };
-use mefsim::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::newton::NewtonParams;
-use mefsim::solvers::SaddleMethod;
+use mefsim::solvers::DirectMethod;
 
 fn pacing_peak() -> MechanicsBcs {
     MechanicsBcs::clamped_pull(50.0)
@@ -29,13 +29,13 @@ fn build(mesh: &Mesh, bcs: &MechanicsBcs, mixed: bool) -> Mechanics {
     if mixed {
         let pb = MixedPrimal::new(mesh, bcs, MixedPrimalParams::default()).unwrap();
         Mechanics::MixedPrimal(
-            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(SaddleMethod::Lu))
+            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Lu))
                 .unwrap(),
         )
     } else {
         let pb = TaylorHood::new(mesh, bcs, &model).unwrap();
         Mechanics::TaylorHood(
-            MechanicsSolver::new(pb, model, newton, newton_linear_params(SaddleMethod::Ldlt))
+            TaylorHoodSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Ldlt))
                 .unwrap(),
         )
     }

@@ -18,10 +18,10 @@ use mefsim::fem::hdiv::interpolate_bdm1;
 use mefsim::fem::QuadratureRule;
 use mefsim::mesh::{side, unstructured_rectangle, Mesh};
 use mefsim::physics::hyperelastic::{cofactor, HyperelasticMaterial, MooneyRivlin};
+use mefsim::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::mechanics::{MechanicsBcs, MechanicsModel};
-use mefsim::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use mefsim::solvers::newton::NewtonParams;
-use mefsim::solvers::SaddleParams;
+use mefsim::solvers::SparseDirectParams;
 use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -108,7 +108,7 @@ fn solve(mesh: &Mesh, ex: Exact) -> Errors {
         ..NewtonParams::default()
     };
     let mut solver =
-        MixedPrimalSolver::new(problem, model, params, SaddleParams::default()).unwrap();
+        MixedPrimalSolver::new(problem, model, params, SparseDirectParams::default()).unwrap();
     solver.body_force = Some(Arc::new(move |x| ex.body(x)));
     solver.traction = Some(Arc::new(move |x, n| {
         let t = ex.stress(x) * Vector2::new(n[0], n[1]);
@@ -274,7 +274,7 @@ fn newton_matrix_is_the_residual_derivative() {
         problem,
         model,
         NewtonParams::default(),
-        SaddleParams::default(),
+        SparseDirectParams::default(),
     )
     .unwrap();
     let n = solver.problem.n_dofs();

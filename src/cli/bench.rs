@@ -4,7 +4,7 @@ use super::exit::CommandError;
 use super::{FormulationArg, LinearArg, MassArg, OrderingArg};
 use mefsim::io::config::Scenario;
 use mefsim::solvers::mechanics::EliminationOrder;
-use mefsim::solvers::{MassKind, OperatorPrecision, SaddleMethod};
+use mefsim::solvers::{DirectMethod, MassKind, OperatorPrecision};
 use mefsim::studies::bench::{self, BenchRow, CoupledBenchRow, MechanicsBenchRow};
 use mefsim::studies::StudyError;
 use serde::Serialize;
@@ -128,7 +128,7 @@ fn coupled(a: &BenchArgs) -> Result<(), CommandError> {
 /// The (formulation, linear solver, order) configurations of `--mechanics`: every linear
 /// solver × order for Taylor–Hood (LU once: it uses faer's column ordering whatever
 /// `--ordering` says), one LU for mixed-primal.
-fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, SaddleMethod, EliminationOrder)> {
+fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, DirectMethod, EliminationOrder)> {
     let orders: Vec<EliminationOrder> = a
         .ordering
         .iter()
@@ -144,9 +144,9 @@ fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, SaddleMethod, EliminationOrder
                 for l in &a.linear {
                     for (k, order) in orders.iter().enumerate() {
                         match l {
-                            LinearArg::Ldlt => configs.push((false, SaddleMethod::Ldlt, *order)),
+                            LinearArg::Ldlt => configs.push((false, DirectMethod::Ldlt, *order)),
                             LinearArg::Lu if k == 0 => {
-                                configs.push((false, SaddleMethod::Lu, *order))
+                                configs.push((false, DirectMethod::Lu, *order))
                             }
                             LinearArg::Lu => {}
                         }
@@ -154,7 +154,7 @@ fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, SaddleMethod, EliminationOrder
                 }
             }
             FormulationArg::MixedPrimal => {
-                configs.push((true, SaddleMethod::Lu, EliminationOrder::NestedDissection))
+                configs.push((true, DirectMethod::Lu, EliminationOrder::NestedDissection))
             }
         }
     }

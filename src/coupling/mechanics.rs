@@ -14,7 +14,7 @@ use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::Mesh;
 use crate::physics::DiffusionLaw;
-use crate::solvers::formulation::Mechanics;
+use crate::solvers::mechanics::Mechanics;
 use nalgebra::Matrix2;
 use rayon::prelude::*;
 use std::sync::Arc;

@@ -14,7 +14,7 @@ use super::{CouplingError, EllipticityRecord};
 use crate::fem::{QuadratureRule, TensorField};
 use crate::mesh::{Mesh, PointLocation, PointLocator};
 use crate::physics::diffusion::{symmetric_eigenvalues, DiffusionLaw};
-use crate::solvers::formulation::Mechanics;
+use crate::solvers::mechanics::Mechanics;
 use crate::solvers::mechanics::PointStress;
 use nalgebra::Matrix2;
 use rayon::prelude::*;

@@ -238,7 +238,8 @@ impl Default for MechanicsConfig {
             newton_max_iter: n.max_iter,
             max_step_cuts: n.max_step_cuts,
             linear: MechanicsLinearSolver::Ldlt,
-            interior_penalty: crate::solvers::mixed_primal::MixedPrimalParams::default().penalty,
+            interior_penalty: crate::solvers::mechanics::mixed_primal::MixedPrimalParams::default()
+                .penalty,
             boundary: Vec::new(),
             pin: Vec::new(),
         }

@@ -9,7 +9,7 @@ use crate::mesh::gmsh::GmshError;
 use crate::mesh::MeshError;
 use crate::physics::Region;
 use crate::solvers::mechanics::{BcError, Inversion, MechanicsError};
-use crate::solvers::{SaddleError, StepError, StepFailure};
+use crate::solvers::{SparseDirectError, StepError, StepFailure};
 use std::path::PathBuf;
 
 /// What kind of failure ended a run (the command line gives each its exit code).
@@ -213,7 +213,7 @@ pub enum SimError {
     Recovery(Inversion),
     /// The symbolic analysis of the mechanics Jacobian failed.
     #[error("mechanics symbolic analysis: {0}")]
-    Symbolic(SaddleError),
+    Symbolic(SparseDirectError),
 }
 
 impl From<ResumeError> for SimError {

@@ -11,8 +11,8 @@ use super::simulation::locate_probes;
 use super::summary::Summary;
 use crate::analysis::Probe;
 use crate::mesh::Mesh;
-use crate::solvers::formulation::Mechanics;
-use crate::solvers::recovery::{recover, Recovered};
+use crate::solvers::mechanics::recovery::{recover, Recovered};
+use crate::solvers::mechanics::Mechanics;
 use serde::Serialize;
 use std::cell::{Cell, OnceCell};
 

@@ -24,10 +24,10 @@ use crate::mesh::{
     Mesh,
 };
 use crate::physics::diffusion::StressAssistedDiffusion;
-use crate::solvers::formulation::Mechanics;
-use crate::solvers::mechanics::{newton_linear_params, MechanicsSolver, TaylorHood};
-use crate::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
-use crate::solvers::{CgParams, MonodomainParams, SaddleMethod};
+use crate::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
+use crate::solvers::mechanics::Mechanics;
+use crate::solvers::mechanics::{newton_linear_params, TaylorHood, TaylorHoodSolver};
+use crate::solvers::{CgParams, DirectMethod, MonodomainParams};
 use nalgebra::Matrix2;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -131,11 +131,11 @@ pub fn build_mechanics(mesh: &Mesh, m: &MechanicsConfig) -> Result<Mechanics, Si
         Formulation::TaylorHood => {
             let problem = TaylorHood::new(mesh, &m.bcs(), &model).map_err(bc_err)?;
             let linear = newton_linear_params(match m.linear {
-                MechanicsLinearSolver::Ldlt => SaddleMethod::Ldlt,
-                MechanicsLinearSolver::Lu => SaddleMethod::Lu,
+                MechanicsLinearSolver::Ldlt => DirectMethod::Ldlt,
+                MechanicsLinearSolver::Lu => DirectMethod::Lu,
             });
             Mechanics::TaylorHood(
-                MechanicsSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
+                TaylorHoodSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
             )
         }
         Formulation::MixedPrimal => {
@@ -146,7 +146,7 @@ pub fn build_mechanics(mesh: &Mesh, m: &MechanicsConfig) -> Result<Mechanics, Si
                 ..MixedPrimalParams::default()
             };
             let problem = MixedPrimal::new(mesh, &m.bcs(), params).map_err(bc_err)?;
-            let linear = newton_linear_params(SaddleMethod::Lu);
+            let linear = newton_linear_params(DirectMethod::Lu);
             Mechanics::MixedPrimal(
                 MixedPrimalSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
             )

@@ -8,32 +8,28 @@
 //! * [`monodomain`]: the paper's semi-implicit backward-Euler step of the excitable medium
 //!   (diffusion implicit, reaction explicit) and an explicit variant with an enforced stability
 //!   bound.
-//! * [`newton`]: Newton parameters, report and errors.
-//! * [`saddle`]: sparse direct solver (regularised LDLᵀ or LU, reusable symbolic analysis,
-//!   iterative refinement) for the symmetric indefinite saddle-point Jacobians of the mixed
-//!   mechanics.
-//! * [`mechanics`]: quasi-static finite-strain Taylor–Hood P2/P1 mechanics with Newton, line
-//!   search, load increments and step cuts.
-//! * [`formulation`]: one solver type over both mechanics discretisations.
-//! * [`mixed_primal`]: the same problem with row-wise RT0 stress, stabilised BDM1 displacement
-//!   and P0 pressure (the paper's discretisation), Newton with the consistent tangent, LU.
+//! * [`newton`]: Newton parameters and report.
+//! * [`sparse_direct`]: sparse direct solver (regularised LDLᵀ or LU, reusable symbolic
+//!   analysis, iterative refinement) for the Newton systems of both mechanics formulations:
+//!   symmetric indefinite saddle points (Taylor–Hood) and non-symmetric matrices on a
+//!   symmetric pattern (mixed-primal).
+//! * [`mechanics`]: quasi-static finite-strain mechanics in two discretisations, Taylor–Hood
+//!   P2/P1 and mixed-primal RT0/BDM1/P0 (the paper's), with one Newton driver (consistent
+//!   tangent, line search, load increments and step cuts) and stress recovery.
 
-pub mod formulation;
 pub mod increment_cg;
 pub mod linear;
 pub mod mechanics;
-pub mod mixed_primal;
 pub mod monodomain;
 pub mod newton;
-pub mod recovery;
-pub mod saddle;
+pub mod sparse_direct;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
     StepError, StepFailure, StepTimings, TimeScheme,
 };
-pub use saddle::{
-    PivotSigns, SaddleError, SaddleFactorInfo, SaddleMethod, SaddleParams, SaddlePointSolver,
-    SaddleSolveInfo,
+pub use sparse_direct::{
+    DirectFactorInfo, DirectMethod, DirectSolveInfo, PivotSigns, SparseDirectError,
+    SparseDirectParams, SparseDirectSolver,
 };

@@ -1,6 +1,7 @@
-//! Parameters, report and failure of Newton's method (Params / Info / Error, as faer's CG).
+//! Parameters and report of Newton's method (Params / Info, as faer's CG; the failure is
+//! [`super::mechanics::MechanicsError`]).
 //!
-//! The iteration itself lives with the problem it solves ([`super::mechanics`]): each step
+//! The iteration is [`super::mechanics::newton::solve`], over either mechanics formulation: each step
 //! solves J δ = −R with the consistent tangent J = ∂R/∂x and takes x ← x + αδ, where α is found
 //! by backtracking (α = 1, ½, ¼, …) until the scaled residual norm decreases by the Armijo factor
 //! (1 − c α) and no quadrature point inverts (J ≤ 0).
@@ -10,7 +11,7 @@
 pub struct NewtonParams {
     /// Converged when the scaled residual ≤ `rel_tol` × the largest residual of this solve …
     pub rel_tol: f64,
-    /// … or ≤ `abs_tol` (the scaled residual is dimensionless, see `MechanicsSolver`).
+    /// … or ≤ `abs_tol` (the scaled residual is dimensionless, see `TaylorHoodSolver`).
     pub abs_tol: f64,
     /// Newton iterations before giving up.
     pub max_iter: usize,

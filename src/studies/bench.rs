@@ -275,19 +275,21 @@ pub struct MechanicsBenchRow {
 /// problem cannot be built or the solve fails.
 pub fn run_mechanics_bench(
     side: usize,
-    method: crate::solvers::SaddleMethod,
+    method: crate::solvers::DirectMethod,
     order: crate::solvers::mechanics::EliminationOrder,
     mixed: bool,
 ) -> Result<MechanicsBenchRow, StudyError> {
     use crate::mesh::structured_rectangle;
     use crate::sim::SimError;
-    use crate::solvers::formulation::Mechanics;
-    use crate::solvers::mechanics::{
-        newton_linear_params, MechanicsBcs, MechanicsModel, MechanicsSolver, TaylorHood,
+    use crate::solvers::mechanics::mixed_primal::{
+        MixedPrimal, MixedPrimalParams, MixedPrimalSolver,
     };
-    use crate::solvers::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
+    use crate::solvers::mechanics::Mechanics;
+    use crate::solvers::mechanics::{
+        newton_linear_params, MechanicsBcs, MechanicsModel, TaylorHood, TaylorHoodSolver,
+    };
     use crate::solvers::newton::NewtonParams;
-    use crate::solvers::SaddleMethod;
+    use crate::solvers::DirectMethod;
     let total = Instant::now();
     let mesh =
         structured_rectangle(250.0, 250.0, side, side).map_err(|e| StudyError::Parameter {
@@ -310,7 +312,7 @@ pub fn run_mechanics_bench(
     let t = Instant::now();
     let mut solver = match (th, mp) {
         (Some(problem), _) => Mechanics::TaylorHood(
-            MechanicsSolver::with_elimination_order(
+            TaylorHoodSolver::with_elimination_order(
                 problem,
                 model,
                 NewtonParams::default(),
@@ -324,7 +326,7 @@ pub fn run_mechanics_bench(
                 problem,
                 model,
                 NewtonParams::default(),
-                newton_linear_params(SaddleMethod::Lu),
+                newton_linear_params(DirectMethod::Lu),
             )
             .map_err(SimError::Symbolic)?,
         ),
@@ -368,7 +370,7 @@ pub fn run_mechanics_bench(
             format!("{method:?}").to_lowercase()
         },
         ordering: match (mixed, method, order) {
-            (true, _, _) | (_, SaddleMethod::Lu, _) => "colamd",
+            (true, _, _) | (_, DirectMethod::Lu, _) => "colamd",
             (_, _, crate::solvers::mechanics::EliminationOrder::NestedDissection) => {
                 "nested-dissection"
             }

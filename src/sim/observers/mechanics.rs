@@ -18,7 +18,7 @@ use crate::sim::error::SimError;
 use crate::sim::observer::{Cadence, Observer, RunEnd};
 use crate::sim::quasi_static::QuasiStatic;
 use crate::sim::summary::Summary;
-use crate::solvers::recovery::{flat, Recovered};
+use crate::solvers::mechanics::recovery::{flat, Recovered};
 use std::path::{Path, PathBuf};
 
 /// Where increment `k` (0-based) of `sim`'s schedule lies: whether it ends the run, its

@@ -2,8 +2,7 @@
 //! quadrature points, their area-weighted averages at the vertices, and the principal values
 //! and directions of σ and S (θ with tan 2θ = 2a₁₂/(a₁₁ − a₂₂)).
 
-use super::formulation::Mechanics;
-use super::mechanics::{Inversion, PointStress};
+use super::{Inversion, Mechanics, PointStress};
 use crate::physics::diffusion::symmetric_eigenvalues;
 use nalgebra::Matrix2;
 

@@ -21,271 +21,26 @@
 //!
 //! Dof layout: u_x, u_y of P2 node k at 2k, 2k+1; pressure of vertex v at 2·n_nodes + v.
 
-use super::newton::{NewtonInfo, NewtonParams};
-use super::saddle::{SaddleError, SaddleParams, SaddlePointSolver};
+use super::newton::{self, increment_with_cuts, NewtonPolicy, NewtonProblem, NewtonSystem};
+use super::{
+    element_means_with, project_to_vertices, BcError, BodyForce, Component, DisplacementLaw,
+    EdgeCondition, EliminationOrder, Incompressibility, Inversion, MechanicsBcs, MechanicsError,
+    MechanicsModel, PointStress,
+};
 use crate::fem::dofmap::ElementSparsity;
 use crate::fem::p2::{p2_gradients, p2_values, P2Space};
 use crate::fem::{P1Triangle, QuadratureRule};
 use crate::mesh::Mesh;
 use crate::physics::hyperelastic::{
-    cofactor, jacobian_minus_one, ActiveStress, HyperelasticMaterial, MooneyRivlin,
-    COFACTOR_DERIVATIVE,
+    cofactor, jacobian_minus_one, HyperelasticMaterial, COFACTOR_DERIVATIVE,
 };
+use crate::solvers::newton::{NewtonInfo, NewtonParams};
+use crate::solvers::{SparseDirectError, SparseDirectParams, SparseDirectSolver};
 use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
-use std::sync::Arc;
-use std::time::Instant;
 
 /// Local dofs of a Taylor–Hood element: 12 displacement + 3 pressure.
 pub const ELEMENT_DOFS: usize = 15;
-
-/// How incompressibility is imposed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Incompressibility {
-    /// J = 1 exactly (Lagrange-multiplier pressure), the paper's model.
-    Exact,
-    /// Nearly incompressible: p = p₀ − κ(J − 1) (perturbed Lagrangian), κ the bulk modulus.
-    Penalty {
-        /// Bulk modulus κ > 0 (stress units).
-        bulk_modulus: f64,
-    },
-}
-
-/// The constitutive model of the mechanics.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MechanicsModel {
-    /// Passive law.
-    pub material: MooneyRivlin,
-    /// How Tₐ enters the stress.
-    pub active: ActiveStress,
-    /// Exact or penalised incompressibility.
-    pub incompressibility: Incompressibility,
-}
-
-impl Default for MechanicsModel {
-    fn default() -> Self {
-        Self {
-            material: MooneyRivlin::default(),
-            active: ActiveStress::Isotropic,
-            incompressibility: Incompressibility::Exact,
-        }
-    }
-}
-
-/// A prescribed displacement component as a function of time t and load factor s ∈ [0, 1].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum DisplacementLaw {
-    /// u = s·value: reached at the end of the load ramp, held afterwards.
-    Ramp {
-        /// Final displacement.
-        value: f64,
-    },
-    /// The paper's pacing law u = A sin²(π(t − t*)/T) for t ≥ t*, 0 before.
-    Sin2Pulse {
-        /// A (length).
-        amplitude: f64,
-        /// T (time).
-        period: f64,
-        /// t* (time).
-        start: f64,
-    },
-}
-
-impl DisplacementLaw {
-    /// Zero displacement (clamped or roller component).
-    pub const ZERO: Self = Self::Ramp { value: 0.0 };
-
-    /// Value at time `t` and load factor `s`.
-    pub fn value(&self, t: f64, s: f64) -> f64 {
-        match *self {
-            Self::Ramp { value } => s * value,
-            Self::Sin2Pulse {
-                amplitude,
-                period,
-                start,
-            } => {
-                if t < start {
-                    0.0
-                } else {
-                    let x = (std::f64::consts::PI * (t - start) / period).sin();
-                    amplitude * x * x
-                }
-            }
-        }
-    }
-
-    /// Whether the value depends on time (not only on the load factor).
-    pub fn is_time_dependent(&self) -> bool {
-        matches!(self, Self::Sin2Pulse { .. })
-    }
-}
-
-/// Which displacement components a condition fixes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Component {
-    /// u_x only.
-    X,
-    /// u_y only.
-    Y,
-    /// Both.
-    Both,
-}
-
-impl Component {
-    fn list(self) -> &'static [usize] {
-        match self {
-            Self::X => &[0],
-            Self::Y => &[1],
-            Self::Both => &[0, 1],
-        }
-    }
-}
-
-/// Condition on the boundary edges carrying one tag.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum EdgeCondition {
-    /// No constraint (zero traction).
-    TractionFree,
-    /// u = 0.
-    Clamped,
-    /// Normal component 0, tangential free (the side must be straight and axis-aligned).
-    Roller,
-    /// Prescribed component(s) following a law.
-    Displacement {
-        /// Components fixed.
-        component: Component,
-        /// Their value.
-        law: DisplacementLaw,
-    },
-}
-
-/// Boundary conditions of the mechanics problem.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct MechanicsBcs {
-    /// (boundary tag, condition); untagged edges are traction free.
-    pub edges: Vec<(i32, EdgeCondition)>,
-    /// Points (mesh vertices) whose listed components are held at zero (e.g. to remove a
-    /// rigid translation).
-    pub pinned: Vec<([f64; 2], Component)>,
-}
-
-/// Why boundary conditions were rejected.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BcError {
-    /// No boundary edge carries the tag.
-    #[error("no boundary edge has tag {tag}")]
-    UnknownTag {
-        /// The tag.
-        tag: i32,
-    },
-    /// A roller on a side that is not straight and aligned with x or y.
-    #[error(
-        "roller on tag {tag}: the side is not a straight axis-aligned line (edge {a:?}–{b:?})"
-    )]
-    RollerNotAxisAligned {
-        /// The tag.
-        tag: i32,
-        /// Offending edge start.
-        a: [f64; 2],
-        /// Offending edge end.
-        b: [f64; 2],
-    },
-    /// Mixed-primal: one displacement component prescribed on a side that is neither normal
-    /// nor tangential to it (the BDM1 dofs are normal moments per edge).
-    #[error(
-        "tag {tag}: mechanics.formulation = \"mixed-primal\" prescribes a normal or a tangential displacement per edge, but a single component is given on a side that is neither normal nor tangential to it (edge {a:?}–{b:?}); prescribe both components, or use an axis-aligned side, or Taylor–Hood"
-    )]
-    ComponentNotAligned {
-        /// The tag.
-        tag: i32,
-        /// Offending edge start.
-        a: [f64; 2],
-        /// Offending edge end.
-        b: [f64; 2],
-    },
-    /// Two conditions prescribe different values for the same dof.
-    #[error("conflicting conditions on component {component} at node ({x:.4}, {y:.4})", x = position[0], y = position[1])]
-    Conflict {
-        /// Node position.
-        position: [f64; 2],
-        /// 0 = x, 1 = y.
-        component: usize,
-    },
-    /// A pinned point is not a mesh vertex.
-    #[error("pinned point ({x}, {y}) is not a mesh vertex (nearest vertex at distance {distance:.3e})", x = point[0], y = point[1])]
-    PinNotAVertex {
-        /// Requested point.
-        point: [f64; 2],
-        /// Distance to the nearest vertex.
-        distance: f64,
-    },
-    /// The constraints leave a rigid motion free.
-    #[error("the boundary conditions leave a rigid-body {mode} free: constrain more displacement components (e.g. pin a point or clamp an edge)")]
-    RigidMotion {
-        /// "translation in x", "translation in y", "rotation", or a combination.
-        mode: String,
-    },
-    /// Exactly incompressible and a constant pressure invisible to the free dofs: p undetermined.
-    #[error("a constant pressure does no work on the free displacements (the boundary is fully prescribed, or confined by rollers and prescribed normal displacements): with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant")]
-    PressureUndetermined,
-}
-
-impl MechanicsBcs {
-    /// The uniaxial stretch of a generated rectangle: left side u_x = 0, right side
-    /// u_x = `displacement` (ramped), `pin` held in both components, top and bottom free.
-    pub fn uniaxial_stretch(displacement: f64, pin: [f64; 2]) -> Self {
-        Self {
-            edges: vec![
-                (
-                    crate::mesh::side::LEFT,
-                    EdgeCondition::Displacement {
-                        component: Component::X,
-                        law: DisplacementLaw::ZERO,
-                    },
-                ),
-                (
-                    crate::mesh::side::RIGHT,
-                    EdgeCondition::Displacement {
-                        component: Component::X,
-                        law: DisplacementLaw::Ramp {
-                            value: displacement,
-                        },
-                    },
-                ),
-            ],
-            pinned: vec![(pin, Component::Both)],
-        }
-    }
-}
-
-impl MechanicsBcs {
-    /// The state of the paper's pacing protocol at its peak: left side clamped, right side
-    /// u = (`displacement`, 0) (ramped), top and bottom free.
-    pub fn clamped_pull(displacement: f64) -> Self {
-        Self {
-            edges: vec![
-                (crate::mesh::side::LEFT, EdgeCondition::Clamped),
-                (
-                    crate::mesh::side::RIGHT,
-                    EdgeCondition::Displacement {
-                        component: Component::X,
-                        law: DisplacementLaw::Ramp {
-                            value: displacement,
-                        },
-                    },
-                ),
-                (
-                    crate::mesh::side::RIGHT,
-                    EdgeCondition::Displacement {
-                        component: Component::Y,
-                        law: DisplacementLaw::ZERO,
-                    },
-                ),
-            ],
-            pinned: vec![],
-        }
-    }
-}
 
 /// A constrained dof and its law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -295,9 +50,6 @@ pub struct Constraint {
     /// Prescribed value law.
     pub law: DisplacementLaw,
 }
-
-/// Body force f(X) per unit reference area (manufactured solutions).
-pub type BodyForce = Arc<dyn Fn([f64; 2]) -> [f64; 2] + Send + Sync>;
 
 /// The discrete Taylor–Hood problem: spaces, pattern, constraints.
 pub struct TaylorHood {
@@ -649,65 +401,6 @@ fn bounds(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
     (lo, hi)
 }
 
-/// A quadrature point where J ≤ 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Inversion {
-    /// Triangle index.
-    pub element: usize,
-    /// Reference position of the quadrature point.
-    pub position: [f64; 2],
-    /// The Jacobian found there.
-    pub j: f64,
-}
-
-/// Failure of a mechanics solve.
-#[derive(Debug, thiserror::Error)]
-pub enum MechanicsError {
-    /// Newton did not reach the tolerance (after the line search and all step cuts).
-    #[error("mechanics Newton did not converge at t = {time} (load factor {load}): {iterations} iterations, scaled residual {residual:.3e} after {cuts} step cuts; scaled residual history [{}]", fmt_history(.history))]
-    NoConvergence {
-        /// Time of the failing increment.
-        time: f64,
-        /// Load factor of the failing increment.
-        load: f64,
-        /// Iterations of the last attempt.
-        iterations: usize,
-        /// Last scaled residual.
-        residual: f64,
-        /// Residual history of the last attempt.
-        history: Vec<f64>,
-        /// Step cuts performed.
-        cuts: usize,
-    },
-    /// Every step length of the line search inverts an element.
-    #[error("element {element} inverts (J = {j:.3e} at reference point ({x:.3}, {y:.3})) at t = {time} (load factor {load}), even with the smallest line-search step and after {cuts} step cuts", element = at.element, j = at.j, x = at.position[0], y = at.position[1])]
-    Inverted {
-        /// Where.
-        at: Inversion,
-        /// Time.
-        time: f64,
-        /// Load factor.
-        load: f64,
-        /// Step cuts performed.
-        cuts: usize,
-    },
-    /// The residual became NaN or infinite.
-    #[error("mechanics residual is not finite at t = {time}")]
-    NonFinite {
-        /// Time (or load factor).
-        time: f64,
-    },
-    /// The saddle-point linear solver failed.
-    #[error("mechanics linear solve failed at t = {time}: {source}")]
-    Linear {
-        /// Time (or load factor).
-        time: f64,
-        /// Cause.
-        #[source]
-        source: SaddleError,
-    },
-}
-
 /// Per-element kernel result.
 struct ElementOut {
     r: [f64; ELEMENT_DOFS],
@@ -859,27 +552,8 @@ fn scaled_norm(problem: &TaylorHood, model: &MechanicsModel, r: &[f64]) -> f64 {
     (su / (mu * l).powi(2) + sp / problem.area.powi(2)).sqrt()
 }
 
-/// Fill-reducing elimination order of the saddle-point LDLᵀ.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EliminationOrder {
-    /// Geometric nested dissection of the P2 nodes ([`TaylorHood::elimination_order`]).
-    NestedDissection,
-    /// faer's approximate minimum degree on the dof graph.
-    Amd,
-}
-
-/// Linear-solver settings for the Newton systems: `method`, refinement to 1e-10 relative
-/// residual (Newton needs far less; the remaining error is below the Newton tolerances used).
-pub fn newton_linear_params(method: super::saddle::SaddleMethod) -> SaddleParams {
-    SaddleParams {
-        method,
-        refinement_rel_tol: 1e-10,
-        ..SaddleParams::default()
-    }
-}
-
 /// Newton solver of the Taylor–Hood problem with a reusable saddle-point factorisation.
-pub struct MechanicsSolver {
+pub struct TaylorHoodSolver {
     /// The discrete problem.
     pub problem: TaylorHood,
     /// Constitutive model.
@@ -888,17 +562,12 @@ pub struct MechanicsSolver {
     pub params: NewtonParams,
     /// Optional body force (manufactured solutions).
     pub body_force: Option<BodyForce>,
-    values: Vec<f64>,
-    rhs: Vec<f64>,
-    trial: Vec<f64>,
-    residual: Vec<f64>,
-    linear: SaddlePointSolver,
-    element_buffer: Vec<ElementOut>,
+    system: NewtonSystem<Vec<ElementOut>>,
 }
 
-impl std::fmt::Debug for MechanicsSolver {
+impl std::fmt::Debug for TaylorHoodSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MechanicsSolver")
+        f.debug_struct("TaylorHoodSolver")
             .field("problem", &self.problem)
             .field("model", &self.model)
             .finish()
@@ -907,107 +576,53 @@ impl std::fmt::Debug for MechanicsSolver {
 
 const CHUNK: usize = 4096;
 
-impl MechanicsSolver {
-    /// Symbolic analysis of the saddle-point pattern, eliminated in nested-dissection order.
-    ///
-    /// # Errors
-    /// [`SaddleError`] if the symbolic analysis fails.
-    pub fn new(
-        problem: TaylorHood,
-        model: MechanicsModel,
-        params: NewtonParams,
-        linear: SaddleParams,
-    ) -> Result<Self, SaddleError> {
-        Self::with_elimination_order(
-            problem,
-            model,
-            params,
-            linear,
-            EliminationOrder::NestedDissection,
-        )
+/// The Taylor–Hood equations as Newton's method sees them.
+struct TaylorHoodEquations<'a> {
+    problem: &'a TaylorHood,
+    model: &'a MechanicsModel,
+    body: Option<&'a BodyForce>,
+}
+
+impl NewtonProblem for TaylorHoodEquations<'_> {
+    type Scratch = Vec<ElementOut>;
+
+    fn constraint_gap(&self, x: &[f64], t: f64, s: f64, gap: &mut [f64]) -> bool {
+        let mut has_gap = false;
+        for c in &self.problem.constraints {
+            let gv = c.law.value(t, s) - x[c.dof];
+            gap[c.dof] = gv;
+            has_gap |= gv != 0.0;
+        }
+        has_gap
     }
 
-    /// As [`Self::new`] with a chosen elimination order (for comparisons).
-    ///
-    /// # Errors
-    /// [`SaddleError`] if the symbolic analysis fails.
-    pub fn with_elimination_order(
-        problem: TaylorHood,
-        model: MechanicsModel,
-        params: NewtonParams,
-        linear: SaddleParams,
-        order: EliminationOrder,
-    ) -> Result<Self, SaddleError> {
-        let n = problem.n_dofs();
-        let off = problem.pressure_offset();
-        let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
-        let p = &problem.pattern;
-        let order = match order {
-            EliminationOrder::NestedDissection => Some(problem.elimination_order()),
-            EliminationOrder::Amd => None,
-        };
-        let linear = SaddlePointSolver::with_ordering(
-            n,
-            &p.row_ptr,
-            &p.col_idx,
-            &signs,
-            order.as_deref(),
-            linear,
-        )?;
-        let nnz = problem.pattern.nnz();
-        let chunk = CHUNK.min(problem.triangles.len());
-        Ok(Self {
-            values: vec![0.0; nnz],
-            rhs: vec![0.0; n],
-            trial: vec![0.0; n],
-            residual: vec![0.0; n],
-            element_buffer: (0..chunk)
-                .map(|_| ElementOut {
-                    r: [0.0; ELEMENT_DOFS],
-                    k: [0.0; ELEMENT_DOFS * ELEMENT_DOFS],
-                })
-                .collect(),
-            linear,
-            problem,
-            model,
-            params,
-            body_force: None,
-        })
+    fn is_free(&self, i: usize) -> bool {
+        self.problem.constrained[i] == u32::MAX
     }
 
-    /// Number of stored entries of the saddle-point factor.
-    pub fn nnz_factor(&self) -> usize {
-        self.linear.nnz_factor()
-    }
-
-    /// Assembles the residual R(x) into `out` (constrained rows zero) and, when `matrix`, the
-    /// Jacobian (identity on constrained rows/columns) into `self.values`, adding −K_fc·gap to
-    /// `out`'s free rows when `gap` is given.
     fn assemble(
-        &mut self,
+        &self,
+        scratch: &mut Vec<ElementOut>,
         x: &[f64],
         ta: &[f64],
-        matrix: bool,
+        _time_and_load: (f64, f64),
+        mut jacobian: Option<&mut [f64]>,
         gap: Option<&[f64]>,
-        which: Target,
+        out: &mut [f64],
     ) -> Result<(), Inversion> {
-        let pb = &self.problem;
-        let out: &mut Vec<f64> = match which {
-            Target::Rhs => &mut self.rhs,
-            Target::Residual => &mut self.residual,
-        };
+        let pb = self.problem;
         out.fill(0.0);
-        if matrix {
-            self.values.fill(0.0);
+        if let Some(values) = jacobian.as_deref_mut() {
+            values.fill(0.0);
         }
         let nn = pb.n_nodes();
         let n_el = pb.triangles.len();
         let m = ELEMENT_DOFS;
-        let model = self.model;
-        let body = self.body_force.clone();
+        let model = *self.model;
+        let body = self.body;
         for start in (0..n_el).step_by(CHUNK) {
             let end = (start + CHUNK).min(n_el);
-            let buf = &mut self.element_buffer[..end - start];
+            let buf = &mut scratch[..end - start];
             let failed: Option<Inversion> = buf
                 .par_iter_mut()
                 .enumerate()
@@ -1035,9 +650,13 @@ impl MechanicsSolver {
                         &ue,
                         &pe,
                         &tae,
-                        body.as_ref(),
+                        body,
                         &mut eo.r,
-                        if matrix { Some(&mut eo.k) } else { None },
+                        if jacobian.is_some() {
+                            Some(&mut eo.k)
+                        } else {
+                            None
+                        },
                     )
                     .err()
                     .map(|(j, position)| Inversion {
@@ -1060,14 +679,14 @@ impl MechanicsSolver {
                     if a_free {
                         out[ra] += eo.r[a];
                     }
-                    if !matrix {
+                    let Some(values) = jacobian.as_deref_mut() else {
                         continue;
-                    }
+                    };
                     for b in 0..m {
                         let cb = dofs[b] as usize;
                         let b_free = pb.constrained[cb] == u32::MAX;
                         if a_free && b_free {
-                            self.values[slots[a * m + b] as usize] += eo.k[a * m + b];
+                            values[slots[a * m + b] as usize] += eo.k[a * m + b];
                         } else if a_free {
                             if let Some(g) = gap {
                                 out[ra] += eo.k[a * m + b] * g[cb];
@@ -1077,17 +696,95 @@ impl MechanicsSolver {
                 }
             }
         }
-        if matrix {
+        if let Some(values) = jacobian {
             for c in &pb.constraints {
-                self.values[pb.diag[c.dof] as usize] = 1.0;
+                values[pb.diag[c.dof] as usize] = 1.0;
             }
         }
         Ok(())
     }
 
+    fn scaled_norm(&self, r: &[f64]) -> f64 {
+        scaled_norm(self.problem, self.model, r)
+    }
+
+    fn impose_constraints(&self, x: &mut [f64], t: f64, s: f64) {
+        self.problem.apply_constraints(x, t, s);
+    }
+}
+
+impl TaylorHoodSolver {
+    /// Symbolic analysis of the saddle-point pattern, eliminated in nested-dissection order.
+    ///
+    /// # Errors
+    /// [`SparseDirectError`] if the symbolic analysis fails.
+    pub fn new(
+        problem: TaylorHood,
+        model: MechanicsModel,
+        params: NewtonParams,
+        linear: SparseDirectParams,
+    ) -> Result<Self, SparseDirectError> {
+        Self::with_elimination_order(
+            problem,
+            model,
+            params,
+            linear,
+            EliminationOrder::NestedDissection,
+        )
+    }
+
+    /// As [`Self::new`] with a chosen elimination order (for comparisons).
+    ///
+    /// # Errors
+    /// [`SparseDirectError`] if the symbolic analysis fails.
+    pub fn with_elimination_order(
+        problem: TaylorHood,
+        model: MechanicsModel,
+        params: NewtonParams,
+        linear: SparseDirectParams,
+        order: EliminationOrder,
+    ) -> Result<Self, SparseDirectError> {
+        let n = problem.n_dofs();
+        let off = problem.pressure_offset();
+        let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
+        let p = &problem.pattern;
+        let order = match order {
+            EliminationOrder::NestedDissection => Some(problem.elimination_order()),
+            EliminationOrder::Amd => None,
+        };
+        let linear = SparseDirectSolver::with_ordering(
+            n,
+            &p.row_ptr,
+            &p.col_idx,
+            &signs,
+            order.as_deref(),
+            linear,
+        )?;
+        let chunk = CHUNK.min(problem.triangles.len());
+        let scratch = (0..chunk)
+            .map(|_| ElementOut {
+                r: [0.0; ELEMENT_DOFS],
+                k: [0.0; ELEMENT_DOFS * ELEMENT_DOFS],
+            })
+            .collect();
+        Ok(Self {
+            system: NewtonSystem::new(n, problem.pattern.nnz(), linear, scratch),
+            problem,
+            model,
+            params,
+            body_force: None,
+        })
+    }
+
+    /// Number of stored entries of the saddle-point factor.
+    pub fn nnz_factor(&self) -> usize {
+        self.system.linear().nnz_factor()
+    }
+
     /// Solves the equilibrium at time `t` and load factor `s` from the state `x` (updated in
     /// place; on error `x` is left at the last accepted iterate), with the active tension `ta`
-    /// at the mesh vertices. One Newton solve, no step cuts (see [`Self::solve_increment`]).
+    /// at the mesh vertices: [`newton::solve`] with a new factorisation per iteration, no step
+    /// cuts (see [`Self::solve_increment`]).
     ///
     /// # Errors
     /// [`MechanicsError`] on non-convergence, inversion at every line-search step, a non-finite
@@ -1099,107 +796,14 @@ impl MechanicsSolver {
         t: f64,
         s: f64,
     ) -> Result<NewtonInfo, MechanicsError> {
-        let n = self.problem.n_dofs();
-        assert!(x.len() == n && ta.len() == self.problem.space.n_vertices);
-        let mut info = NewtonInfo::default();
-        let mut gap = vec![0.0; n];
-        // Reference of the relative test: the first residual with the boundary data in place
-        // (never raised later, so a diverging excursion cannot loosen the tolerance).
-        let mut rho_ref: Option<f64> = None;
-        for it in 0..=self.params.max_iter {
-            let mut has_gap = false;
-            for c in &self.problem.constraints {
-                let gv = c.law.value(t, s) - x[c.dof];
-                gap[c.dof] = gv;
-                has_gap |= gv != 0.0;
-            }
-            let t0 = Instant::now();
-            let inverted = self.assemble(x, ta, true, Some(&gap), Target::Rhs);
-            info.assembly_seconds += t0.elapsed().as_secs_f64();
-            if let Err(at) = inverted {
-                return Err(MechanicsError::Inverted {
-                    at,
-                    time: t,
-                    load: s,
-                    cuts: 0,
-                });
-            }
-            // rhs currently holds R + K_fc·gap on free rows; residual norm from R alone would
-            // need a second pass, so the lifted term is included (it vanishes once gap = 0).
-            let rho = scaled_norm(&self.problem, &self.model, &self.rhs);
-            if !rho.is_finite() {
-                return Err(MechanicsError::NonFinite { time: t });
-            }
-            info.residual_history.push(rho);
-            if !has_gap && rho_ref.is_none() {
-                rho_ref = Some(rho);
-            }
-            let tol = self
-                .params
-                .abs_tol
-                .max(self.params.rel_tol * rho_ref.unwrap_or(0.0));
-            if !has_gap && rho <= tol {
-                info.iterations = it;
-                return Ok(info);
-            }
-            if it == self.params.max_iter {
-                break;
-            }
-            // Newton system: J δ = −(R + K_fc gap) on free rows, δ = gap on constrained rows.
-            for (i, v) in self.rhs.iter_mut().enumerate() {
-                *v = if self.problem.constrained[i] == u32::MAX {
-                    -*v
-                } else {
-                    gap[i]
-                };
-            }
-            let t1 = Instant::now();
-            self.linear
-                .factorize(&self.values)
-                .map_err(|source| MechanicsError::Linear { time: t, source })?;
-            let t2 = Instant::now();
-            info.factor_seconds += (t2 - t1).as_secs_f64();
-            info.factor_seconds_each.push((t2 - t1).as_secs_f64());
-            self.linear
-                .solve_in_place(&mut self.rhs)
-                .map_err(|source| MechanicsError::Linear { time: t, source })?;
-            info.solve_seconds += t2.elapsed().as_secs_f64();
-            let (mut trial, delta) = (
-                std::mem::take(&mut self.trial),
-                std::mem::take(&mut self.rhs),
-            );
-            let params = self.params;
-            let searched = line_search(
-                &params,
-                (x, &delta, &mut trial),
-                (rho, has_gap),
-                (t, s),
-                |tr| {
-                    let t3 = Instant::now();
-                    let res = self.assemble(tr, ta, false, None, Target::Residual);
-                    info.assembly_seconds += t3.elapsed().as_secs_f64();
-                    res.map(|()| scaled_norm(&self.problem, &self.model, &self.residual))
-                },
-            );
-            (self.trial, self.rhs) = (trial, delta);
-            let alpha = searched?;
-            x.copy_from_slice(&self.trial);
-            if alpha == 1.0 {
-                // x + (g − x) may differ from g by an ulp: set the data exactly.
-                for c in &self.problem.constraints {
-                    x[c.dof] = c.law.value(t, s);
-                }
-            }
-            info.step_lengths.push(alpha);
-        }
-        Err(MechanicsError::NoConvergence {
-            time: t,
-            load: s,
-            iterations: self.params.max_iter,
-            residual: *info.residual_history.last().unwrap_or(&f64::NAN),
-            history: info.residual_history,
-            cuts: 0,
-        })
+        assert!(x.len() == self.problem.n_dofs() && ta.len() == self.problem.space.n_vertices);
+        let eq = TaylorHoodEquations {
+            problem: &self.problem,
+            model: &self.model,
+            body: self.body_force.as_ref(),
+        };
+        let policy = NewtonPolicy::default();
+        newton::solve(&eq, &mut self.system, &self.params, policy, x, ta, t, s)
     }
 
     /// Advances the load factor from `s0` to `s1` (at time `t`), or the time from `t0` to `t1`
@@ -1220,13 +824,38 @@ impl MechanicsSolver {
         increment_with_cuts(x, from, to, cuts, |x, t, s| self.solve(x, ta, t, s))
     }
 
-    /// Residual R(x) at (t, s) with constrained rows zeroed, for tests and diagnostics.
+    /// The residual R(x) with constrained rows zeroed (`jacobian` false) or the assembled
+    /// Jacobian values on `self.problem.pattern` (`jacobian` true), for tests.
+    fn assembled(&mut self, x: &[f64], ta: &[f64], jacobian: bool) -> Result<Vec<f64>, Inversion> {
+        let eq = TaylorHoodEquations {
+            problem: &self.problem,
+            model: &self.model,
+            body: self.body_force.as_ref(),
+        };
+        let sys = &mut self.system;
+        let values = jacobian.then_some(&mut sys.values[..]);
+        eq.assemble(
+            &mut sys.scratch,
+            x,
+            ta,
+            (0.0, 1.0),
+            values,
+            None,
+            &mut sys.residual,
+        )?;
+        Ok(if jacobian {
+            sys.values.clone()
+        } else {
+            sys.residual.clone()
+        })
+    }
+
+    /// Residual R(x) with constrained rows zeroed, for tests and diagnostics.
     ///
     /// # Errors
     /// The inverted quadrature point, if any.
     pub fn residual(&mut self, x: &[f64], ta: &[f64]) -> Result<Vec<f64>, Inversion> {
-        self.assemble(x, ta, false, None, Target::Residual)?;
-        Ok(self.residual.clone())
+        self.assembled(x, ta, false)
     }
 
     /// Assembled Jacobian values (pattern `self.problem.pattern`) at x, for tests.
@@ -1234,29 +863,11 @@ impl MechanicsSolver {
     /// # Errors
     /// The inverted quadrature point, if any.
     pub fn jacobian(&mut self, x: &[f64], ta: &[f64]) -> Result<Vec<f64>, Inversion> {
-        self.assemble(x, ta, true, None, Target::Rhs)?;
-        Ok(self.values.clone())
+        self.assembled(x, ta, true)
     }
 }
 
-/// Kinematics and stresses at one point of the body.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PointStress {
-    /// Deformation gradient F.
-    pub f: Matrix2<f64>,
-    /// J = det F.
-    pub j: f64,
-    /// Pressure p.
-    pub p: f64,
-    /// Active tension Tₐ.
-    pub ta: f64,
-    /// Total Cauchy stress σ = P Fᵀ/J (eq. 2.4 when J = 1).
-    pub cauchy: Matrix2<f64>,
-    /// Second Piola–Kirchhoff stress S = F⁻¹P.
-    pub pk2: Matrix2<f64>,
-}
-
-impl MechanicsSolver {
+impl TaylorHoodSolver {
     /// F, J, p, σ and S at barycentric point `l` of element `e` for the state `x`.
     ///
     /// # Errors
@@ -1332,196 +943,5 @@ impl MechanicsSolver {
             self.problem.space.n_vertices,
             per_element,
         )
-    }
-}
-
-/// Means over `rule`'s points of F, J, p, Tₐ, σ, S in each of `n_elements` elements, from a
-/// point evaluation `at(e, barycentric)` (either mechanics formulation).
-///
-/// # Errors
-/// The first inverted point, if any.
-pub fn element_means_with(
-    n_elements: usize,
-    rule: &QuadratureRule,
-    at: impl Fn(usize, [f64; 3]) -> Result<PointStress, Inversion> + Sync,
-) -> Result<Vec<PointStress>, Inversion> {
-    (0..n_elements)
-        .into_par_iter()
-        .map(|e| {
-            let mut acc = PointStress {
-                f: Matrix2::zeros(),
-                j: 0.0,
-                p: 0.0,
-                ta: 0.0,
-                cauchy: Matrix2::zeros(),
-                pk2: Matrix2::zeros(),
-            };
-            for (l, &w) in rule.points.iter().zip(&rule.weights) {
-                let s = at(e, *l)?;
-                acc.f += s.f * w;
-                acc.j += s.j * w;
-                acc.p += s.p * w;
-                acc.ta += s.ta * w;
-                acc.cauchy += s.cauchy * w;
-                acc.pk2 += s.pk2 * w;
-            }
-            Ok(acc)
-        })
-        .collect()
-}
-
-/// Area-weighted average at the `n_vertices` mesh vertices of per-triangle values (lumped L²
-/// projection of a piecewise-constant field onto P1).
-pub fn project_to_vertices<T>(
-    triangles: &[[usize; 3]],
-    areas: &[f64],
-    n_vertices: usize,
-    per_element: &[T],
-) -> Vec<T>
-where
-    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T> + Default,
-{
-    let mut acc = vec![T::default(); n_vertices];
-    let mut weight = vec![0.0; n_vertices];
-    for (e, tri) in triangles.iter().enumerate() {
-        for &v in tri {
-            acc[v] = acc[v] + per_element[e] * areas[e];
-            weight[v] += areas[e];
-        }
-    }
-    for (v, w) in acc.iter_mut().zip(&weight) {
-        *v = *v * (1.0 / w);
-    }
-    acc
-}
-
-#[derive(Clone, Copy)]
-enum Target {
-    Rhs,
-    Residual,
-}
-
-fn fmt_history(h: &[f64]) -> String {
-    h.iter()
-        .map(|v| format!("{v:.2e}"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Backtracking line search of one Newton step (both formulations): x + αδ for α = 1, ½, …
-/// (`max_line_search` halvings) into `trial`, accepting the first with a finite scaled residual
-/// that decreases by the Armijo factor (1 − cα) from `rho`, or any finite one when the boundary
-/// data just changed (`has_gap`) or at the last halving; points that invert are rejected.
-/// `residual_norm(trial)` assembles and measures. Returns the accepted α (`trial` holds the
-/// point).
-///
-/// # Errors
-/// [`MechanicsError::Inverted`] (the last inversion) or [`MechanicsError::NonFinite`] when no
-/// step length is accepted.
-pub(crate) fn line_search(
-    params: &NewtonParams,
-    (x, delta, trial): (&[f64], &[f64], &mut [f64]),
-    (rho, has_gap): (f64, bool),
-    (t, s): (f64, f64),
-    mut residual_norm: impl FnMut(&[f64]) -> Result<f64, Inversion>,
-) -> Result<f64, MechanicsError> {
-    let mut alpha = 1.0;
-    let mut last_inversion = None;
-    for ls in 0..=params.max_line_search {
-        for ((tr, &xi), &d) in trial.iter_mut().zip(x).zip(delta) {
-            *tr = xi + alpha * d;
-        }
-        match residual_norm(trial) {
-            Err(at) => last_inversion = Some(at),
-            Ok(rho_t) => {
-                let last = ls == params.max_line_search;
-                if rho_t.is_finite()
-                    && (has_gap || rho_t <= (1.0 - params.armijo * alpha) * rho || last)
-                {
-                    return Ok(alpha);
-                }
-            }
-        }
-        alpha *= 0.5;
-    }
-    Err(match last_inversion {
-        Some(at) => MechanicsError::Inverted {
-            at,
-            time: t,
-            load: s,
-            cuts: 0,
-        },
-        None => MechanicsError::NonFinite { time: t },
-    })
-}
-
-/// The increment (t0, s0) → (t1, s1) by Newton solves `solve(x, t, s)`, halving a failing
-/// sub-increment up to `max_cuts` times and growing back after a success; `x` ends at the
-/// converged state, or is restored to its start on failure (shared by both formulations).
-///
-/// # Errors
-/// The last failure once the cuts are exhausted (with `cuts` filled in).
-pub(crate) fn increment_with_cuts(
-    x: &mut [f64],
-    (t0, s0): (f64, f64),
-    (t1, s1): (f64, f64),
-    max_cuts: usize,
-    mut solve: impl FnMut(&mut [f64], f64, f64) -> Result<NewtonInfo, MechanicsError>,
-) -> Result<Vec<NewtonInfo>, MechanicsError> {
-    let start = x.to_vec();
-    let mut infos = Vec::new();
-    let mut cuts = 0;
-    let mut from: f64 = 0.0; // fraction of the increment done
-    let mut step: f64 = 1.0;
-    while from < 1.0 {
-        let to = (from + step).min(1.0);
-        let (t, s) = (t0 + to * (t1 - t0), s0 + to * (s1 - s0));
-        let saved = x.to_vec();
-        match solve(x, t, s) {
-            Ok(info) => {
-                infos.push(info);
-                from = to;
-                // Grow back after a success, so that one hard spot does not make the rest of
-                // the increment take 2^cuts solves.
-                step = (2.0 * step).min(1.0);
-            }
-            Err(e) => {
-                x.copy_from_slice(&saved);
-                if cuts >= max_cuts {
-                    x.copy_from_slice(&start);
-                    return Err(with_cuts(e, cuts));
-                }
-                cuts += 1;
-                step *= 0.5;
-            }
-        }
-    }
-    Ok(infos)
-}
-
-fn with_cuts(e: MechanicsError, n: usize) -> MechanicsError {
-    match e {
-        MechanicsError::NoConvergence {
-            time,
-            load,
-            iterations,
-            residual,
-            history,
-            ..
-        } => MechanicsError::NoConvergence {
-            time,
-            load,
-            iterations,
-            residual,
-            history,
-            cuts: n,
-        },
-        MechanicsError::Inverted { at, time, load, .. } => MechanicsError::Inverted {
-            at,
-            time,
-            load,
-            cuts: n,
-        },
-        other => other,
     }
 }

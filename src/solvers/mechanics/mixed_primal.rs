@@ -1,5 +1,5 @@
 //! Quasi-static finite-strain mechanics in mixed-primal form: row-wise RT0 stress, stabilised
-//! BDM1 displacement, P0 pressure (issue 7; the spaces of Ruiz-Baier, J. Comput. Phys. 299
+//! BDM1 displacement, P0 pressure (the spaces of Ruiz-Baier, J. Comput. Phys. 299
 //! (2015), cited by the paper's §3). The derivation is in `docs/mixed-primal.md`.
 //!
 //! Unknowns on the reference mesh: the first Piola–Kirchhoff stress P_h ∈ Σ_h (each row in
@@ -30,8 +30,8 @@
 //!
 //! Newton uses the consistent tangent of these residuals (not symmetric: the flux term couples
 //! P_h to v, not v to P_h); the linear systems are solved by the sparse LU of
-//! [`super::saddle`]. Dirichlet data: normal components on a boundary edge are BDM1 dofs
-//! (moments of u·n_e), imposed by elimination as in [`super::mechanics`]; a tangential component
+//! [`crate::solvers::sparse_direct`]. Dirichlet data: normal components on a boundary edge are BDM1 dofs
+//! (moments of u·n_e), imposed by elimination as in [`super::taylor_hood`]; a tangential component
 //! goes through Nitsche's terms; a pinned point is held by a stiff spring (BDM1 has no vertex
 //! values).
 //!
@@ -39,12 +39,13 @@
 //! moments of edge e at 2E + 2e, 2E + 2e + 1 (against the lower and the higher vertex index);
 //! pressure of triangle t at 4E + t.
 
-use super::mechanics::{
+use super::newton::{
+    self, increment_with_cuts, NewtonPolicy, NewtonProblem, NewtonSystem, StallRule,
+};
+use super::{
     BcError, BodyForce, Component, DisplacementLaw, EdgeCondition, Incompressibility, Inversion,
     MechanicsBcs, MechanicsError, MechanicsModel, PointStress,
 };
-use super::newton::{NewtonInfo, NewtonParams};
-use super::saddle::{SaddleError, SaddleMethod, SaddleParams, SaddlePointSolver};
 use crate::fem::dofmap::ElementSparsity;
 use crate::fem::hdiv::{Bdm1Element, EdgeSpace, Rt0Element, EDGE_GAUSS};
 use crate::fem::QuadratureRule;
@@ -52,10 +53,13 @@ use crate::mesh::Mesh;
 use crate::physics::hyperelastic::{
     cofactor, jacobian_minus_one, HyperelasticMaterial, Tangent, COFACTOR_DERIVATIVE,
 };
+use crate::solvers::newton::{NewtonInfo, NewtonParams};
+use crate::solvers::sparse_direct::{
+    DirectMethod, SparseDirectError, SparseDirectParams, SparseDirectSolver,
+};
 use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
 use std::sync::Arc;
-use std::time::Instant;
 
 /// Dofs of one assembly patch (element: 6 stress + 6 displacement + 1 pressure + 1 repeat;
 /// edge: 6 + 6 displacement of the two sides + 2 stress dofs of the edge).
@@ -1005,7 +1009,8 @@ impl MixedPrimal {
     }
 }
 
-/// Newton solver of the mixed-primal problem (sparse LU, reused symbolic analysis).
+/// Newton solver of the mixed-primal problem (sparse LU, reused symbolic analysis, the last
+/// factorisation tried first).
 pub struct MixedPrimalSolver {
     /// The discrete problem.
     pub problem: MixedPrimal,
@@ -1017,14 +1022,7 @@ pub struct MixedPrimalSolver {
     pub body_force: Option<BodyForce>,
     /// Optional boundary traction (manufactured solutions).
     pub traction: Option<BoundaryTraction>,
-    values: Vec<f64>,
-    rhs: Vec<f64>,
-    trial: Vec<f64>,
-    residual: Vec<f64>,
-    saved_rhs: Vec<f64>,
-    linear: SaddlePointSolver,
-    factorized: bool,
-    buffer: Vec<PatchOut>,
+    system: NewtonSystem<Vec<PatchOut>>,
 }
 
 impl std::fmt::Debug for MixedPrimalSolver {
@@ -1038,60 +1036,29 @@ impl std::fmt::Debug for MixedPrimalSolver {
 
 const CHUNK: usize = 4096;
 
-#[derive(Clone, Copy)]
-enum Target {
-    Rhs,
-    Residual,
+/// The Newton policy of this formulation: the last factorisation (of a nearby state: the
+/// previous iteration or solve) is tried first, refined against the new matrix; and the
+/// residual bottoms out near 1e-11 (the least-squares weight κ = |Ω| makes the stress rows'
+/// terms large against their sum), so a residual within 100× of the tolerance that the last
+/// full step reduced by less than 2× has left Newton's quadratic phase: it is converged to
+/// rounding.
+const POLICY: NewtonPolicy = NewtonPolicy {
+    reuse_factorization: true,
+    stall: Some(StallRule {
+        factor: 100.0,
+        reduction: 0.5,
+    }),
+};
+
+/// The mixed-primal equations as Newton's method sees them.
+struct MixedPrimalEquations<'a> {
+    problem: &'a MixedPrimal,
+    model: &'a MechanicsModel,
+    body: Option<&'a BodyForce>,
+    traction: Option<&'a BoundaryTraction>,
 }
 
-impl MixedPrimalSolver {
-    /// Symbolic LU analysis of the pattern.
-    ///
-    /// # Errors
-    /// [`SaddleError`] if the analysis fails.
-    pub fn new(
-        problem: MixedPrimal,
-        model: MechanicsModel,
-        params: NewtonParams,
-        linear: SaddleParams,
-    ) -> Result<Self, SaddleError> {
-        let n = problem.n_dofs();
-        let off = problem.pressure_offset();
-        let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
-        let linear = SaddlePointSolver::new(
-            n,
-            &problem.pattern.row_ptr,
-            &problem.pattern.col_idx,
-            &signs,
-            SaddleParams {
-                method: SaddleMethod::Lu,
-                ..linear
-            },
-        )?;
-        let nnz = problem.pattern.nnz();
-        let chunk = CHUNK.min(problem.pattern.n_elements());
-        Ok(Self {
-            values: vec![0.0; nnz],
-            rhs: vec![0.0; n],
-            trial: vec![0.0; n],
-            residual: vec![0.0; n],
-            saved_rhs: vec![0.0; n],
-            linear,
-            factorized: false,
-            buffer: (0..chunk)
-                .map(|_| PatchOut {
-                    r: [0.0; PATCH],
-                    k: [0.0; PATCH * PATCH],
-                })
-                .collect(),
-            problem,
-            model,
-            params,
-            body_force: None,
-            traction: None,
-        })
-    }
-
+impl MixedPrimalEquations<'_> {
     fn kappa(&self) -> f64 {
         self.problem
             .params
@@ -1102,36 +1069,49 @@ impl MixedPrimalSolver {
     fn mu(&self) -> f64 {
         2.0 * (self.model.material.c1 + self.model.material.c2)
     }
+}
 
-    /// Residual into `which` (eliminated rows zero) and, when `matrix`, the Jacobian (identity
-    /// on eliminated rows/columns), adding −K_fc·gap when `gap` is given.
-    #[allow(clippy::too_many_arguments)]
+impl NewtonProblem for MixedPrimalEquations<'_> {
+    type Scratch = Vec<PatchOut>;
+
+    fn constraint_gap(&self, x: &[f64], t: f64, s: f64, gap: &mut [f64]) -> bool {
+        let mut has_gap = false;
+        for c in &self.problem.constraints {
+            let gv = c.scale * c.law.value(t, s) - x[c.dof];
+            gap[c.dof] = gv;
+            has_gap |= gv != 0.0;
+        }
+        has_gap
+    }
+
+    fn is_free(&self, i: usize) -> bool {
+        self.problem.constrained[i] == u32::MAX
+    }
+
     fn assemble(
-        &mut self,
+        &self,
+        scratch: &mut Vec<PatchOut>,
         x: &[f64],
         ta: &[f64],
         (t, s): (f64, f64),
-        matrix: bool,
+        mut jacobian: Option<&mut [f64]>,
         gap: Option<&[f64]>,
-        which: Target,
+        out: &mut [f64],
     ) -> Result<(), Inversion> {
         let kappa = self.kappa();
         let mu = self.mu();
-        let pb = &self.problem;
-        let out: &mut Vec<f64> = match which {
-            Target::Rhs => &mut self.rhs,
-            Target::Residual => &mut self.residual,
-        };
+        let pb = self.problem;
         out.fill(0.0);
-        if matrix {
-            self.values.fill(0.0);
+        if let Some(values) = jacobian.as_deref_mut() {
+            values.fill(0.0);
         }
+        let matrix = jacobian.is_some();
         let inp = Inputs {
             x,
             ta,
-            model: &self.model,
-            body: self.body_force.as_ref(),
-            traction: self.traction.as_ref(),
+            model: self.model,
+            body: self.body,
+            traction: self.traction,
             t,
             s,
             kappa,
@@ -1142,7 +1122,7 @@ impl MixedPrimalSolver {
         let m = PATCH;
         for start in (0..n_patch).step_by(CHUNK) {
             let end = (start + CHUNK).min(n_patch);
-            let buf = &mut self.buffer[..end - start];
+            let buf = &mut scratch[..end - start];
             let failed: Option<Inversion> = buf
                 .par_iter_mut()
                 .enumerate()
@@ -1175,9 +1155,9 @@ impl MixedPrimalSolver {
                     if a_free {
                         out[ra] += po.r[a];
                     }
-                    if !matrix {
+                    let Some(values) = jacobian.as_deref_mut() else {
                         continue;
-                    }
+                    };
                     for b in 0..active {
                         if boundary_edge && (6..12).contains(&b) {
                             continue;
@@ -1186,7 +1166,7 @@ impl MixedPrimalSolver {
                         let b_free = pb.constrained[cb] == u32::MAX;
                         let v = po.k[a * m + b];
                         if a_free && b_free {
-                            self.values[slots[a * m + b] as usize] += v;
+                            values[slots[a * m + b] as usize] += v;
                         } else if a_free {
                             if let Some(g) = gap {
                                 out[ra] += v * g[cb];
@@ -1206,9 +1186,9 @@ impl MixedPrimalSolver {
                 out[i] += l;
             }
         }
-        if matrix {
+        if let Some(values) = jacobian {
             for c in &pb.constraints {
-                self.values[pb.diag[c.dof] as usize] = 1.0;
+                values[pb.diag[c.dof] as usize] = 1.0;
             }
         }
         Ok(())
@@ -1217,7 +1197,7 @@ impl MixedPrimalSolver {
     /// Dimensionless residual norm: stress rows / (μ L), displacement rows / μ, pressure rows
     /// / |Ω| (L = |Ω|^½; the units of the three tests), free rows only.
     fn scaled_norm(&self, r: &[f64]) -> f64 {
-        let pb = &self.problem;
+        let pb = self.problem;
         let mu = self.mu();
         let l = pb.area.sqrt();
         let (uo, po) = (pb.displacement_offset(), pb.pressure_offset());
@@ -1238,8 +1218,54 @@ impl MixedPrimalSolver {
         acc.sqrt()
     }
 
-    /// Newton solve at (t, s) from `x` (updated in place), as
-    /// [`super::mechanics::MechanicsSolver::solve`].
+    fn impose_constraints(&self, x: &mut [f64], t: f64, s: f64) {
+        self.problem.apply_constraints(x, t, s);
+    }
+}
+
+impl MixedPrimalSolver {
+    /// Symbolic LU analysis of the pattern.
+    ///
+    /// # Errors
+    /// [`SparseDirectError`] if the analysis fails.
+    pub fn new(
+        problem: MixedPrimal,
+        model: MechanicsModel,
+        params: NewtonParams,
+        linear: SparseDirectParams,
+    ) -> Result<Self, SparseDirectError> {
+        let n = problem.n_dofs();
+        let off = problem.pressure_offset();
+        let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
+        let linear = SparseDirectSolver::new(
+            n,
+            &problem.pattern.row_ptr,
+            &problem.pattern.col_idx,
+            &signs,
+            SparseDirectParams {
+                method: DirectMethod::Lu,
+                ..linear
+            },
+        )?;
+        let chunk = CHUNK.min(problem.pattern.n_elements());
+        let scratch = (0..chunk)
+            .map(|_| PatchOut {
+                r: [0.0; PATCH],
+                k: [0.0; PATCH * PATCH],
+            })
+            .collect();
+        Ok(Self {
+            system: NewtonSystem::new(n, problem.pattern.nnz(), linear, scratch),
+            problem,
+            model,
+            params,
+            body_force: None,
+            traction: None,
+        })
+    }
+
+    /// Newton solve at (t, s) from `x` (updated in place): [`newton::solve`] with this
+    /// formulation's policy (factorisation reuse, stall rule), no step cuts.
     ///
     /// # Errors
     /// [`MechanicsError`] on non-convergence, inversion, non-finite residuals or a linear-solver
@@ -1251,138 +1277,18 @@ impl MixedPrimalSolver {
         t: f64,
         s: f64,
     ) -> Result<NewtonInfo, MechanicsError> {
-        let n = self.problem.n_dofs();
-        assert!(x.len() == n && ta.len() == self.problem.mesh.n_nodes());
-        let mut info = NewtonInfo::default();
-        let mut gap = vec![0.0; n];
-        let mut rho_ref: Option<f64> = None;
-        for it in 0..=self.params.max_iter {
-            let mut has_gap = false;
-            for c in &self.problem.constraints {
-                let gv = c.scale * c.law.value(t, s) - x[c.dof];
-                gap[c.dof] = gv;
-                has_gap |= gv != 0.0;
-            }
-            let t0 = Instant::now();
-            let res = self.assemble(x, ta, (t, s), true, Some(&gap), Target::Rhs);
-            info.assembly_seconds += t0.elapsed().as_secs_f64();
-            if let Err(at) = res {
-                return Err(MechanicsError::Inverted {
-                    at,
-                    time: t,
-                    load: s,
-                    cuts: 0,
-                });
-            }
-            let rho = self.scaled_norm(&self.rhs);
-            if !rho.is_finite() {
-                return Err(MechanicsError::NonFinite { time: t });
-            }
-            info.residual_history.push(rho);
-            if !has_gap && rho_ref.is_none() {
-                rho_ref = Some(rho);
-            }
-            let tol = self
-                .params
-                .abs_tol
-                .max(self.params.rel_tol * rho_ref.unwrap_or(0.0));
-            // Rounding floor: the residual of this formulation bottoms out near 1e-11 (the
-            // least-squares weight κ = |Ω| makes the stress rows' terms large against their
-            // sum). A residual within 100× of the tolerance that the last full step reduced by
-            // less than 2× has left Newton's quadratic phase: it is converged to rounding.
-            let n_hist = info.residual_history.len();
-            let stalled = n_hist >= 2
-                && info.step_lengths.last() == Some(&1.0)
-                && rho > 0.5 * info.residual_history[n_hist - 2];
-            if !has_gap && (rho <= tol || (stalled && rho <= 100.0 * tol)) {
-                info.iterations = it;
-                return Ok(info);
-            }
-            if it == self.params.max_iter {
-                break;
-            }
-            for (i, v) in self.rhs.iter_mut().enumerate() {
-                *v = if self.problem.constrained[i] == u32::MAX {
-                    -*v
-                } else {
-                    gap[i]
-                };
-            }
-            // The last factorisation (of a nearby state: the previous iteration or solve) is
-            // tried first, refining against the new matrix; only when that refinement does not
-            // converge is the new matrix factorised. Either way the step solves the new
-            // Newton system to the refinement tolerance, so Newton stays exact.
-            let mut solved = false;
-            if self.factorized {
-                let t2 = Instant::now();
-                self.saved_rhs.copy_from_slice(&self.rhs);
-                self.linear
-                    .update_values_keep_factor(&self.values)
-                    .map_err(|source| MechanicsError::Linear { time: t, source })?;
-                match self.linear.solve_in_place(&mut self.rhs) {
-                    Ok(_) => {
-                        solved = true;
-                        info.reused_factorizations += 1;
-                    }
-                    Err(SaddleError::NotConverged { .. }) => {
-                        self.rhs.copy_from_slice(&self.saved_rhs);
-                    }
-                    Err(source) => return Err(MechanicsError::Linear { time: t, source }),
-                }
-                info.solve_seconds += t2.elapsed().as_secs_f64();
-            }
-            if !solved {
-                let t1 = Instant::now();
-                self.factorized = false;
-                self.linear
-                    .factorize(&self.values)
-                    .map_err(|source| MechanicsError::Linear { time: t, source })?;
-                self.factorized = true;
-                let t2 = Instant::now();
-                info.factor_seconds += (t2 - t1).as_secs_f64();
-                info.factor_seconds_each.push((t2 - t1).as_secs_f64());
-                self.linear
-                    .solve_in_place(&mut self.rhs)
-                    .map_err(|source| MechanicsError::Linear { time: t, source })?;
-                info.solve_seconds += t2.elapsed().as_secs_f64();
-            }
-            let (mut trial, delta) = (
-                std::mem::take(&mut self.trial),
-                std::mem::take(&mut self.rhs),
-            );
-            let params = self.params;
-            let searched = super::mechanics::line_search(
-                &params,
-                (x, &delta, &mut trial),
-                (rho, has_gap),
-                (t, s),
-                |tr| {
-                    let t3 = Instant::now();
-                    let res = self.assemble(tr, ta, (t, s), false, None, Target::Residual);
-                    info.assembly_seconds += t3.elapsed().as_secs_f64();
-                    res.map(|()| self.scaled_norm(&self.residual))
-                },
-            );
-            (self.trial, self.rhs) = (trial, delta);
-            let alpha = searched?;
-            x.copy_from_slice(&self.trial);
-            if alpha == 1.0 {
-                self.problem.apply_constraints(x, t, s);
-            }
-            info.step_lengths.push(alpha);
-        }
-        Err(MechanicsError::NoConvergence {
-            time: t,
-            load: s,
-            iterations: self.params.max_iter,
-            residual: *info.residual_history.last().unwrap_or(&f64::NAN),
-            history: info.residual_history,
-            cuts: 0,
-        })
+        assert!(x.len() == self.problem.n_dofs() && ta.len() == self.problem.mesh.n_nodes());
+        let eq = MixedPrimalEquations {
+            problem: &self.problem,
+            model: &self.model,
+            body: self.body_force.as_ref(),
+            traction: self.traction.as_ref(),
+        };
+        newton::solve(&eq, &mut self.system, &self.params, POLICY, x, ta, t, s)
     }
 
     /// Load or time increment with step cuts, as
-    /// [`super::mechanics::MechanicsSolver::solve_increment`].
+    /// [`super::TaylorHoodSolver::solve_increment`].
     ///
     /// # Errors
     /// The last [`MechanicsError`] once the cuts are exhausted.
@@ -1394,7 +1300,39 @@ impl MixedPrimalSolver {
         to: (f64, f64),
     ) -> Result<Vec<NewtonInfo>, MechanicsError> {
         let cuts = self.params.max_step_cuts;
-        super::mechanics::increment_with_cuts(x, from, to, cuts, |x, t, s| self.solve(x, ta, t, s))
+        increment_with_cuts(x, from, to, cuts, |x, t, s| self.solve(x, ta, t, s))
+    }
+
+    /// The residual (`jacobian` false) or the Jacobian values (`jacobian` true) at x and (t, s).
+    fn assembled(
+        &mut self,
+        x: &[f64],
+        ta: &[f64],
+        (t, s): (f64, f64),
+        jacobian: bool,
+    ) -> Result<Vec<f64>, Inversion> {
+        let eq = MixedPrimalEquations {
+            problem: &self.problem,
+            model: &self.model,
+            body: self.body_force.as_ref(),
+            traction: self.traction.as_ref(),
+        };
+        let sys = &mut self.system;
+        let values = jacobian.then_some(&mut sys.values[..]);
+        eq.assemble(
+            &mut sys.scratch,
+            x,
+            ta,
+            (t, s),
+            values,
+            None,
+            &mut sys.residual,
+        )?;
+        Ok(if jacobian {
+            sys.values.clone()
+        } else {
+            sys.residual.clone()
+        })
     }
 
     /// Residual at x and (t, s), eliminated rows zero (tests).
@@ -1408,8 +1346,7 @@ impl MixedPrimalSolver {
         t: f64,
         s: f64,
     ) -> Result<Vec<f64>, Inversion> {
-        self.assemble(x, ta, (t, s), false, None, Target::Residual)?;
-        Ok(self.residual.clone())
+        self.assembled(x, ta, (t, s), false)
     }
 
     /// Jacobian values (pattern `self.problem.pattern`) at x (tests).
@@ -1423,15 +1360,14 @@ impl MixedPrimalSolver {
         t: f64,
         s: f64,
     ) -> Result<Vec<f64>, Inversion> {
-        self.assemble(x, ta, (t, s), true, None, Target::Rhs)?;
-        Ok(self.values.clone())
+        self.assembled(x, ta, (t, s), true)
     }
 
-    /// Drops the reusable factorisation: the next Newton iteration factorises. The runner
-    /// calls it at every checkpoint, so that a run resumed there (which starts without one)
-    /// repeats the uninterrupted run bitwise.
+    /// Drops the reusable factorisation: the next Newton iteration factorises. The coupled
+    /// run calls it at every checkpoint, so that a run resumed there (which starts without
+    /// one) repeats the uninterrupted run bitwise.
     pub fn forget_factorization(&mut self) {
-        self.factorized = false;
+        self.system.forget_factorization();
     }
 
     /// Number of stored entries of the pattern.

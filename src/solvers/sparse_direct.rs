@@ -1,4 +1,6 @@
-//! Sparse direct solver for symmetric indefinite saddle-point systems
+//! Sparse direct solver for the Newton systems of the mechanics: symmetric indefinite
+//! saddle-point matrices (Taylor–Hood, LDLᵀ or LU) and non-symmetric ones on a symmetric
+//! pattern (mixed-primal, LU).
 //!
 //! $$ A = \begin{pmatrix} K & B \\ B^\top & -C \end{pmatrix}, $$
 //!
@@ -6,10 +8,10 @@
 //! incompressible) or C symmetric positive semi-definite (nearly incompressible). K is usually
 //! SPD but may lose definiteness at large strain.
 //!
-//! [`SaddlePointSolver::new`] does the symbolic analysis of the pattern once;
-//! [`SaddlePointSolver::factorize`] refactorises new values on that pattern (Newton iterations,
-//! load steps); [`SaddlePointSolver::solve_in_place`] solves and iteratively refines against the
-//! stored exact matrix until the residual meets [`SaddleParams::refinement_rel_tol`], and reports
+//! [`SparseDirectSolver::new`] does the symbolic analysis of the pattern once;
+//! [`SparseDirectSolver::factorize`] refactorises new values on that pattern (Newton iterations,
+//! load steps); [`SparseDirectSolver::solve_in_place`] solves and iteratively refines against the
+//! stored exact matrix until the residual meets [`SparseDirectParams::refinement_rel_tol`], and reports
 //! the residual reached.
 //!
 //! Every factorisation first equilibrates A symmetrically (Ruiz scaling Â = S A S with S
@@ -17,26 +19,26 @@
 //! magnitudes whatever the units, and the regularisation thresholds are relative to entries of
 //! order one.
 //!
-//! Methods ([`SaddleMethod`]):
-//! * [`SaddleMethod::Ldlt`] (default): faer's supernodal LDLᵀ (AMD ordering) with *dynamic
+//! Methods ([`DirectMethod`]):
+//! * [`DirectMethod::Ldlt`] (default): faer's supernodal LDLᵀ (AMD ordering) with *dynamic
 //!   regularisation*: a pivot with |d| ≤ ε is replaced by ±δ. The zero pressure pivots that AMD
 //!   eliminates before any of their displacement neighbours become −δ, so the factor is that of a
 //!   matrix within δ of Â, and refinement removes the difference (one step at δ = 1e-8). No sign
 //!   is imposed otherwise ([`PivotSigns::Natural`]), so an indefinite K is factorised as it is.
-//! * [`SaddleMethod::Lu`]: faer's supernodal LU with partial pivoting (COLAMD ordering), the
+//! * [`DirectMethod::Lu`]: faer's supernodal LU with partial pivoting (COLAMD ordering), the
 //!   fallback: no assumption on the structure, but about 10× the time and memory of LDLᵀ on
 //!   these systems (measured in `examples/saddle_solver_timing.rs`). The values need not be
 //!   symmetric (the pattern must be): the mixed-primal mechanics' Jacobian is not.
 //!
-//! Singular matrices are reported as [`SaddleError::Singular`] when the factorisation breaks down
+//! Singular matrices are reported as [`SparseDirectError::Singular`] when the factorisation breaks down
 //! or yields non-finite values; when a regularised LDLᵀ pivot, recomputed from the factor, is
 //! zero only by cancellation (|d| ≤ τ Σ|L²d| of its updates) or belongs to an isolated zero row;
-//! and, with [`SaddleParams::singularity_probe`], when one solve with a fixed right-hand side
+//! and, with [`SparseDirectParams::singularity_probe`], when one solve with a fixed right-hand side
 //! returns an implausibly large vector. The probe is what catches the common case, a pressure
 //! defined only up to a constant (velocity prescribed on the whole boundary): the regularised
 //! factor of that matrix is nonsingular, and a consistent b would otherwise be solved silently
 //! with an arbitrary pressure level. Without the probe such a b is solved (one of the solutions),
-//! and an inconsistent one ends in [`SaddleError::NotConverged`].
+//! and an inconsistent one ends in [`SparseDirectError::NotConverged`].
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
@@ -53,9 +55,9 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 use rayon::prelude::*;
 
-/// Factorisation used by [`SaddlePointSolver`].
+/// Factorisation used by [`SparseDirectSolver`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SaddleMethod {
+pub enum DirectMethod {
     /// Supernodal LDLᵀ with dynamic pivot regularisation (symmetric: half the storage of LU).
     Ldlt,
     /// Supernodal LU with partial pivoting (robust, more fill).
@@ -67,7 +69,7 @@ pub enum SaddleMethod {
 pub enum PivotSigns {
     /// Pivots keep their computed sign; only |d| ≤ ε is replaced, by ±δ with the pivot's own
     /// sign, and by −δ for an exactly zero pressure pivot (a zero diagonal not yet updated). An
-    /// indefinite K is factorised as it is, and [`SaddleFactorInfo::negative_pivots`] is the
+    /// indefinite K is factorised as it is, and [`DirectFactorInfo::negative_pivots`] is the
     /// inertia of A (up to the δ perturbation).
     Natural,
     /// Every pivot gets the sign of `signs` (faer's `dynamic_regularization_signs`): a
@@ -77,11 +79,11 @@ pub enum PivotSigns {
     Enforce,
 }
 
-/// Parameters of [`SaddlePointSolver`].
+/// Parameters of [`SparseDirectSolver`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SaddleParams {
+pub struct SparseDirectParams {
     /// Factorisation.
-    pub method: SaddleMethod,
+    pub method: DirectMethod,
     /// Maximum number of refinement steps after the first solve.
     pub refinement_max_iter: usize,
     /// Target ‖b − A x‖₂ ≤ `refinement_rel_tol` ‖b‖₂.
@@ -98,7 +100,7 @@ pub struct SaddleParams {
     /// a singular matrix.
     pub singular_pivot_tol: f64,
     /// After each factorisation, solve once with a fixed right-hand side w (+1 on pressure, ±1 on
-    /// displacement unknowns) and report [`SaddleError::Singular`] when ‖F⁻¹w‖∞ is implausibly
+    /// displacement unknowns) and report [`SparseDirectError::Singular`] when ‖F⁻¹w‖∞ is implausibly
     /// large: ≥ 10⁻²/δ for LDLᵀ (a singular A is factorised as A + E with ‖E‖ ≤ δ, whose inverse
     /// then has norm ≳ 1/δ; the constant-pressure mode of an all-clamped body gives ≫ 1/δ), ≥
     /// 10⁻⁴/ε_mach for LU (a rounding-level pivot). Costs one solve (6–10 % of an LDLᵀ
@@ -109,10 +111,10 @@ pub struct SaddleParams {
     pub parallel: bool,
 }
 
-impl Default for SaddleParams {
+impl Default for SparseDirectParams {
     fn default() -> Self {
         Self {
-            method: SaddleMethod::Ldlt,
+            method: DirectMethod::Ldlt,
             refinement_max_iter: 10,
             refinement_rel_tol: 1e-12,
             regularization_delta: 1e-8,
@@ -127,7 +129,7 @@ impl Default for SaddleParams {
 
 /// What a solve did.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SaddleSolveInfo {
+pub struct DirectSolveInfo {
     /// Refinement steps performed after the first solve.
     pub refinement_iterations: usize,
     /// ‖b − A x‖₂ / ‖b‖₂ of the returned x (0 for b = 0).
@@ -136,9 +138,9 @@ pub struct SaddleSolveInfo {
     pub scaled_relative_residual: f64,
 }
 
-/// Pivots of the last LDLᵀ factorisation (see [`SaddlePointSolver::factor_info`]).
+/// Pivots of the last LDLᵀ factorisation (see [`SparseDirectSolver::factor_info`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SaddleFactorInfo {
+pub struct DirectFactorInfo {
     /// Pivots replaced by ±δ.
     pub regularized_pivots: usize,
     /// Negative pivots: by Sylvester's law of inertia the number of negative eigenvalues of the
@@ -149,9 +151,9 @@ pub struct SaddleFactorInfo {
     pub negative_pivots: usize,
 }
 
-/// Failure of [`SaddlePointSolver`].
+/// Failure of [`SparseDirectSolver`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SaddleError {
+pub enum SparseDirectError {
     /// The pattern or the signs are malformed (lengths, unsorted or out-of-range columns, missing
     /// diagonal, unsymmetric pattern, a sign other than ±1).
     #[error("invalid saddle-point pattern: {0}")]
@@ -185,7 +187,7 @@ pub enum SaddleError {
         /// ‖b − A x‖₂ / ‖b‖₂ of the best iterate (returned in `rhs`).
         relative_residual: f64,
     },
-    /// [`SaddlePointSolver::solve_in_place`] without a successful factorisation.
+    /// [`SparseDirectSolver::solve_in_place`] without a successful factorisation.
     #[error("saddle-point solve before a successful factorisation")]
     NotFactorized,
     /// faer reported an internal failure (out of memory).
@@ -207,8 +209,8 @@ enum Factor {
 
 /// Sparse direct solver for symmetric indefinite saddle-point matrices with reusable symbolic
 /// analysis and iterative refinement.
-pub struct SaddlePointSolver {
-    params: SaddleParams,
+pub struct SparseDirectSolver {
+    params: SparseDirectParams,
     n: usize,
     row_ptr: Vec<u32>,
     col_idx: Vec<u32>,
@@ -221,7 +223,7 @@ pub struct SaddlePointSolver {
     /// Diagonal of S.
     scale: Vec<f64>,
     factor: Factor,
-    factor_info: Option<SaddleFactorInfo>,
+    factor_info: Option<DirectFactorInfo>,
     factor_buffer: MemBuffer,
     solve_buffer: MemBuffer,
     // Refinement work vectors (scaled space).
@@ -234,9 +236,9 @@ pub struct SaddlePointSolver {
     partials: Vec<(f64, f64)>,
 }
 
-impl std::fmt::Debug for SaddlePointSolver {
+impl std::fmt::Debug for SparseDirectSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SaddlePointSolver")
+        f.debug_struct("SparseDirectSolver")
             .field("n", &self.n)
             .field("nnz", &self.col_idx.len())
             .field("method", &self.params.method)
@@ -310,12 +312,12 @@ fn inspect_pivots(
     diag: impl Fn(usize) -> f64,
     delta: f64,
     tol: f64,
-) -> Result<SaddleFactorInfo, SaddleError> {
+) -> Result<DirectFactorInfo, SparseDirectError> {
     let n = sn.nrows();
     let f = SupernodalLdltRef::new(sn, l_values);
     let mut d = vec![0.0; n];
     let mut marked = vec![false; n];
-    let mut info = SaddleFactorInfo {
+    let mut info = DirectFactorInfo {
         regularized_pivots: 0,
         negative_pivots: 0,
     };
@@ -324,7 +326,7 @@ fn inspect_pivots(
         for j in 0..m.ncols() {
             let dj = m[(j, j)];
             if !dj.is_finite() {
-                return Err(SaddleError::Singular {
+                return Err(SparseDirectError::Singular {
                     pivot: Some(start + j),
                 });
             }
@@ -381,27 +383,27 @@ fn inspect_pivots(
             (a - update[p]).abs() <= tol * scale
         };
         if singular {
-            return Err(SaddleError::Singular { pivot: Some(p) });
+            return Err(SparseDirectError::Singular { pivot: Some(p) });
         }
     }
     Ok(info)
 }
 
-impl SaddlePointSolver {
+impl SparseDirectSolver {
     /// Symbolic analysis of the pattern: a full symmetric CSR matrix (both triangles stored,
     /// strictly increasing columns per row, diagonal present in every row, also when it is zero);
     /// `signs[i]` is +1 for displacement and −1 for pressure unknowns.
     ///
     /// # Errors
-    /// [`SaddleError::InvalidPattern`] for a malformed pattern or signs,
-    /// [`SaddleError::Symbolic`] if faer's analysis fails (out of memory).
+    /// [`SparseDirectError::InvalidPattern`] for a malformed pattern or signs,
+    /// [`SparseDirectError::Symbolic`] if faer's analysis fails (out of memory).
     pub fn new(
         n: usize,
         row_ptr: &[u32],
         col_idx: &[u32],
         signs: &[i8],
-        params: SaddleParams,
-    ) -> Result<Self, SaddleError> {
+        params: SparseDirectParams,
+    ) -> Result<Self, SparseDirectError> {
         Self::with_ordering(n, row_ptr, col_idx, signs, None, params)
     }
 
@@ -410,27 +412,27 @@ impl SaddlePointSolver {
     /// dissection computed from the mesh geometry. LU keeps its own column ordering.
     ///
     /// # Errors
-    /// As [`Self::new`]; [`SaddleError::InvalidPattern`] if `ordering` is not a permutation.
+    /// As [`Self::new`]; [`SparseDirectError::InvalidPattern`] if `ordering` is not a permutation.
     pub fn with_ordering(
         n: usize,
         row_ptr: &[u32],
         col_idx: &[u32],
         signs: &[i8],
         ordering: Option<&[u32]>,
-        params: SaddleParams,
-    ) -> Result<Self, SaddleError> {
+        params: SparseDirectParams,
+    ) -> Result<Self, SparseDirectError> {
         let inverse = match ordering {
             None => None,
             Some(fwd) => {
                 let mut inv = vec![u32::MAX; n];
                 if fwd.len() != n {
-                    return Err(SaddleError::InvalidPattern(
+                    return Err(SparseDirectError::InvalidPattern(
                         "ordering must have length n".into(),
                     ));
                 }
                 for (k, &d) in fwd.iter().enumerate() {
                     if d as usize >= n || inv[d as usize] != u32::MAX {
-                        return Err(SaddleError::InvalidPattern(
+                        return Err(SparseDirectError::InvalidPattern(
                             "ordering is not a permutation of 0..n".into(),
                         ));
                     }
@@ -439,16 +441,17 @@ impl SaddlePointSolver {
                 Some(inv)
             }
         };
-        let diag_pos = check_pattern(n, row_ptr, col_idx).map_err(SaddleError::InvalidPattern)?;
+        let diag_pos =
+            check_pattern(n, row_ptr, col_idx).map_err(SparseDirectError::InvalidPattern)?;
         if signs.len() != n || signs.iter().any(|&s| s != 1 && s != -1) {
-            return Err(SaddleError::InvalidPattern(
+            return Err(SparseDirectError::InvalidPattern(
                 "signs must have length n and entries ±1".into(),
             ));
         }
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, row_ptr, None, col_idx);
         let par = Self::par_of(&params);
         let (factor, factor_req, solve_req) = match params.method {
-            SaddleMethod::Ldlt => {
+            DirectMethod::Ldlt => {
                 let ordering_kind = match (ordering, &inverse) {
                     (Some(fwd), Some(inv)) => {
                         SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, inv, n))
@@ -465,7 +468,7 @@ impl SaddlePointSolver {
                         ..Default::default()
                     },
                 )
-                .map_err(|e| SaddleError::Symbolic(format!("{e:?}")))?;
+                .map_err(|e| SparseDirectError::Symbolic(format!("{e:?}")))?;
                 let factor_req =
                     symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default());
                 let solve_req = symbolic.solve_in_place_scratch::<f64>(1, par);
@@ -484,9 +487,9 @@ impl SaddlePointSolver {
                     solve_req,
                 )
             }
-            SaddleMethod::Lu => {
+            DirectMethod::Lu => {
                 let symbolic = factorize_symbolic_lu(pattern, LuSymbolicParams::default())
-                    .map_err(|e| SaddleError::Symbolic(format!("{e:?}")))?;
+                    .map_err(|e| SparseDirectError::Symbolic(format!("{e:?}")))?;
                 let factor_req =
                     symbolic.factorize_numeric_lu_scratch::<f64>(par, Default::default());
                 let solve_req = symbolic.solve_in_place_scratch::<f64>(1, par);
@@ -522,7 +525,7 @@ impl SaddlePointSolver {
         })
     }
 
-    fn par_of(params: &SaddleParams) -> Par {
+    fn par_of(params: &SparseDirectParams) -> Par {
         if params.parallel {
             Par::rayon(0)
         } else {
@@ -531,12 +534,12 @@ impl SaddlePointSolver {
     }
 
     /// The factorisation in use.
-    pub fn method(&self) -> SaddleMethod {
+    pub fn method(&self) -> DirectMethod {
         self.params.method
     }
 
     /// The parameters.
-    pub fn params(&self) -> &SaddleParams {
+    pub fn params(&self) -> &SparseDirectParams {
         &self.params
     }
 
@@ -551,7 +554,7 @@ impl SaddlePointSolver {
     }
 
     /// Pivot statistics of the last successful LDLᵀ factorisation (`None` for LU or before one).
-    pub fn factor_info(&self) -> Option<SaddleFactorInfo> {
+    pub fn factor_info(&self) -> Option<DirectFactorInfo> {
         self.factor_info
     }
 
@@ -624,14 +627,14 @@ impl SaddlePointSolver {
     /// values for the refinement.
     ///
     /// # Errors
-    /// [`SaddleError::NonFiniteValue`] for a NaN or infinite entry; [`SaddleError::Singular`]
+    /// [`SparseDirectError::NonFiniteValue`] for a NaN or infinite entry; [`SparseDirectError::Singular`]
     /// for a singular matrix (see the module documentation for what is detected);
-    /// [`SaddleError::Internal`] if faer runs out of memory. After an error the solver is not
+    /// [`SparseDirectError::Internal`] if faer runs out of memory. After an error the solver is not
     /// factorised.
     ///
     /// # Panics
     /// If `values.len()` differs from the number of stored entries.
-    pub fn factorize(&mut self, values: &[f64]) -> Result<(), SaddleError> {
+    pub fn factorize(&mut self, values: &[f64]) -> Result<(), SparseDirectError> {
         assert_eq!(
             values.len(),
             self.col_idx.len(),
@@ -640,12 +643,12 @@ impl SaddlePointSolver {
         self.factorized = false;
         self.factor_info = None;
         if let Some(entry) = values.iter().position(|v| !v.is_finite()) {
-            return Err(SaddleError::NonFiniteValue { entry });
+            return Err(SparseDirectError::NonFiniteValue { entry });
         }
         self.equilibrate(values);
         let result = match self.params.method {
-            SaddleMethod::Ldlt => self.factorize_ldlt(),
-            SaddleMethod::Lu => self.factorize_lu(),
+            DirectMethod::Ldlt => self.factorize_ldlt(),
+            DirectMethod::Lu => self.factorize_lu(),
         }
         .and_then(|()| {
             if self.params.singularity_probe {
@@ -665,33 +668,33 @@ impl SaddlePointSolver {
     /// pattern, scaled by the equilibration of the last factorisation) while keeping that
     /// factorisation: the solve then iterates x ← x + F_old⁻¹ (b − A_new x), which converges to
     /// the solution of the *new* system when A_new is close to the factorised matrix (Newton
-    /// steps of nearby states), and reports [`SaddleError::NotConverged`] otherwise, after which
+    /// steps of nearby states), and reports [`SparseDirectError::NotConverged`] otherwise, after which
     /// the caller factorises A_new. Costs one scaling pass instead of a factorisation.
     ///
     /// # Errors
-    /// [`SaddleError::NotFactorized`] without a previous factorisation;
-    /// [`SaddleError::NonFiniteValue`] for a NaN or infinite entry.
+    /// [`SparseDirectError::NotFactorized`] without a previous factorisation;
+    /// [`SparseDirectError::NonFiniteValue`] for a NaN or infinite entry.
     ///
     /// # Panics
     /// If `values.len()` differs from the number of stored entries.
-    pub fn update_values_keep_factor(&mut self, values: &[f64]) -> Result<(), SaddleError> {
+    pub fn update_values_keep_factor(&mut self, values: &[f64]) -> Result<(), SparseDirectError> {
         assert_eq!(
             values.len(),
             self.col_idx.len(),
             "one value per stored entry"
         );
         if !self.factorized {
-            return Err(SaddleError::NotFactorized);
+            return Err(SparseDirectError::NotFactorized);
         }
         if let Some(entry) = values.iter().position(|v| !v.is_finite()) {
-            return Err(SaddleError::NonFiniteValue { entry });
+            return Err(SparseDirectError::NonFiniteValue { entry });
         }
         self.fill_scaled(values);
         Ok(())
     }
 
-    /// The singularity probe of [`SaddleParams::singularity_probe`].
-    fn probe(&mut self) -> Result<(), SaddleError> {
+    /// The singularity probe of [`SparseDirectParams::singularity_probe`].
+    fn probe(&mut self) -> Result<(), SparseDirectError> {
         let mut h = 0x9e37_79b9_7f4a_7c15u64;
         for (y, &p) in self.y.iter_mut().zip(&self.pressure) {
             h ^= h << 13;
@@ -702,16 +705,16 @@ impl SaddlePointSolver {
         self.apply_factor(Which::Y);
         let growth = self.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let limit = match self.params.method {
-            SaddleMethod::Ldlt => 1e-2 / self.params.regularization_delta,
-            SaddleMethod::Lu => 1e-4 / f64::EPSILON,
+            DirectMethod::Ldlt => 1e-2 / self.params.regularization_delta,
+            DirectMethod::Lu => 1e-4 / f64::EPSILON,
         };
         if !(growth < limit) {
-            return Err(SaddleError::Singular { pivot: None });
+            return Err(SparseDirectError::Singular { pivot: None });
         }
         Ok(())
     }
 
-    fn factorize_ldlt(&mut self) -> Result<(), SaddleError> {
+    fn factorize_ldlt(&mut self) -> Result<(), SparseDirectError> {
         let Factor::Ldlt {
             symbolic,
             l_values,
@@ -765,7 +768,7 @@ impl SaddlePointSolver {
             self.scaled[k] = 0.0;
         }
         result.map_err(|e| match e {
-            LdltError::ZeroPivot { index } => SaddleError::Singular { pivot: Some(index) },
+            LdltError::ZeroPivot { index } => SparseDirectError::Singular { pivot: Some(index) },
         })?;
         let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
             unreachable!("the symbolic analysis is forced supernodal")
@@ -787,7 +790,7 @@ impl SaddlePointSolver {
         Ok(())
     }
 
-    fn factorize_lu(&mut self) -> Result<(), SaddleError> {
+    fn factorize_lu(&mut self) -> Result<(), SparseDirectError> {
         let Factor::Lu { symbolic, numeric } = &mut self.factor else {
             unreachable!("LU factor");
         };
@@ -810,8 +813,10 @@ impl SaddlePointSolver {
                 Default::default(),
             )
             .map_err(|e| match e {
-                LuError::SymbolicSingular { index } => SaddleError::Singular { pivot: Some(index) },
-                LuError::Generic(e) => SaddleError::Internal(format!("{e:?}")),
+                LuError::SymbolicSingular { index } => {
+                    SparseDirectError::Singular { pivot: Some(index) }
+                }
+                LuError::Generic(e) => SparseDirectError::Internal(format!("{e:?}")),
             })?;
         Ok(())
     }
@@ -889,27 +894,30 @@ impl SaddlePointSolver {
     /// ‖b − A x‖₂ ≤ `refinement_rel_tol` ‖b‖₂.
     ///
     /// # Errors
-    /// [`SaddleError::NotFactorized`] without a successful [`Self::factorize`];
-    /// [`SaddleError::NonFiniteRhs`] for a NaN or infinite entry of b;
-    /// [`SaddleError::Singular`] when the solve produces non-finite values;
-    /// [`SaddleError::NotConverged`] when the tolerance is not met within
+    /// [`SparseDirectError::NotFactorized`] without a successful [`Self::factorize`];
+    /// [`SparseDirectError::NonFiniteRhs`] for a NaN or infinite entry of b;
+    /// [`SparseDirectError::Singular`] when the solve produces non-finite values;
+    /// [`SparseDirectError::NotConverged`] when the tolerance is not met within
     /// `refinement_max_iter` steps or the residual stops decreasing (`rhs` then holds the
     /// iterate of smallest residual).
     ///
     /// # Panics
     /// If `rhs.len()` differs from the matrix size.
-    pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<SaddleSolveInfo, SaddleError> {
+    pub fn solve_in_place(
+        &mut self,
+        rhs: &mut [f64],
+    ) -> Result<DirectSolveInfo, SparseDirectError> {
         assert_eq!(rhs.len(), self.n, "right-hand side length");
         if !self.factorized {
-            return Err(SaddleError::NotFactorized);
+            return Err(SparseDirectError::NotFactorized);
         }
         let b_norm = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !b_norm.is_finite() {
-            return Err(SaddleError::NonFiniteRhs);
+            return Err(SparseDirectError::NonFiniteRhs);
         }
         if b_norm == 0.0 {
             rhs.fill(0.0);
-            return Ok(SaddleSolveInfo {
+            return Ok(DirectSolveInfo {
                 refinement_iterations: 0,
                 relative_residual: 0.0,
                 scaled_relative_residual: 0.0,
@@ -927,7 +935,7 @@ impl SaddlePointSolver {
         let bs_norm = self.bs.iter().map(|v| v * v).sum::<f64>().sqrt();
         self.apply_factor(Which::Y);
         if self.y.iter().any(|v| !v.is_finite()) {
-            return Err(SaddleError::Singular { pivot: None });
+            return Err(SparseDirectError::Singular { pivot: None });
         }
         let tol = self.params.refinement_rel_tol;
         let mut best = (f64::INFINITY, f64::INFINITY);
@@ -937,7 +945,7 @@ impl SaddlePointSolver {
             let (rel, rel_s) = (rr.sqrt() / b_norm, rr_s.sqrt() / bs_norm);
             if !(rel < best.0) {
                 // No progress (or NaN): keep the best iterate and stop.
-                break Err(SaddleError::NotConverged {
+                break Err(SparseDirectError::NotConverged {
                     iterations,
                     relative_residual: best.0,
                 });
@@ -945,14 +953,14 @@ impl SaddlePointSolver {
             best = (rel, rel_s);
             self.y_best.copy_from_slice(&self.y);
             if rel <= tol {
-                break Ok(SaddleSolveInfo {
+                break Ok(DirectSolveInfo {
                     refinement_iterations: iterations,
                     relative_residual: rel,
                     scaled_relative_residual: rel_s,
                 });
             }
             if iterations == self.params.refinement_max_iter {
-                break Err(SaddleError::NotConverged {
+                break Err(SparseDirectError::NotConverged {
                     iterations,
                     relative_residual: rel,
                 });
@@ -1046,8 +1054,8 @@ mod tests {
                 .collect()
         }
 
-        fn solver(&self, params: SaddleParams) -> SaddlePointSolver {
-            SaddlePointSolver::new(self.n(), &self.row_ptr, &self.col_idx, &self.signs, params)
+        fn solver(&self, params: SparseDirectParams) -> SparseDirectSolver {
+            SparseDirectSolver::new(self.n(), &self.row_ptr, &self.col_idx, &self.signs, params)
                 .unwrap()
         }
     }
@@ -1193,24 +1201,24 @@ mod tests {
 
     /// Solves A x = A x_true; returns (info, relative error).
     fn recover(
-        s: &mut SaddlePointSolver,
+        s: &mut SparseDirectSolver,
         sys: &System,
         seed: u64,
-    ) -> Result<(SaddleSolveInfo, f64), SaddleError> {
+    ) -> Result<(DirectSolveInfo, f64), SparseDirectError> {
         let x_true = manufactured(sys.n(), seed);
         let mut x = sys.mul(&x_true);
         let info = s.solve_in_place(&mut x)?;
         Ok((info, rel_diff(&x, &x_true)))
     }
 
-    fn params(method: SaddleMethod) -> SaddleParams {
-        SaddleParams {
+    fn params(method: DirectMethod) -> SparseDirectParams {
+        SparseDirectParams {
             method,
             ..Default::default()
         }
     }
 
-    const METHODS: [SaddleMethod; 2] = [SaddleMethod::Ldlt, SaddleMethod::Lu];
+    const METHODS: [DirectMethod; 2] = [DirectMethod::Ldlt, DirectMethod::Lu];
 
     // (a) Exactly incompressible Stokes-like system (zero pressure block): both methods, serial
     // and parallel, recover a manufactured solution. The solver guarantees the relative residual
@@ -1223,7 +1231,7 @@ mod tests {
         let sys = stokes(24, Opts::default());
         for method in METHODS {
             for parallel in [false, true] {
-                let mut s = sys.solver(SaddleParams {
+                let mut s = sys.solver(SparseDirectParams {
                     parallel,
                     ..params(method)
                 });
@@ -1232,7 +1240,7 @@ mod tests {
                 let (info, err) = recover(&mut s, &sys, 1).unwrap();
                 assert!(info.relative_residual <= 1e-12, "{method:?}: {info:?}");
                 assert!(err < 1e-10, "{method:?}: error {err:e}");
-                if method == SaddleMethod::Ldlt {
+                if method == DirectMethod::Ldlt {
                     let f = s.factor_info().unwrap();
                     assert!(f.regularized_pivots > 0, "{f:?}");
                     // Inertia of a stable saddle matrix with K SPD: exactly n_p negative pivots.
@@ -1264,7 +1272,7 @@ mod tests {
                 info.relative_residual <= 1e-12 && err < 1e-10,
                 "{method:?}: {info:?} {err:e}"
             );
-            if method == SaddleMethod::Ldlt {
+            if method == DirectMethod::Ldlt {
                 assert_eq!(s.factor_info().unwrap().regularized_pivots, 0);
                 assert_eq!(info.refinement_iterations, 0);
             }
@@ -1315,12 +1323,12 @@ mod tests {
                 "{method:?}: {info:?} {err:e}"
             );
         }
-        let mut s = sys.solver(params(SaddleMethod::Ldlt));
+        let mut s = sys.solver(params(DirectMethod::Ldlt));
         s.factorize(&sys.values).unwrap();
         assert!(s.factor_info().unwrap().negative_pivots > sys.n() - sys.n_u);
-        let mut s = sys.solver(SaddleParams {
+        let mut s = sys.solver(SparseDirectParams {
             pivot_signs: PivotSigns::Enforce,
-            ..params(SaddleMethod::Ldlt)
+            ..params(DirectMethod::Ldlt)
         });
         let r = s
             .factorize(&sys.values)
@@ -1328,7 +1336,7 @@ mod tests {
         assert!(
             matches!(
                 r,
-                Err(SaddleError::Singular { .. } | SaddleError::NotConverged { .. })
+                Err(SparseDirectError::Singular { .. } | SparseDirectError::NotConverged { .. })
             ),
             "{r:?}"
         );
@@ -1394,17 +1402,17 @@ mod tests {
             let mut s = sys.solver(params(method));
             assert_eq!(
                 s.factorize(&sys.values),
-                Err(SaddleError::Singular { pivot: None }),
+                Err(SparseDirectError::Singular { pivot: None }),
                 "{method:?}"
             );
             assert_eq!(
                 s.solve_in_place(&mut vec![1.0; sys.n()]),
-                Err(SaddleError::NotFactorized)
+                Err(SparseDirectError::NotFactorized)
             );
         }
-        let no_probe = SaddleParams {
+        let no_probe = SparseDirectParams {
             singularity_probe: false,
-            ..params(SaddleMethod::Ldlt)
+            ..params(DirectMethod::Ldlt)
         };
         let mut s = sys.solver(no_probe);
         s.factorize(&sys.values).unwrap();
@@ -1416,7 +1424,7 @@ mod tests {
         assert!(
             matches!(
                 s.solve_in_place(&mut b),
-                Err(SaddleError::NotConverged { .. })
+                Err(SparseDirectError::NotConverged { .. })
             ),
             "inconsistent right-hand side"
         );
@@ -1431,7 +1439,7 @@ mod tests {
         let mut s = tiny_c.solver(no_probe);
         assert!(matches!(
             s.factorize(&tiny_c.values),
-            Err(SaddleError::Singular { pivot: Some(_) })
+            Err(SparseDirectError::Singular { pivot: Some(_) })
         ));
         // Zero row and column of the last pressure unknown (pattern unchanged).
         let ok = stokes(24, Opts::default());
@@ -1446,7 +1454,7 @@ mod tests {
         }
         for method in METHODS {
             for probe in [true, false] {
-                let mut s = ok.solver(SaddleParams {
+                let mut s = ok.solver(SparseDirectParams {
                     singularity_probe: probe,
                     ..params(method)
                 });
@@ -1454,7 +1462,7 @@ mod tests {
                     .factorize(&values)
                     .and_then(|_| recover(&mut s, &ok, 6).map(|_| ()));
                 assert!(
-                    matches!(r, Err(SaddleError::Singular { .. })),
+                    matches!(r, Err(SparseDirectError::Singular { .. })),
                     "{method:?} {probe}: {r:?}"
                 );
             }
@@ -1468,25 +1476,25 @@ mod tests {
         let sys = stokes(4, Opts::default());
         let n = sys.n();
         let new = |rp: &[u32], ci: &[u32], signs: &[i8]| {
-            SaddlePointSolver::new(n, rp, ci, signs, SaddleParams::default()).map(|_| ())
+            SparseDirectSolver::new(n, rp, ci, signs, SparseDirectParams::default()).map(|_| ())
         };
         assert!(new(&sys.row_ptr, &sys.col_idx, &sys.signs).is_ok());
         assert!(matches!(
             new(&sys.row_ptr[..n], &sys.col_idx, &sys.signs),
-            Err(SaddleError::InvalidPattern(_))
+            Err(SparseDirectError::InvalidPattern(_))
         ));
         let mut signs = sys.signs.clone();
         signs[0] = 0;
         assert!(matches!(
             new(&sys.row_ptr, &sys.col_idx, &signs),
-            Err(SaddleError::InvalidPattern(_))
+            Err(SparseDirectError::InvalidPattern(_))
         ));
         // Unsorted columns, then an unsymmetric pattern (row 0 drops its last neighbour).
         let mut ci = sys.col_idx.clone();
         ci.swap(0, 1);
         assert!(matches!(
             new(&sys.row_ptr, &ci, &sys.signs),
-            Err(SaddleError::InvalidPattern(_))
+            Err(SparseDirectError::InvalidPattern(_))
         ));
         let (mut rp, mut ci) = (sys.row_ptr.clone(), sys.col_idx.clone());
         ci.remove(rp[1] as usize - 1);
@@ -1495,14 +1503,14 @@ mod tests {
         }
         assert!(matches!(
             new(&rp, &ci, &sys.signs),
-            Err(SaddleError::InvalidPattern(_))
+            Err(SparseDirectError::InvalidPattern(_))
         ));
-        let mut s = sys.solver(SaddleParams::default());
+        let mut s = sys.solver(SparseDirectParams::default());
         let mut values = sys.values.clone();
         values[3] = f64::NAN;
         assert_eq!(
             s.factorize(&values),
-            Err(SaddleError::NonFiniteValue { entry: 3 })
+            Err(SparseDirectError::NonFiniteValue { entry: 3 })
         );
         s.factorize(&sys.values).unwrap();
         let mut b = vec![0.0; n];
@@ -1512,6 +1520,9 @@ mod tests {
             (0.0, true)
         );
         b[1] = f64::INFINITY;
-        assert_eq!(s.solve_in_place(&mut b), Err(SaddleError::NonFiniteRhs));
+        assert_eq!(
+            s.solve_in_place(&mut b),
+            Err(SparseDirectError::NonFiniteRhs)
+        );
     }
 }
