@@ -259,6 +259,16 @@ fn pacing_run_killed_mid_checkpoint_resumes_bitwise() {
     // The newest complete checkpoint is the 3rd: t = 30.
     assert!(stderr(&o).contains("(t = 30)"), "{}", stderr(&o));
     assert_same_outputs(&a, &b);
+    // The resume removed what the killed attempt left half-written.
+    for sub in ["", "vtu", "png", "checkpoints"] {
+        let left: Vec<String> = std::fs::read_dir(b.join(sub))
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
+    }
 }
 
 /// Goal: a damaged newest checkpoint is skipped with the reason and the one before is used; a

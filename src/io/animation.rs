@@ -18,11 +18,9 @@ pub fn write_gif(path: &Path, frames: &[Canvas], delay_cs: u16) -> Result<(), St
         u16::try_from(w).map_err(|_| format!("frame width {w} exceeds 65535"))?,
         u16::try_from(h).map_err(|_| format!("frame height {h} exceeds 65535"))?,
     );
-    let tmp = path.with_extension("gif.tmp");
+    let mut bytes = Vec::new();
     {
-        let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w16, h16, &[])
-            .map_err(|e| e.to_string())?;
+        let mut enc = gif::Encoder::new(&mut bytes, w16, h16, &[]).map_err(|e| e.to_string())?;
         enc.set_repeat(gif::Repeat::Infinite)
             .map_err(|e| e.to_string())?;
         for (k, c) in frames.iter().enumerate() {
@@ -37,7 +35,7 @@ pub fn write_gif(path: &Path, frames: &[Canvas], delay_cs: u16) -> Result<(), St
             enc.write_frame(&frame).map_err(|e| e.to_string())?;
         }
     }
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    super::atomic_write(path, &bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]

@@ -12,9 +12,10 @@
 //! step after which the state was taken. Floats are stored as their IEEE-754 bits, so a restored
 //! state is bitwise the saved one.
 //!
-//! Writing ([`write_checkpoint`]) goes to `.ckpt_<step>.tmp`, is fsynced, renamed to
-//! `ckpt_<step>.bin` and the folder fsynced: a process killed at any instant leaves either the
-//! old set of checkpoints or the old set plus the new one, never a half-written `.bin`. Reading
+//! Writing ([`write_checkpoint`]) goes through [`super::write_atomically`] (a uniquely named
+//! `.ckpt_<step>.bin.….tmp`, fsynced, renamed to `ckpt_<step>.bin`, the folder fsynced): a
+//! process killed at any instant leaves either the old set of checkpoints or the old set plus
+//! the new one, never a half-written `.bin`. Reading
 //! ([`newest_valid_checkpoint`]) tries the files from the newest step down and skips (and
 //! reports) any that is truncated, corrupt, of another format or of another scenario.
 
@@ -389,7 +390,7 @@ pub fn decode_file(bytes: &[u8], fingerprint: u64) -> Result<(u64, Vec<u8>), Che
 
 /// Test hook for fault injection: with `MEFSIM_FAULT_STALL_IN_CHECKPOINT=N` the process stops
 /// half-way through writing its N-th checkpoint (counted from 1 in this process): half the
-/// bytes are in the temporary file, `<file>.stalled` is created next to it, and the process
+/// bytes are in the temporary file, `.<file>.stalled` is created next to it, and the process
 /// sleeps (for a test to SIGKILL it there) and then aborts, before the rename.
 fn fault_stall_in_checkpoint() -> Option<u64> {
     std::env::var("MEFSIM_FAULT_STALL_IN_CHECKPOINT")
@@ -415,26 +416,18 @@ pub fn write_checkpoint(
     std::fs::create_dir_all(dir)?;
     let bytes = encode_file(fingerprint, step, payload);
     let name = checkpoint_name(step);
-    let tmp = dir.join(format!(".{name}.tmp"));
     let path = dir.join(&name);
     let count = WRITTEN.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-    {
-        let mut f = std::fs::File::create(&tmp)?;
+    super::write_atomically(&path, |w| {
         if fault_stall_in_checkpoint() == Some(count) {
-            f.write_all(&bytes[..bytes.len() / 2])?;
-            f.sync_all()?;
+            w.write_all(&bytes[..bytes.len() / 2])?;
+            w.flush()?;
             std::fs::write(dir.join(format!(".{name}.stalled")), b"")?;
             std::thread::sleep(std::time::Duration::from_secs(60));
             std::process::abort();
         }
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, &path)?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        // fsync of the folder makes the rename durable; not all platforms allow it.
-        let _ = d.sync_all();
-    }
+        w.write_all(&bytes)
+    })?;
     let mut steps = list_steps(dir)?;
     steps.sort_unstable();
     let n = steps.len();

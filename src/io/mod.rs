@@ -8,7 +8,9 @@
 //! * [`plot`]: figures on top of [`png`]: tensor glyphs over a colour map, tip trajectories with
 //!   a zoomed inset, x–y line plots.
 //! * [`checkpoint`]: the versioned, checksummed checkpoint container, written atomically.
-//! * [`atomic_write`]: write-to-temporary-then-rename, so a killed run never leaves a truncated file.
+//! * [`write_atomically`] / [`atomic_write`]: every output file is written to a uniquely named
+//!   temporary file and renamed into place, so a killed run never leaves a truncated file;
+//!   [`remove_interrupted_writes`] clears what a killed run left.
 //! * [`LineLog`]: an append-only text table (CSV) that reaches the disk in whole lines only, so a
 //!   killed run leaves no truncated last row, and that a resumed run cuts back to a checkpoint.
 
@@ -23,20 +25,75 @@ pub mod vtu;
 use std::io::Write;
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
+/// Writes `path` atomically: `body` writes into a buffered temporary file of a unique name
+/// (`.<name>.<random>.tmp`) in the same folder, which is fsynced and renamed over `path`, and
+/// the folder is fsynced. A process killed at any instant leaves either the old file or the
+/// new one, never a mixture; a failure removes the temporary file and leaves `path` as it was.
+/// Concurrent writers of the same path each write their own temporary file (the last rename
+/// wins).
+///
+/// # Errors
+/// The underlying I/O error.
+pub fn write_atomically(
+    path: &Path,
+    body: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "file".into());
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .tempfile_in(dir)?;
+    {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
+        body(&mut w)?;
+        w.flush()?;
+    }
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        // fsync of the folder makes the rename durable; not all platforms allow it.
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically ([`write_atomically`]).
 ///
 /// # Errors
 /// The underlying I/O error.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{name}.tmp"));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
+    write_atomically(path, |w| w.write_all(bytes))
+}
+
+/// Removes the temporary files of interrupted atomic writes (`.<name>.….tmp`) from `dir`;
+/// returns how many. Only the writer of a folder calls it (a concurrent writer's files would
+/// go too).
+///
+/// # Errors
+/// The folder cannot be listed (a missing folder is empty).
+pub fn remove_interrupted_writes(dir: &Path) -> std::io::Result<usize> {
+    let rd = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(e),
+    };
+    let mut n = 0;
+    for entry in rd.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.ends_with(".tmp") && entry.path().is_file() {
+            std::fs::remove_file(entry.path())?;
+            n += 1;
+        }
     }
-    std::fs::rename(&tmp, path)
+    Ok(n)
 }
 
 /// Buffer size above which [`LineLog`] writes its complete lines out.
@@ -138,6 +195,36 @@ impl Write for LineLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Goal: atomic writes of one path from several threads at once never fail and never
+    /// leave a mixture or a temporary file (each writer has its own temporary name); the
+    /// clean-up removes the temporary files a killed writer leaves.
+    #[test]
+    fn concurrent_atomic_writes_of_one_path_all_succeed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("sweep.csv");
+        std::thread::scope(|s| {
+            for k in 0..4u8 {
+                let p = &p;
+                s.spawn(move || {
+                    for _ in 0..50 {
+                        atomic_write(p, &vec![b'a' + k; 10_000]).unwrap();
+                    }
+                });
+            }
+        });
+        let text = std::fs::read(&p).unwrap();
+        assert_eq!(text.len(), 10_000);
+        assert!(text.iter().all(|&b| b == text[0]), "one writer's content");
+        let names: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().flatten().collect();
+        assert_eq!(names.len(), 1, "no temporary file left");
+        std::fs::write(tmp.path().join(".sweep.csv.x1y2.tmp"), b"half").unwrap();
+        assert_eq!(remove_interrupted_writes(tmp.path()).unwrap(), 1);
+        assert_eq!(
+            remove_interrupted_writes(&tmp.path().join("none")).unwrap(),
+            0
+        );
+    }
 
     /// Goal: a LineLog never puts a partial line on disk before a flush, and a resume cuts the
     /// table back to a recorded length and appends after it.

@@ -395,7 +395,7 @@ impl Canvas {
             path: path.display().to_string(),
             message,
         })?;
-        write_file_atomically(path, &bytes).map_err(|source| PngError::Io {
+        super::atomic_write(path, &bytes).map_err(|source| PngError::Io {
             path: path.display().to_string(),
             source,
         })
@@ -415,21 +415,6 @@ fn glyph(ch: char) -> [u8; 8] {
         .or_else(|| GREEK_FONTS.get(ch))
         .or_else(|| BASIC_FONTS.get('?'))
         .unwrap_or([0; 8])
-}
-
-/// Writes `bytes` to a temporary sibling of `path` and renames it over
-/// `path`; the temporary file is removed on failure.
-fn write_file_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let result = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 /// A triangle snapped to the rasteriser's fixed-point grid, positively

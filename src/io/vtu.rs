@@ -356,60 +356,15 @@ fn write_i64s<W: Write>(w: &mut W, values: impl Iterator<Item = i64>) -> std::io
     Ok(())
 }
 
-/// The temporary sibling used while `path` is being written.
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
-/// Writes `path` through a buffered temporary file in the same directory,
-/// syncs it and renames it over `path`. The temporary file is removed on
-/// failure.
+/// Writes `path` atomically ([`super::write_atomically`]).
 fn write_atomically(
     path: &Path,
-    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+    body: impl FnOnce(&mut BufWriter<&mut File>) -> std::io::Result<()>,
 ) -> Result<(), VtuError> {
-    let tmp = temp_path(path);
-    let result = write_and_rename(path, &tmp, body);
-    if result.is_err() {
-        // Best effort clean-up; the original error is what matters.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(|source| VtuError::Io {
+    super::write_atomically(path, body).map_err(|source| VtuError::Io {
         path: path.display().to_string(),
         source,
     })
-}
-
-/// The fallible steps of [`write_atomically`].
-fn write_and_rename(
-    path: &Path,
-    tmp: &Path,
-    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> std::io::Result<()> {
-    let mut w = BufWriter::with_capacity(1 << 20, File::create(tmp)?);
-    body(&mut w)?;
-    let file = w.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()?;
-    drop(file);
-    std::fs::rename(tmp, path)?;
-    sync_parent_dir(path);
-    Ok(())
-}
-
-/// Makes the rename durable where the platform allows syncing a directory;
-/// failures are ignored because the data itself is already synced.
-fn sync_parent_dir(path: &Path) {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
 }
 
 /// A .pvd time-series index. The file on disk is valid XML after every call

@@ -35,6 +35,9 @@ pub fn prepare_output_dir(dir: &Path, refuse_previous_run: bool) -> Result<(), S
             .into());
         }
     }
+    if ours {
+        crate::io::remove_interrupted_writes(dir).map_err(|e| SimError::output(dir, e))?;
+    }
     // A previous run's summary (and probe table) must not outlive the outputs it describes.
     for name in ["summary.json", "probes.csv", "coupling.csv", "tips.csv"] {
         let stale = dir.join(name);

@@ -383,6 +383,7 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
     let mut observers = scenario_observers(s, dir, final_step, opts.progress);
     let end = if opts.resume {
         checkpoints.resume(&mut sim, &mut observers, final_step)?;
+        remove_interrupted_writes(dir)?;
         // A resumed run's summary describes the resumed outputs; the old one goes.
         let stale = dir.join("summary.json");
         if stale.exists() {
@@ -418,6 +419,20 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
         RunEnd::Failed(e) => Err(e),
         _ => Ok(summary),
     }
+}
+
+/// Removes what interrupted writes of an earlier attempt left in the output folder and its
+/// `vtu/`, `png/` and `checkpoints/` folders.
+fn remove_interrupted_writes(dir: &std::path::Path) -> Result<(), SimError> {
+    for d in [
+        dir.to_path_buf(),
+        dir.join("vtu"),
+        dir.join("png"),
+        dir.join("checkpoints"),
+    ] {
+        crate::io::remove_interrupted_writes(&d).map_err(|e| SimError::output(&d, e))?;
+    }
+    Ok(())
 }
 
 /// [`Observers::finish`], whose failure fails a run that had not failed.
