@@ -17,7 +17,7 @@
 pub mod animation;
 pub mod checkpoint;
 pub mod config;
-pub mod mechanics_config;
+
 pub mod plot;
 pub mod png;
 pub mod vtu;

@@ -17,8 +17,8 @@ use super::simulation::{CouplingParts, MechanicsParts, Simulation};
 use super::summary::Summary;
 use crate::coupling::{CouplingStrategy, FixedPoint, Staggered};
 use crate::io::checkpoint::fnv1a64;
+use crate::io::config::mechanics::{Formulation, MechanicsConfig, MechanicsLinearSolver};
 use crate::io::config::{CouplingMode, MeshKind, ModelKind, Scenario};
-use crate::io::mechanics_config::{Formulation, MechanicsConfig, MechanicsLinearSolver};
 use crate::mesh::{
     diffusion_aligned_stretch, gmsh, structured_rectangle, unstructured_rectangle_with_vertices,
     Mesh,

@@ -3,7 +3,7 @@
 //! (`[[mechanics.pin]]`). Typed with serde, checked by [`MechanicsConfig::validate`], and turned
 //! into the solver's types by [`MechanicsConfig::model`] and [`MechanicsConfig::bcs`].
 
-use super::config::ConfigError;
+use super::ConfigError;
 use crate::mesh::side;
 use crate::physics::hyperelastic::{ActiveStress, MooneyRivlin};
 use crate::solvers::mechanics::{

@@ -1,0 +1,344 @@
+//! Scenario configuration: a typed, sectioned TOML document, one file per section with its
+//! own `validate`.
+//!
+//! Sections: `[scenario]` (here), [`mesh`], [`electro`], [`diffusion`], [`time`] (with
+//! `[solver]`), [`probes`] (`[[probe]]`, `[analysis]`, `[tips]`, and the checks of
+//! `[[stimulus]]`), [`output`] (with `[checkpoint]`), [`mechanics`], [`coupling`]. Every
+//! struct denies unknown keys, with a "did you mean" suggestion for near misses;
+//! [`Scenario::validate`] checks every range and names the key, its unit and valid range, and
+//! [`Scenario::parse`] adds the key's file line from the TOML parser's spans ([`locate`]). Paper
+//! defaults (Table 1) live in the `Default` impls and in [`crate::physics::ionic`];
+//! [`DEFAULT_SCENARIO`] (`default-scenario.toml`) is the commented scenario printed by
+//! `mefsim config --default`, and a test keeps it equal to `Scenario::default()`.
+//!
+//! `--set section.key=value` overrides ([`overrides`]) are applied to the parsed document
+//! before it is typed.
+
+mod checks;
+pub mod coupling;
+pub mod diffusion;
+pub mod electro;
+mod locate;
+pub mod mechanics;
+pub mod mesh;
+pub mod output;
+pub mod overrides;
+pub mod probes;
+pub mod time;
+
+pub use coupling::{CouplingConfig, CouplingMode, EllipticityPolicy};
+pub use diffusion::DiffusionConfig;
+pub use electro::ElectroConfig;
+pub use mechanics::MechanicsConfig;
+pub use mesh::{MeshConfig, MeshKind};
+pub use output::{CheckpointConfig, OutputConfig};
+pub use overrides::apply_override;
+pub use probes::{AnalysisConfig, ProbeConfig, TipMethod, TipsConfig};
+pub use time::{SolverConfig, TimeConfig};
+
+use crate::physics::stimulus::Stimulus;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// An invalid scenario: what, where, and (when known) the line of the offending key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{message}", location_prefix(file, *line))]
+pub struct ConfigError {
+    /// Scenario file (or `--set`).
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// Dotted key, when known (e.g. `time.dt`).
+    pub key: Option<String>,
+    /// The message.
+    pub message: String,
+}
+
+fn location_prefix(file: &str, line: Option<usize>) -> String {
+    match line {
+        Some(l) => format!("{file}:{l}: "),
+        None if file.is_empty() => String::new(),
+        None => format!("{file}: "),
+    }
+}
+
+/// `[scenario]`: name and description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioInfo {
+    /// Name of the output folder `out/<name>/`; default: the file stem.
+    pub name: Option<String>,
+    /// What is simulated.
+    pub model: ModelKind,
+    /// What the scenario shows.
+    pub description: String,
+}
+
+/// What a scenario simulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// The excitable medium on the fixed reference body (`[electro]`, `[diffusion]`).
+    #[default]
+    Electrophysiology,
+    /// Quasi-static finite-strain mechanics alone (`[mechanics]`), uniform Tₐ.
+    Mechanics,
+    /// The coupled problem: the excitable medium on the deforming body with stress-assisted
+    /// diffusion (eq. 2.5), `[mechanics]` on its own (possibly coarser) mesh, `[coupling]`.
+    Electromechanics,
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// `[scenario]`.
+    pub scenario: ScenarioInfo,
+    /// `[mesh]`.
+    pub mesh: MeshConfig,
+    /// `[electro]`.
+    pub electro: ElectroConfig,
+    /// `[diffusion]`.
+    pub diffusion: DiffusionConfig,
+    /// `[time]`.
+    pub time: TimeConfig,
+    /// `[solver]`.
+    pub solver: SolverConfig,
+    /// `[[stimulus]]`.
+    pub stimulus: Vec<Stimulus>,
+    /// `[[probe]]`.
+    pub probe: Vec<ProbeConfig>,
+    /// `[analysis]`.
+    pub analysis: AnalysisConfig,
+    /// `[tips]`.
+    pub tips: TipsConfig,
+    /// `[output]`.
+    pub output: OutputConfig,
+    /// `[checkpoint]`.
+    pub checkpoint: CheckpointConfig,
+    /// `[mechanics]` (used when `scenario.model` is `"mechanics"` or `"electromechanics"`).
+    pub mechanics: MechanicsConfig,
+    /// `[coupling]` (used when `scenario.model = "electromechanics"`).
+    pub coupling: CouplingConfig,
+}
+
+/// The commented default scenario (`mefsim config --default`): every key, unit, valid range and
+/// paper default.
+pub const DEFAULT_SCENARIO: &str = include_str!("default-scenario.toml");
+
+impl Scenario {
+    /// Reads, overrides, types and validates a scenario file.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for unreadable files, TOML syntax, unknown keys (with a suggestion), wrong
+    /// types and out-of-range values, each with the file line where it can be found.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: file.clone(),
+            line: None,
+            key: None,
+            message: format!("cannot read scenario: {e}"),
+        })?;
+        let mut s = Self::parse(&text, &file, overrides)?;
+        if s.scenario.name.is_none() {
+            s.scenario.name = path.file_stem().map(|n| n.to_string_lossy().into_owned());
+            s.validate(&file)?;
+        }
+        if let Some(f) = &s.mesh.file {
+            if f.is_relative() {
+                s.mesh.file = Some(path.parent().unwrap_or(Path::new(".")).join(f));
+            }
+        }
+        Ok(s)
+    }
+
+    /// Parses scenario text (`file` is used in messages only).
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        // Typed parse of the file alone first: its errors carry exact spans.
+        let typed: Result<Self, toml::de::Error> = toml::from_str(text);
+        let mut s = match typed {
+            Err(e) => {
+                return Err(ConfigError {
+                    file: file.to_string(),
+                    line: e.span().map(|s| locate::line_of_offset(text, s.start)),
+                    key: None,
+                    message: locate::improve_message(e.message()),
+                })
+            }
+            Ok(s) => s,
+        };
+        if !overrides.is_empty() {
+            let mut doc: toml::Table = toml::from_str(text).map_err(|e| ConfigError {
+                file: file.to_string(),
+                line: None,
+                key: None,
+                message: e.message().to_string(),
+            })?;
+            for o in overrides {
+                overrides::apply_override(&mut doc, o)?;
+            }
+            s = Self::deserialize(toml::Value::Table(doc)).map_err(|e| ConfigError {
+                file: "--set".into(),
+                line: None,
+                key: None,
+                message: format!(
+                    "{} (after applying {})",
+                    locate::improve_message(e.message()),
+                    overrides.join(" ")
+                ),
+            })?;
+        }
+        s.validate(file).map_err(|mut e| {
+            let from_set = e.key.as_ref().is_some_and(|k| {
+                overrides.iter().any(|o| {
+                    o.split('=').next().is_some_and(|p| {
+                        let p = p.trim();
+                        p == k || k.starts_with(&format!("{p}.")) || p.starts_with(&format!("{k}."))
+                    })
+                })
+            });
+            if from_set {
+                e.file = "--set".into();
+            } else if let Some(key) = &e.key {
+                e.line = locate::key_line(text, key);
+            }
+            e
+        })?;
+        Ok(s)
+    }
+
+    /// Checks every value's range, section by section (the first invalid value is reported).
+    ///
+    /// # Errors
+    /// The first invalid value, naming its key, unit and valid range.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        self.validate_sections().map_err(|mut e| {
+            e.file = file.to_string();
+            e
+        })
+    }
+
+    fn validate_sections(&self) -> Result<(), ConfigError> {
+        let dt = self.time.dt;
+        self.mesh.validate()?;
+        self.electro.validate()?;
+        self.diffusion.validate(self)?;
+        self.time.validate(self)?;
+        self.solver.validate()?;
+        probes::validate_stimuli(&self.stimulus, self)?;
+        let names = probes::validate_probes(&self.probe)?;
+        self.analysis.validate(&names)?;
+        self.tips.validate()?;
+        self.output.validate_cadences(dt)?;
+        self.checkpoint.validate(dt)?;
+        self.output.validate_pictures()?;
+        self.mechanics.validate(self.mesh.file.is_some())?;
+        if self.scenario.model == ModelKind::Electromechanics {
+            self.coupling.validate(self)?;
+        }
+        if self.scenario.model == ModelKind::Mechanics
+            && self.mechanics.is_time_dependent()
+            && self.time.t_end / dt > 1.0e6
+        {
+            return Err(checks::invalid(
+                "time.dt",
+                format!(
+                    "a mechanics run with a time-dependent law solves one Newton problem per step: time.t_end / time.dt = {:.2e} steps is more than 1e6",
+                    self.time.t_end / dt
+                ),
+            ));
+        }
+        if let Some(name) = &self.scenario.name {
+            if name.is_empty() || name.contains(['/', '\\', '\0']) || name.starts_with('.') {
+                return Err(checks::invalid(
+                    "scenario.name",
+                    format!(
+                        "scenario.name `{name}` must be a plain folder name (no path separators, not starting with `.`)"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Output folder name.
+    pub fn name(&self) -> &str {
+        self.scenario.name.as_deref().unwrap_or("scenario")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solvers::TimeScheme;
+
+    #[test]
+    fn the_commented_default_is_the_default() {
+        let s: Scenario = toml::from_str(DEFAULT_SCENARIO).unwrap();
+        assert_eq!(s, Scenario::default());
+        assert!(s.validate("default").is_ok());
+        // Every key of the typed default appears in the commented text.
+        let doc = toml::Table::try_from(Scenario::default()).unwrap();
+        for (section, v) in doc {
+            if let toml::Value::Table(t) = v {
+                for key in t.keys() {
+                    assert!(
+                        locate::key_line(DEFAULT_SCENARIO, &format!("{section}.{key}"))
+                            .is_some_and(|l| DEFAULT_SCENARIO
+                                .lines()
+                                .nth(l - 1)
+                                .is_some_and(|t| t.trim_start().starts_with(key.as_str())))
+                            || DEFAULT_SCENARIO.contains(&format!("# {key} =")),
+                        "{section}.{key} missing from DEFAULT_SCENARIO"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_keys_get_a_suggestion_and_a_line() {
+        let e = Scenario::parse("[time]\ndt = 0.1\nt_edn = 3.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.line, Some(3));
+        assert!(e.message.contains("did you mean `t_end`"), "{}", e.message);
+        assert!(e.to_string().starts_with("s.toml:3: "));
+    }
+
+    #[test]
+    fn ranges_are_checked_with_key_and_line() {
+        let e = Scenario::parse("[diffusion]\n\nd0 = -1.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!((e.line, e.key.as_deref()), (Some(3), Some("diffusion.d0")));
+        assert!(e.message.contains("must be > 0"));
+        let e = Scenario::parse("[time]\ndt = 0.0\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("time.dt"));
+        let e = Scenario::parse("[solver]\nlinear = \"lu\"\n", "s.toml", &[]).unwrap_err();
+        assert_eq!(e.line, Some(2));
+        assert!(e.message.contains("lu"), "{}", e.message);
+    }
+
+    #[test]
+    fn overrides_replace_values_and_reach_list_entries() {
+        let text = "[[stimulus]]\nkind = \"initial\"\nregion = { shape = \"disc\", center = [1.0, 1.0], radius = 2.0 }\n";
+        let s = Scenario::parse(
+            text,
+            "s",
+            &[
+                "diffusion.d0=2".into(),
+                "stimulus.0.value=0.7".into(),
+                "time.scheme=explicit".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.diffusion.d0, 2.0);
+        assert_eq!(s.stimulus[0].value, 0.7);
+        assert_eq!(s.time.scheme, TimeScheme::Explicit);
+        let e = Scenario::parse(text, "s", &["diffusion.dd0=2".into()]).unwrap_err();
+        assert!(e.message.contains("did you mean `d0`"), "{}", e.message);
+        assert!(Scenario::parse(text, "s", &["stimulus.3.value=1".into()]).is_err());
+        assert!(Scenario::parse(text, "s", &["nonsense".into()]).is_err());
+    }
+}

@@ -1,0 +1,145 @@
+//! `[output]` (cadences and sizes of the VTU, PNG and probe outputs, glyphs) and
+//! `[checkpoint]` (restart files for `mefsim run --resume`).
+
+use super::checks::{invalid, whole_steps};
+use super::ConfigError;
+use serde::{Deserialize, Serialize};
+
+/// `[output]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Interval of VTU snapshots (time units); 0 = only the first and last.
+    pub vtu_every: f64,
+    /// Interval of PNG snapshots of V and r; 0 = only the last.
+    pub png_every: f64,
+    /// Interval of probe samples in probes.csv; 0 = every step.
+    pub probe_every: f64,
+    /// Width of PNG pictures in pixels, 64..=4096.
+    pub png_width: u32,
+    /// Electromechanics: glyphs per side of the tensor-glyph pictures of the final state
+    /// (png/glyphs_*.png: D0 C⁻¹, D and S); 0 = none.
+    pub glyphs: usize,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            vtu_every: 10.0,
+            png_every: 25.0,
+            probe_every: 0.5,
+            png_width: 600,
+            glyphs: 0,
+        }
+    }
+}
+
+/// `[checkpoint]`: periodic restart files (`mefsim run --resume`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CheckpointConfig {
+    /// Time between checkpoints (time units, a whole number of steps); 0 = none.
+    pub every: f64,
+    /// Checkpoints kept (the newest), 1..=100.
+    pub keep: usize,
+}
+
+impl Default for CheckpointConfig {
+    fn default() -> Self {
+        Self {
+            every: 50.0,
+            keep: 2,
+        }
+    }
+}
+
+impl OutputConfig {
+    /// The cadences: ≥ 0 and whole numbers of steps of `dt`.
+    ///
+    /// # Errors
+    /// The first invalid value.
+    pub fn validate_cadences(&self, dt: f64) -> Result<(), ConfigError> {
+        let cadences = [
+            ("output.vtu_every", self.vtu_every),
+            ("output.png_every", self.png_every),
+            ("output.probe_every", self.probe_every),
+        ];
+        for (key, v) in cadences {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(invalid(
+                    key,
+                    format!("{key} = {v} must be >= 0 (time units; 0 = see the default scenario)"),
+                ));
+            }
+        }
+        for (key, v) in cadences {
+            if v > 0.0 && !whole_steps(v, dt) {
+                return Err(invalid(
+                    key,
+                    format!("{key} = {v} is not a whole number of steps of time.dt = {dt}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Glyphs per side in 0..=60 and a picture width in 64..=4096 pixels.
+    ///
+    /// # Errors
+    /// The first invalid value.
+    pub fn validate_pictures(&self) -> Result<(), ConfigError> {
+        if self.glyphs > 60 {
+            return Err(invalid(
+                "output.glyphs",
+                format!(
+                    "output.glyphs = {} must lie in 0..=60 (glyphs per side)",
+                    self.glyphs
+                ),
+            ));
+        }
+        if !(64..=4096).contains(&self.png_width) {
+            return Err(invalid(
+                "output.png_width",
+                format!(
+                    "output.png_width = {} must lie in 64..=4096 pixels",
+                    self.png_width
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl CheckpointConfig {
+    /// every ≥ 0 and a whole number of steps of `dt`; keep in 1..=100.
+    ///
+    /// # Errors
+    /// The first invalid value.
+    pub fn validate(&self, dt: f64) -> Result<(), ConfigError> {
+        if !(self.every >= 0.0 && self.every.is_finite()) {
+            return Err(invalid(
+                "checkpoint.every",
+                format!(
+                    "checkpoint.every = {} must be >= 0 (time units; 0 = no checkpoints)",
+                    self.every
+                ),
+            ));
+        }
+        if self.every > 0.0 && !whole_steps(self.every, dt) {
+            return Err(invalid(
+                "checkpoint.every",
+                format!(
+                    "checkpoint.every = {} is not a whole number of steps of time.dt = {dt}",
+                    self.every
+                ),
+            ));
+        }
+        if !(1..=100).contains(&self.keep) {
+            return Err(invalid(
+                "checkpoint.keep",
+                format!("checkpoint.keep = {} must lie in 1..=100", self.keep),
+            ));
+        }
+        Ok(())
+    }
+}
