@@ -84,28 +84,29 @@ pub struct MechanicsParts {
     pub load_steps: usize,
     /// Uniform Tₐ of the ramp.
     pub initial_tension: f64,
-    /// `summary.json` `coupling.strategy`.
-    pub strategy: &'static str,
-    /// `summary.json` `coupling.mechanics_every`.
+    /// The time between mechanics updates, as summary.json reports it.
     pub mechanics_every: f64,
 }
 
 impl CoupledMechanics {
     /// Solves the load ramp of `parts` at t = 0 and the initial D on `ep_mesh` (one-point
-    /// quadrature, as the EP assembly). The caller checks the returned state's
-    /// [`Self::last_record`] for ellipticity.
+    /// quadrature, as the EP assembly), for a coupling by the strategy named `strategy`. The
+    /// caller checks the returned state's [`Self::last_record`] for ellipticity.
     ///
     /// # Errors
     /// The mechanics failure of the ramp; [`CouplingError::Outside`] for meshes that do not
     /// cover the same body; [`CouplingError::Inverted`] for J ≤ 0 at an EP point.
-    pub fn new(parts: MechanicsParts, ep_mesh: &Mesh) -> Result<Self, CouplingError> {
+    pub fn new(
+        parts: MechanicsParts,
+        ep_mesh: &Mesh,
+        strategy: &str,
+    ) -> Result<Self, CouplingError> {
         let MechanicsParts {
             mut solver,
             mesh,
             law,
             load_steps,
             initial_tension,
-            strategy,
             mechanics_every,
         } = parts;
         let tension = vec![initial_tension; mesh.n_nodes()];

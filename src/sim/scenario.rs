@@ -220,7 +220,6 @@ pub fn coupling_parts(s: &Scenario, ep_mesh: &Mesh) -> Result<CouplingParts, Sim
             law: Arc::new(law),
             load_steps: m.load_steps,
             initial_tension: s.electro.ta_init,
-            strategy: strategy.name(),
             mechanics_every: c.mechanics_every,
         },
         strategy,

@@ -140,9 +140,9 @@ impl SimulationBuilder {
         let mesh = self.mesh;
         let coupling = match self.coupling {
             None => None,
-            Some(mut parts) => {
-                parts.mechanics.strategy = parts.strategy.name();
-                let mechanics = CoupledMechanics::new(parts.mechanics, &mesh)?;
+            Some(parts) => {
+                let mechanics =
+                    CoupledMechanics::new(parts.mechanics, &mesh, parts.strategy.name())?;
                 if !mechanics.last_record.is_elliptic() {
                     return Err(InputError::NotAdmissible(Box::new(EllipticityLoss {
                         t: 0.0,
