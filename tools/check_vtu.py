@@ -13,9 +13,10 @@ exist and is read as above.
 
 Exits non-zero on any failure.
 
-Sample files from the Rust writer:
-    MEFSIM_VTU_SAMPLE_DIR=/tmp/vtu_sample cargo test sample_files_for_external_reader
-    python3 tools/check_vtu.py /tmp/vtu_sample/series.pvd
+Files of a run (an EP, a coupled and a mechanics one):
+    cargo run --release -- run scenarios/target-pattern-stretched.toml --out /tmp/tp \
+        --set mesh.h=5 --set mechanics.mesh_h=25 --set time.t_end=20
+    python3 tools/check_vtu.py /tmp/tp/state.pvd
 """
 
 import math

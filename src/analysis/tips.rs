@@ -900,15 +900,7 @@ mod tests {
             .join(", ")
     }
 
-    /// Log–log least-squares slope.
-    fn rate(h: &[f64], e: &[f64]) -> f64 {
-        let n = h.len() as f64;
-        let (lh, le): (Vec<f64>, Vec<f64>) = h.iter().zip(e).map(|(h, e)| (h.ln(), e.ln())).unzip();
-        let (mh, me) = (lh.iter().sum::<f64>() / n, le.iter().sum::<f64>() / n);
-        let sxy: f64 = lh.iter().zip(&le).map(|(a, b)| (a - mh) * (b - me)).sum();
-        let sxx: f64 = lh.iter().map(|a| (a - mh) * (a - mh)).sum();
-        sxy / sxx
-    }
+    use crate::analysis::convergence::loglog_slope as rate;
 
     /// Verification ladder rung 3 (convergence rate). Goal: the P1 isoline crossing of smooth
     /// fields converges at O(h²) (the crossing error is J⁻¹ times the P1 interpolation error at

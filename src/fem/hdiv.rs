@@ -671,17 +671,7 @@ mod tests {
             e_bdm.push(b.sqrt());
             h_max.push(mesh.quality().h_max);
         }
-        let rate = |e: &[f64]| {
-            let n = e.len() as f64;
-            let (lx, ly): (Vec<f64>, Vec<f64>) =
-                h_max.iter().zip(e).map(|(h, e)| (h.ln(), e.ln())).unzip();
-            let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-            lx.iter()
-                .zip(&ly)
-                .map(|(x, y)| (x - mx) * (y - my))
-                .sum::<f64>()
-                / lx.iter().map(|x| (x - mx).powi(2)).sum::<f64>()
-        };
+        let rate = |e: &[f64]| crate::analysis::convergence::loglog_slope(&h_max, e);
         let (r_rt, r_bdm) = (rate(&e_rt), rate(&e_bdm));
         println!("h_max {h_max:?}\nRT0 L2 errors {e_rt:?} rate {r_rt:.3}\nBDM1 L2 errors {e_bdm:?} rate {r_bdm:.3}");
         assert!(r_rt >= 0.9 && r_bdm >= 1.85, "rates {r_rt} {r_bdm}");

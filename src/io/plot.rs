@@ -1896,13 +1896,38 @@ mod tests {
         assert_eq!(three_digits(4.5e-5), "4.5e-5");
     }
 
-    /// Writes demo figures to /tmp/plot-demo/ for a visual check:
-    /// `cargo test --release --lib io::plot -- --ignored`.
+    /// Colours used by a picture.
+    fn distinct_colours(c: &Canvas) -> usize {
+        let set: std::collections::HashSet<&[u8]> = c.rgb.chunks(3).collect();
+        set.len()
+    }
+
+    /// Goal: the three figure kinds render a realistic input (glyphs over a field that loses
+    /// ellipticity in a core, two meandering tip paths with a zoomed inset, a line plot of
+    /// 1,500 points per series) at their requested sizes, with content (a blank or
+    /// single-colour picture has at most a few colours; these have hundreds, from the colour
+    /// maps), and save as PNG files that decode to the same size. Set
+    /// `MEFSIM_PLOT_DEMO_DIR` to keep the pictures for a visual check.
     #[test]
-    #[ignore = "writes demo PNGs to /tmp/plot-demo"]
-    fn demo_figures() {
-        let dir = std::path::Path::new("/tmp/plot-demo");
-        std::fs::create_dir_all(dir).unwrap();
+    fn demo_figures_render_with_content() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = std::env::var_os("MEFSIM_PLOT_DEMO_DIR")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| tmp.path().to_path_buf());
+        std::fs::create_dir_all(&dir).unwrap();
+        let check = |c: &Canvas, size: [u32; 2], name: &str| {
+            assert_eq!([c.width, c.height], size, "{name}");
+            let n = distinct_colours(c);
+            assert!(n > 50, "{name}: {n} colours");
+            c.save(&dir.join(name)).unwrap();
+            let f = std::fs::File::open(dir.join(name)).unwrap();
+            let info = png::Decoder::new(std::io::BufReader::new(f))
+                .read_info()
+                .unwrap()
+                .info()
+                .clone();
+            assert_eq!([info.width, info.height], size, "{name} decoded");
+        };
         // A synthetic stress on Ω = (0, 250)²: a tension band with a compressed core in which
         // the diffusion-like tensor loses ellipticity.
         let (points, triangles) = square_mesh(250.0, 40);
@@ -1940,10 +1965,10 @@ mod tests {
             title: "stress glyphs  t = 120.00",
             width: 600,
         };
-        render_tensor_glyphs(&fig)
-            .unwrap()
-            .save(&dir.join("glyphs.png"))
-            .unwrap();
+        let glyphs = render_tensor_glyphs(&fig).unwrap();
+        // `width` is the plot's; the colour bars of the field and of the glyphs widen it.
+        assert!(glyphs.width > 600, "{}", glyphs.width);
+        check(&glyphs, [glyphs.width, glyphs.height], "glyphs.png");
 
         // Two meandering tip paths around the centre (epicycloid-like).
         let path = |r0: f64, r1: f64, w1: f64, drift: f64| -> Vec<[f64; 2]> {
@@ -1987,10 +2012,11 @@ mod tests {
             legend: None,
             size: [720, 720],
         };
-        render_trajectories(&fig)
-            .unwrap()
-            .save(&dir.join("trajectories.png"))
-            .unwrap();
+        check(
+            &render_trajectories(&fig).unwrap(),
+            [720, 720],
+            "trajectories.png",
+        );
 
         let tx: Vec<[f64; 2]> = a
             .iter()
@@ -2027,9 +2053,10 @@ mod tests {
             legend: None,
             size: [800, 480],
         };
-        render_line_plot(&plot)
-            .unwrap()
-            .save(&dir.join("line_plot.png"))
-            .unwrap();
+        check(
+            &render_line_plot(&plot).unwrap(),
+            [800, 480],
+            "line_plot.png",
+        );
     }
 }

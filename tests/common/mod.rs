@@ -1,6 +1,5 @@
 //! Helpers shared by the integration tests: running the `mefsim` binary, the bundled scenario
-//! paths, output snapshots with the wall-clock fields removed, and the log–log rate fit of
-//! the convergence studies.
+//! paths, temporary input files, and output snapshots with the wall-clock fields removed.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -26,6 +25,13 @@ pub fn stderr(o: &Output) -> String {
 /// Path of a bundled scenario file (`name` with its extension).
 pub fn scenario(name: &str) -> String {
     format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Writes `text` to `dir/name` and returns the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("temp file");
+    p
 }
 
 /// Keys of summary.json that measure wall-clock time: they vary between runs by nature.

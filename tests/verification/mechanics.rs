@@ -437,21 +437,10 @@ fn manufactured_solution_rates() {
         );
         rows.push((hmax, eu.sqrt(), eh.sqrt(), ep.sqrt()));
     }
+    let h: Vec<f64> = rows.iter().map(|r| r.0).collect();
     let slope = |k: usize| {
-        // Least-squares slope of log e against log h.
-        let pts: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| {
-                let e = [r.1, r.2, r.3][k];
-                (r.0.ln(), e.ln())
-            })
-            .collect();
-        let n = pts.len() as f64;
-        let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-        let (mx, my) = (sx / n, sy / n);
-        let num: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-        let den: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-        num / den
+        let e: Vec<f64> = rows.iter().map(|r| [r.1, r.2, r.3][k]).collect();
+        mefsim::analysis::convergence::loglog_slope(&h, &e)
     };
     let (ru, rh, rp) = (slope(0), slope(1), slope(2));
     println!("fitted rates: u L2 {ru:.3}, u H1 {rh:.3}, p L2 {rp:.3}");

@@ -7,32 +7,14 @@
 //! history, and leaves the outputs of the converged increments valid. Runs use a coarse mesh
 //! (`--set mesh.h=12.5`: the solution is homogeneous, so any mesh reproduces it exactly).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mefsim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mefsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the mefsim binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use crate::common::{mefsim, stderr, write};
+use std::path::Path;
 
 fn scenario() -> String {
     format!(
         "{}/scenarios/uniaxial-stretch.toml",
         env!("CARGO_MANIFEST_DIR")
     )
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).expect("temp file");
-    p
 }
 
 fn summary(dir: &Path) -> serde_json::Value {

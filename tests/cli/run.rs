@@ -7,30 +7,7 @@
 //! coarse resolution (`--set mesh.h=…`) so the whole file takes a few seconds; all outputs go to
 //! temporary directories.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mefsim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mefsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the mefsim binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn scenario(name: &str) -> String {
-    format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).expect("temp file");
-    p
-}
+use crate::common::{mefsim, scenario, stderr, write};
 
 /// h = 3 (≈13k nodes) with a disc of radius 10: at h = 5 the coarse mesh no longer propagates a
 /// wave (propagation failure of under-resolved fronts), which is physics, not a bug.

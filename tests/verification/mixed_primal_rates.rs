@@ -160,17 +160,11 @@ fn solve(mesh: &Mesh, ex: Exact) -> Errors {
     }
 }
 
-/// Least-squares slope of log e against log h.
+/// The fitted order of one error of `rows` ([`mefsim::analysis::convergence::loglog_slope`]).
 fn rate(rows: &[Errors], pick: impl Fn(&Errors) -> f64) -> f64 {
-    let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.h.ln(), pick(r).ln())).collect();
-    let n = pts.len() as f64;
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n,
-        pts.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    sxy / sxx
+    let h: Vec<f64> = rows.iter().map(|r| r.h).collect();
+    let e: Vec<f64> = rows.iter().map(pick).collect();
+    mefsim::analysis::convergence::loglog_slope(&h, &e)
 }
 
 fn study(ex: Exact, label: &str) -> Vec<f64> {

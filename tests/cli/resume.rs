@@ -10,27 +10,10 @@
 //! scenarios, with tips, probes and (for pacing) the staggered mechanics, so every piece of
 //! checkpointed state is exercised.
 
+use crate::common::{bin, mefsim, scenario, snapshot, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_mefsim"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn mefsim(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the mefsim binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn scenario(name: &str) -> String {
-    format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
-}
 
 /// The spiral scenario at h = 4, Δt = 0.05 to t = 300 (6,000 steps, tips from t = 250),
 /// checkpoints every 20 time units.
@@ -53,51 +36,6 @@ fn run_args<'a>(sc: &'a str, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec!["run", sc, "--out", out.to_str().unwrap(), "-q"];
     a.extend_from_slice(extra);
     a
-}
-
-/// Every file under `dir` (relative path → bytes), summary.json without wall-clock fields.
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    fn walk(root: &Path, d: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {
-        let mut entries: Vec<_> = std::fs::read_dir(d).unwrap().flatten().collect();
-        entries.sort_by_key(|e| e.path());
-        for e in entries {
-            let p = e.path();
-            let rel = p.strip_prefix(root).unwrap().to_path_buf();
-            if rel.starts_with("checkpoints") {
-                continue;
-            }
-            if p.is_dir() {
-                walk(root, &p, out);
-            } else if rel == Path::new("summary.json") {
-                let mut v: serde_json::Value =
-                    serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
-                strip_wall_clock(&mut v);
-                out.push((rel, serde_json::to_vec_pretty(&v).unwrap()));
-            } else {
-                out.push((rel, std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    let mut out = Vec::new();
-    walk(dir, dir, &mut out);
-    out
-}
-
-/// Wall-clock fields vary between runs by nature.
-fn strip_wall_clock(v: &mut serde_json::Value) {
-    if let Some(m) = v.as_object_mut() {
-        for k in [
-            "wall_seconds",
-            "timings",
-            "mechanics_seconds",
-            "transfer_seconds",
-        ] {
-            m.remove(k);
-        }
-        for (_, x) in m.iter_mut() {
-            strip_wall_clock(x);
-        }
-    }
 }
 
 fn assert_same_outputs(a: &Path, b: &Path) {

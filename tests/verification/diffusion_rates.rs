@@ -90,24 +90,14 @@ fn source(x: [f64; 2]) -> f64 {
 // Helpers
 // ---------------------------------------------------------------------------------------------
 
-/// Least-squares slope of log(e) against log(h).
-fn fitted_rate(h: &[f64], e: &[f64]) -> f64 {
-    let lx: Vec<f64> = h.iter().map(|v| v.ln()).collect();
-    let ly: Vec<f64> = e.iter().map(|v| v.ln()).collect();
-    let n = lx.len() as f64;
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
-    sxy / sxx
-}
+use mefsim::analysis::convergence::loglog_slope as fitted_rate;
 
-/// Rate between consecutive rows, as in deal.II's `ConvergenceTable::reduction_rate_log2`
-/// generalised to a non-uniform refinement factor.
+/// [`mefsim::analysis::convergence::local_rate`] as a table cell ("-" for the first row).
 fn local_rate(h: &[f64], e: &[f64], k: usize) -> String {
     if k == 0 {
         "-".to_string()
     } else {
-        format!("{:.2}", (e[k - 1] / e[k]).ln() / (h[k - 1] / h[k]).ln())
+        format!("{:.2}", mefsim::analysis::convergence::local_rate(h, e, k))
     }
 }
 

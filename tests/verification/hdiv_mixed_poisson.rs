@@ -200,16 +200,7 @@ fn solve(mesh: &Mesh, space: Space) -> (f64, f64, f64, f64) {
     (mesh.quality().h_max, es.sqrt(), eu.sqrt(), div_err)
 }
 
-fn fitted_rate(h: &[f64], e: &[f64]) -> f64 {
-    let n = h.len() as f64;
-    let (lx, ly): (Vec<f64>, Vec<f64>) = h.iter().zip(e).map(|(h, e)| (h.ln(), e.ln())).unzip();
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    lx.iter()
-        .zip(&ly)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum::<f64>()
-        / lx.iter().map(|x| (x - mx).powi(2)).sum::<f64>()
-}
+use mefsim::analysis::convergence::loglog_slope as fitted_rate;
 
 /// Goal: RT0–P0 and BDM1–P0 mixed Poisson converge at the known rates on unstructured meshes
 /// h = 0.2 … 0.025, and ∇·σ_h equals −P0 f on every element. Tolerances: fitted rates

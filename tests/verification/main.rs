@@ -1,0 +1,25 @@
+//! Verification: every discretisation's convergence rates and every model's oracle (closed
+//! forms, independent integrations, published values), one module per part of the source.
+//!
+//! | module | source | what |
+//! |---|---|---|
+//! | `diffusion_rates` | `fem`, `solvers::monodomain` | P1 diffusion L²/H¹ rates, backward Euler rate 1 |
+//! | `electrophysiology` | `solvers::monodomain`, `analysis` | McKean front speed, CV ∝ √D, explicit stability, spiral core |
+//! | `hdiv_mixed_poisson` | `fem::hdiv` | RT0/BDM1 mixed Poisson rates |
+//! | `mechanics` | `solvers::mechanics::taylor_hood` | uniaxial stretch closed form, FD Jacobians, MMS rates, quadratic Newton |
+//! | `mixed_primal` | `solvers::mechanics::mixed_primal` | uniaxial stress, agreement with Taylor–Hood |
+//! | `mixed_primal_rates` | `solvers::mechanics::mixed_primal` | MMS rates at small and finite strain |
+//! | `coupling` | `coupling` | planar-front CV ratios against √q(s), staggered → fixed point at first order |
+//! | `properties` | `mesh`, `physics::diffusion` | proptest invariants |
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod coupling;
+mod diffusion_rates;
+mod electrophysiology;
+mod hdiv_mixed_poisson;
+mod mechanics;
+mod mixed_primal;
+mod mixed_primal_rates;
+mod properties;
