@@ -1,7 +1,7 @@
 //! H(div)-conforming elements on triangles: lowest-order Raviart–Thomas (RT0) and
 //! Brezzi–Douglas–Marini of degree one (BDM1), with globally oriented edge degrees of freedom.
 //!
-//! Owns the discrete spaces of the mixed-primal mechanics (issue 7; Ruiz-Baier, J. Comput.
+//! Owns the discrete spaces of the mixed-primal mechanics (Ruiz-Baier, J. Comput.
 //! Phys. 299 (2015)): stresses row-wise in RT0, displacements in BDM1. Both are built on
 //! [`EdgeSpace`], the global numbering of mesh edges with a global unit normal per edge,
 //!

@@ -1,4 +1,4 @@
-//! End-to-end tests of `mefsim run` / `mefsim check` for mechanics scenarios (issue 3).
+//! End-to-end tests of `mefsim run` / `mefsim check` for mechanics scenarios.
 //!
 //! Goal: the bundled `uniaxial-stretch.toml` runs and writes VTU/PVD with the displacement and
 //! stress fields, the σ₁₁ PNG and `summary.json` with `probes.<name>.cauchy_stress` and
@@ -630,7 +630,7 @@ fn reproduce_spiral_figures_quick() {
 /// mechanics formulation: the stretched state is homogeneous, both reproduce it to solver
 /// tolerance, and the stress feeding d(σ) (the stress unknown for mixed-primal, P̂(F) for
 /// Taylor–Hood) gives the same conduction velocities: the ratio agrees to 1e-4 (measured
-/// 1.5e-6 on the quick fig3 runs), far inside the issue's 1 %.
+/// 1.5e-6 on the quick fig3 runs), far inside 1 %.
 #[test]
 fn cv_ratio_is_the_same_with_either_mechanics_formulation() {
     let tmp = tempfile::tempdir().unwrap();

@@ -1,4 +1,4 @@
-//! Verification of the stress-assisted coupling (issue 4): conduction-velocity anisotropy
+//! Verification of the stress-assisted coupling: conduction-velocity anisotropy
 //! under the 20 % uniaxial stretch against the planar-front scaling CV ∝ √(eigenvalue of d).
 //!
 //! Set-up (both tests): `scenarios/target-pattern-stretched.toml` on a 150 × 150 slab (h = 1,
@@ -74,7 +74,7 @@ fn cv_ratio(d1: f64, d2: f64) -> (f64, serde_json::Value) {
 }
 
 /// (D1, D2) = (0, 0): only the pull-back D0 C⁻¹ acts; the physical wave stays circular.
-/// Asserted: |CV_x / CV_y − 1| ≤ 2 % (issue 4's tolerance; the reference-configuration tensor is
+/// Asserted: |CV_x / CV_y − 1| ≤ 2 % (the reference-configuration tensor is
 /// diag(1/λ², λ²), anisotropy 2.07, which the h = 1 mesh resolves to about 1 %).
 #[test]
 fn pull_back_alone_keeps_the_wave_isotropic() {
@@ -135,9 +135,9 @@ fn planar_cv(d1: f64, d2: f64, axis: usize) -> f64 {
     if axis == 0 { cv.x } else { cv.y }.expect("front reached both probes")
 }
 
-/// Planar-front scaling (issue 4): for four admissible (D1, D2) and (0, 0), CV_x / CV_y from
+/// Planar-front scaling: for four admissible (D1, D2) and (0, 0), CV_x / CV_y from
 /// planar fronts on strips of the stretched body against √q(s), s = σ11 = 11.9289. Asserted
-/// within 3 % (issue 4's tolerance); the h = 0.5 fronts are resolved to well under 1 % in each
+/// within 3 %; the h = 0.5 fronts are resolved to well under 1 % in each
 /// direction (the pulled-back tensor diag(q/λ², λ²) has entries 0.69 … 1.6).
 #[test]
 fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
@@ -161,7 +161,7 @@ fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
     }
 }
 
-/// Coupling strategies (issue 4): the paper's per-step fixed point against the staggered
+/// Coupling strategies: the paper's per-step fixed point against the staggered
 /// (multirate) mode, on a case where σ changes in time: fibre active stress along x (Tₐ up to
 /// ≈ 9.6 in the excited tissue), D1 = 0.02, the 100 × 100 slab stretched 20 %, EP h = 2,
 /// Δt = 0.05, mechanics h = 10. The fixed point converges in 2 iterations per step (the tension

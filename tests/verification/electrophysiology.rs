@@ -138,7 +138,7 @@ fn strip_speed(
 /// * Parameters: Table-1 k, a with ε = μ1 = 0 (r frozen at 0, f ≡ 0); D = I; Δt = 0.01,
 ///   semi-implicit, mixed mass, CG 1e-7. Speed = 40 / (t_act(70) − t_act(30)), V* = 0.5, after
 ///   the front has travelled 25 units, far beyond its width √(D/k)·(a few) ≈ 1.
-/// * Tolerance: 1 %, the requirement. The measured error (≈ −0.5 %) is dominated by the
+/// * Tolerance: 1 %, the accuracy the default resolution is chosen for. The measured error (≈ −0.5 %) is dominated by the
 ///   O(Δt) error of the reaction/diffusion splitting (≈ −0.6 % at Δt = 0.01); the mixed mass
 ///   cancels the leading O(h²) mass error of the space discretisation, which on its own is
 ///   −2.6 % (lumped) and +3.3 % (consistent) at h = 1 as Δt → 0. A regression that loses either
@@ -239,7 +239,7 @@ fn target_pattern_speeds(
 ///   and both probe pairs sit at the same radii, so the continuous problem is radially symmetric
 ///   there and the activation times of the x and y pairs are *equal*: the curvature slow-down of
 ///   the expanding front (eikonal c(κ) = c0 − Dκ, here ≈ 2.8 % at ρ = 15…32, as measured)
-///   cancels in the ratio exactly rather than only partly. With the brief's original set-up
+///   cancels in the ratio exactly rather than only partly. With an unscaled set-up
 ///   (disc of radius 3, probes at 20 and 45 on both axes, [0, 120]², h = 1) the curvature bias
 ///   was −1.4 % of the ratio (measured ratio error −4.2 %, against −2.9 % with scaled probes on
 ///   the same mesh).

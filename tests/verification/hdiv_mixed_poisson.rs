@@ -1,5 +1,5 @@
 //! H(div) spaces assembled into mefsim's sparse machinery and solved: the mixed Poisson problem
-//! with RT0–P0 and BDM1–P0 (the first step of the mixed-primal mechanics, issue 7).
+//! with RT0–P0 and BDM1–P0 (the spaces of the mixed-primal mechanics).
 //!
 //! Problem: σ = ∇u, −∇·σ = f in Ω = (0, 1)², u = g on ∂Ω (natural in the mixed form). Find
 //! σ_h ∈ Σ_h (RT0 or BDM1 with global edge orientation, `fem::hdiv`), u_h ∈ P0:

@@ -1,4 +1,4 @@
-//! Verification of the Taylor–Hood finite-strain mechanics (issue 3).
+//! Verification of the Taylor–Hood finite-strain mechanics.
 //!
 //! Oracles: the homogeneous uniaxial stretch of incompressible Mooney–Rivlin (Ogden §5.3),
 //! finite-difference consistency of the assembled Jacobian, a manufactured solution with fitted
@@ -96,7 +96,7 @@ fn homogeneous_uniaxial_stretch_matches_ogden() {
     }
 }
 
-/// Newton converges quadratically for the 20% stretch (issue 3), within ≤ 8 iterations from a
+/// Newton converges quadratically for the 20% stretch, within ≤ 8 iterations from a
 /// perturbed start. History printed for the record.
 #[test]
 fn newton_converges_quadratically_for_20_percent_stretch() {

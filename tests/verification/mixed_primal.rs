@@ -1,4 +1,4 @@
-//! Mixed-primal mechanics against physics and against Taylor–Hood (issue 7).
+//! Mixed-primal mechanics against physics and against Taylor–Hood.
 //!
 //! * An isotropic active tension Tₐ I in an exactly incompressible body is absorbed by the
 //!   pressure (paper eq. 2.4): u and σ are unchanged and the P0 pressure shifts by Tₐ.

@@ -1,4 +1,4 @@
-//! Manufactured solutions for the mixed-primal mechanics (issue 7): fitted convergence rates of
+//! Manufactured solutions for the mixed-primal mechanics: fitted convergence rates of
 //! the stress unknown (row-wise RT0), the displacement (stabilised BDM1) and the pressure (P0),
 //! in the small-strain (linear-elasticity) limit and at finite strain.
 //!
