@@ -51,7 +51,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
     steps: u64,
     /// Time step.
-    #[arg(long, default_value_t = 0.01, value_parser = super::parse_dt)]
+    #[arg(long, default_value_t = 0.01, value_parser = super::parse_dt, allow_hyphen_values = true)]
     dt: f64,
     /// Mass matrix.
     #[arg(long, value_enum, default_value = "mixed")]

@@ -189,7 +189,7 @@ enum Command {
         #[arg(long, allow_hyphen_values = true)]
         d2: f64,
         /// D0 (> 0).
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
         d0: f64,
         /// Principal stresses s1,s2 [default: the 20 % uniaxial stretch of incompressible
         /// Mooney–Rivlin with c1 = 6, c2 = 2: σ11 = 2(c1+c2)(1.2² − 1.2⁻²) = 11.9289, σ22 = 0].

@@ -296,6 +296,49 @@ fn damaged_or_foreign_checkpoints_and_previous_runs_are_handled() {
     );
 }
 
+/// Goal: a checkpoint written by another checkpoint format (here the previous layout,
+/// version 1, whose payload is one unframed record) is never misread: `--resume` refuses it
+/// naming both format versions and exits 2, and the outputs of the run stay as they were.
+#[test]
+fn checkpoints_of_another_format_are_refused_naming_both_versions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("spiral-s1s2.toml");
+    let a = tmp.path().join("a");
+    let short = [
+        "--set",
+        "mesh.h=5",
+        "--set",
+        "time.dt=0.05",
+        "--set",
+        "time.t_end=80",
+        "--set",
+        "checkpoint.every=20",
+        "--set",
+        "output.png_width=64",
+    ];
+    let o = mefsim(&run_args(&sc, &a, &short));
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Every checkpoint of the run made a version-1 file: bytes 8..12 hold the format.
+    let ck = a.join("checkpoints");
+    for e in std::fs::read_dir(&ck).unwrap().flatten() {
+        let mut b = std::fs::read(e.path()).unwrap();
+        b[8..12].copy_from_slice(&1u32.to_le_bytes());
+        std::fs::write(e.path(), b).unwrap();
+    }
+    let before = snapshot(&a);
+    let mut args = run_args(&sc, &a, &short);
+    args.push("--resume");
+    let o = mefsim(&args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("format version 1, this mefsim reads version 2"),
+        "{err}"
+    );
+    assert!(err.contains("run without --resume"), "{err}");
+    assert_eq!(before, snapshot(&a), "the outputs are untouched");
+}
+
 /// Goal: the same scenario gives bitwise the same outputs with 1 and 2 threads (the parallel
 /// dot products sum per-chunk partials in index order; everything else in parallel is
 /// elementwise). Electromechanics, so the EP CG, the assembly, the transfers and the mechanics

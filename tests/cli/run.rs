@@ -347,3 +347,36 @@ fn nan_stops_the_run_with_exit_3_and_keeps_outputs_valid() {
         "the PVD stays a complete document"
     );
 }
+
+/// Goal: flags out of range or of an unknown value are usage errors (exit 2) that name the
+/// flag and what it accepts, before any work is done (`bench --mechanics --side 0` was a
+/// numerical failure, exit 3; `bench --nodes 0` ran nothing and said "see the messages above").
+#[test]
+fn bad_flags_are_usage_errors_naming_the_flag() {
+    let sweep = format!("{}/sweeps/fig2c-quick.toml", env!("CARGO_MANIFEST_DIR"));
+    for (args, needle) in [
+        (vec!["bench", "--mechanics", "--side", "0"], "--side"),
+        (vec!["bench", "--nodes", "0"], "--nodes"),
+        (vec!["bench", "--dt", "-1"], "--dt"),
+        (
+            vec!["bench", "--mechanics", "--linear", "qr"],
+            "possible values: ldlt, lu",
+        ),
+        (vec!["bench", "--coupled", "--updates", "0"], "--updates"),
+        (
+            vec!["sweep", sweep.as_str(), "--shard", "3/2"],
+            "0 <= I < N",
+        ),
+        (vec!["sweep", sweep.as_str(), "--jobs", "0"], "--jobs"),
+        (vec!["reproduce", "fig9"], "possible values: fig2a"),
+        (
+            vec!["ellipticity", "--d1", "0.1", "--d2", "0", "--d0", "-1"],
+            "D0 must be > 0",
+        ),
+    ] {
+        let o = mefsim(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
