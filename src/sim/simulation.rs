@@ -303,15 +303,25 @@ impl Simulation {
 
     /// Deformed positions of the EP nodes (`None` without mechanics).
     pub fn deformed_positions(&self) -> Option<Vec<[f64; 2]>> {
-        let (ux, uy) = self.displacement()?;
-        Some(
+        let mut out = Vec::new();
+        self.deformed_positions_into(&mut out).then_some(out)
+    }
+
+    /// Writes the deformed positions of the EP nodes into `out` (reusing its buffer); false
+    /// (and `out` untouched) without mechanics.
+    pub fn deformed_positions_into(&self, out: &mut Vec<[f64; 2]>) -> bool {
+        let Some((ux, uy)) = self.displacement() else {
+            return false;
+        };
+        out.clear();
+        out.extend(
             self.mesh
                 .points
                 .iter()
                 .zip(ux.iter().zip(uy))
-                .map(|(p, (a, b))| [p[0] + a, p[1] + b])
-                .collect(),
-        )
+                .map(|(p, (a, b))| [p[0] + a, p[1] + b]),
+        );
+        true
     }
 
     /// The deformation for output (`None` without mechanics).

@@ -130,7 +130,8 @@ impl Observer for ActivationObserver {
         self.sample_probes(sim);
         self.probes.update(t, t_next, &self.probe_values);
         if sim.coupling_update().is_some() {
-            self.body = sim.deformed_positions();
+            let body = self.body.get_or_insert_with(Vec::new);
+            sim.deformed_positions_into(body);
         }
         Ok(())
     }
