@@ -102,7 +102,8 @@ const LINE_LOG_BUFFER: usize = 64 * 1024;
 /// An append-only text table written in whole lines: [`Write`] output is buffered and only the
 /// part up to the last newline is written out (in one `write_all`), when the buffer exceeds
 /// 64 KiB and on [`flush`](Write::flush). A process killed at any instant therefore leaves a file
-/// that ends with a complete line. [`LineLog::len`] (after a flush) is the byte length a
+/// that ends with a complete line, and a write that fails part-way (a full disk) is cut back
+/// to the last whole line. [`LineLog::len`] (after a flush) is the byte length a
 /// checkpoint records, and [`LineLog::resume`] cuts the file back to it.
 #[derive(Debug)]
 pub struct LineLog {
@@ -165,9 +166,18 @@ impl LineLog {
         self.len() == 0
     }
 
+    /// Writes the first `upto` buffered bytes (whole lines). A failed write (a full disk) may
+    /// have put part of them on disk: the file is cut back to the whole lines written before,
+    /// so that it never ends mid-line, and the error is returned.
     fn write_out(&mut self, upto: usize) -> std::io::Result<()> {
+        use std::io::Seek;
         if upto > 0 {
-            self.file.write_all(&self.buf[..upto])?;
+            if let Err(e) = self.file.write_all(&self.buf[..upto]) {
+                // Best effort: the write's error is what the caller must see.
+                let _ = self.file.set_len(self.written);
+                let _ = self.file.seek(std::io::SeekFrom::Start(self.written));
+                return Err(e);
+            }
             self.written += upto as u64;
             self.buf.drain(..upto);
         }

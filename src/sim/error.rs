@@ -5,6 +5,8 @@
 use crate::coupling::{CouplingError, EllipticityLoss};
 use crate::io::checkpoint::CheckpointError;
 use crate::io::config::ConfigError;
+use crate::io::png::PngError;
+use crate::io::vtu::VtuError;
 use crate::mesh::gmsh::GmshError;
 use crate::mesh::MeshError;
 use crate::physics::Region;
@@ -175,14 +177,30 @@ pub struct OutputError {
 }
 
 impl OutputError {
-    /// Writing `path` failed with `source`.
+    /// Writing `path` failed with `source`. A writer's own "cannot write" error is reduced to
+    /// its cause, so that the message names the file once.
     pub fn new(
         path: impl Into<PathBuf>,
         source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
     ) -> Self {
+        type Boxed = Box<dyn std::error::Error + Send + Sync>;
+        let source: Boxed = source.into();
+        let source: Boxed = match source.downcast::<VtuError>() {
+            Ok(e) => match *e {
+                VtuError::Io { source, .. } => Box::new(source),
+                other => Box::new(other),
+            },
+            Err(s) => match s.downcast::<PngError>() {
+                Ok(e) => match *e {
+                    PngError::Io { source, .. } => Box::new(source),
+                    other => Box::new(other),
+                },
+                Err(s) => s,
+            },
+        };
         Self {
             path: path.into(),
-            source: source.into(),
+            source,
         }
     }
 }
@@ -280,5 +298,38 @@ impl SimError {
         source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
     ) -> Self {
         Self::Output(OutputError::new(path, source))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Goal: an output failure names the file once, also when the writer's own error already
+    /// said "cannot write <file>" (a full disk under a VTU or PNG writer).
+    #[test]
+    fn output_errors_name_the_file_once() {
+        let io = || std::io::Error::new(std::io::ErrorKind::StorageFull, "No space left on device");
+        let vtu = VtuError::Io {
+            path: "out/vtu/state_00000001.vtu".into(),
+            source: io(),
+        };
+        let e = OutputError::new("out/vtu/state_00000001.vtu", vtu);
+        assert_eq!(
+            e.to_string(),
+            "cannot write out/vtu/state_00000001.vtu: No space left on device"
+        );
+        let png = PngError::Io {
+            path: "out/png/V.png".into(),
+            source: io(),
+        };
+        assert_eq!(
+            OutputError::new("out/png/V.png", png).to_string(),
+            "cannot write out/png/V.png: No space left on device"
+        );
+        assert_eq!(
+            OutputError::new("out/probes.csv", io()).to_string(),
+            "cannot write out/probes.csv: No space left on device"
+        );
     }
 }

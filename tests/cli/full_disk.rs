@@ -1,0 +1,183 @@
+//! A full disk under a run: every table ends with a whole line, the run exits 1 with one
+//! "cannot write <file>: No space left on device", and summary.json records the failure.
+//!
+//! Each test mounts a small tmpfs (1 MiB) and runs there until the disk is full: an EP run that
+//! writes probes.csv every step, a spiral that samples tips every step, a coupled run with a
+//! mechanics update every step (coupling.csv). Atomic writes (summary.json, sweep results,
+//! VTU, PNG) on a full disk fail without a partial file. Mounting needs root; where it is not
+//! possible the tests say so and pass without running (the reason is printed).
+
+use crate::common::{mefsim, scenario, stderr};
+use std::path::{Path, PathBuf};
+
+/// A tmpfs of `kib` KiB, unmounted on drop.
+struct SmallDisk {
+    _dir: tempfile::TempDir,
+    mount: PathBuf,
+}
+
+impl SmallDisk {
+    fn mount(kib: usize) -> Result<Self, String> {
+        let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+        let mount = dir.path().join("disk");
+        std::fs::create_dir(&mount).map_err(|e| e.to_string())?;
+        let o = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
+            .arg(&mount)
+            .output()
+            .map_err(|e| format!("mount: {e}"))?;
+        if !o.status.success() {
+            return Err(format!(
+                "mount -t tmpfs failed: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ));
+        }
+        Ok(Self { _dir: dir, mount })
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount")
+            .arg(&self.mount)
+            .output();
+    }
+}
+
+/// Runs `file` with `sets` into a fresh small disk until it is full and checks what is left.
+fn fill_the_disk_with(file: &str, sets: &[&str], table: &str) {
+    let disk = match SmallDisk::mount(1024) {
+        Ok(d) => d,
+        Err(why) => {
+            println!("skipped: a full disk needs a small tmpfs, and {why}");
+            return;
+        }
+    };
+    let out = disk.mount.join("run");
+    let sc = scenario(file);
+    let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap(), "-q"];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let o = mefsim(&args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let line = err.lines().find(|l| l.starts_with("error:")).unwrap_or("");
+    assert!(line.contains("No space left on device"), "{err}");
+    assert_eq!(line.matches("cannot write").count(), 1, "{line}");
+    let bytes = std::fs::read(out.join(table)).unwrap();
+    assert!(bytes.len() > 10_000, "{table} has {} bytes", bytes.len());
+    assert!(bytes.ends_with(b"\n"), "{table} ends mid-line");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert!(summary["error"]
+        .as_str()
+        .unwrap()
+        .contains("No space left on device"));
+    assert_no_temporaries(&out);
+}
+
+fn assert_no_temporaries(dir: &Path) {
+    for sub in ["", "vtu", "png", "checkpoints"] {
+        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
+            continue;
+        };
+        let left: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
+    }
+}
+
+/// Goal: probes.csv, written every step, fills the disk: it ends with a whole line.
+#[test]
+fn probes_table_on_a_full_disk_ends_with_a_whole_line() {
+    fill_the_disk_with(
+        "target-pattern-rest.toml",
+        &[
+            "mesh.h=8",
+            "stimulus.0.region.radius=20",
+            "time.dt=0.05",
+            "time.t_end=100000",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "output.probe_every=0",
+            "checkpoint.every=0",
+        ],
+        "probes.csv",
+    );
+}
+
+/// Goal: tips.csv, sampled every step (the max-|∇r| tip is found in every sample), fills the
+/// disk: it ends with a whole line.
+#[test]
+fn tips_table_on_a_full_disk_ends_with_a_whole_line() {
+    fill_the_disk_with(
+        "spiral-s1s2.toml",
+        &[
+            "mesh.h=8",
+            "time.dt=0.05",
+            "time.t_end=100000",
+            "tips.from=0",
+            "tips.every=0.05",
+            "tips.method=\"gradient-max\"",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "output.probe_every=1000",
+            "checkpoint.every=0",
+        ],
+        "tips.csv",
+    );
+}
+
+/// Goal: coupling.csv, one row per mechanics update at every step, fills the disk: it ends
+/// with a whole line.
+#[test]
+fn coupling_table_on_a_full_disk_ends_with_a_whole_line() {
+    fill_the_disk_with(
+        "target-pattern-stretched.toml",
+        &[
+            "mesh.size=[50.0, 50.0]",
+            "mesh.h=5",
+            "mechanics.mesh_h=25",
+            "mechanics.boundary.1.value=10.0",
+            "mechanics.pin.0.position=[0.0, 0.0]",
+            "stimulus.0.region.center=[25.0, 25.0]",
+            "probe.0.position=[30.0, 25.0]",
+            "probe.1.position=[40.0, 25.0]",
+            "probe.2.position=[25.0, 30.0]",
+            "probe.3.position=[25.0, 40.0]",
+            "time.dt=0.2",
+            "time.t_end=1000000",
+            "coupling.mechanics_every=0.2",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "output.probe_every=100000",
+            "checkpoint.every=0",
+        ],
+        "coupling.csv",
+    );
+}
+
+/// Goal: an atomic write (summary.json, a sweep result, a VTU or PNG) that does not fit fails
+/// and leaves neither a partial target nor its temporary file.
+#[test]
+fn atomic_writes_on_a_full_disk_leave_nothing_partial() {
+    let disk = match SmallDisk::mount(256) {
+        Ok(d) => d,
+        Err(why) => {
+            println!("skipped: a full disk needs a small tmpfs, and {why}");
+            return;
+        }
+    };
+    let target = disk.mount.join("result.json");
+    mefsim::io::atomic_write(&target, b"{\"old\": true}").unwrap();
+    let big = vec![b'x'; 512 * 1024];
+    let e = mefsim::io::atomic_write(&target, &big).unwrap_err();
+    assert!(e.to_string().contains("No space left"), "{e}");
+    assert_eq!(std::fs::read(&target).unwrap(), b"{\"old\": true}");
+    assert_no_temporaries(&disk.mount);
+}
