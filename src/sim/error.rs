@@ -156,6 +156,14 @@ pub enum OutputFolderError {
         /// It has checkpoints.
         resumable: bool,
     },
+    /// Another process is writing into it.
+    #[error("--out {}: another mefsim (PID {holder}) is writing into it; wait for it to finish, or choose another output folder", dir.display())]
+    Locked {
+        /// The folder.
+        dir: PathBuf,
+        /// The PID the lock file records.
+        holder: String,
+    },
     /// It holds a `vtu/` or `png/` folder that mefsim did not write.
     #[error("--out {}: it already holds a {sub}/ folder that mefsim did not write; choose another output folder", dir.display())]
     Foreign {

@@ -11,7 +11,7 @@ use super::observers::{
     ActivationObserver, ConductionObserver, CouplingTable, GlyphsObserver, PicturesObserver,
     ProbeTable, ProgressObserver, TipsObserver, VtuObserver,
 };
-use super::output_dir::prepare_output_dir;
+use super::output_dir::{prepare_output_dir, OutputLock};
 use super::quasi_static::{MechanicsTimings, QuasiStatic, Schedule};
 use super::simulation::{CouplingParts, MechanicsParts, Simulation};
 use super::summary::Summary;
@@ -371,6 +371,11 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
     let mut sim = build_simulation(s)?;
     let setup = wall.elapsed().as_secs_f64();
     let dir = opts.out_dir.as_path();
+    // A resume into a missing folder has nothing to protect: it fails for want of checkpoints.
+    let _lock = match opts.resume && !dir.exists() {
+        true => None,
+        false => Some(OutputLock::acquire(dir)?),
+    };
     let final_step = sim.steps_to(s.time.t_end);
     let mut checkpoints = Checkpointer::new(
         &dir.join("checkpoints"),
@@ -491,6 +496,7 @@ fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError
         return Err(ResumeError::Mechanics.into());
     }
     let dir = opts.out_dir.as_path();
+    let _lock = OutputLock::acquire(dir)?;
     prepare_output_dir(dir, opts.refuse_previous_run)?;
     let out = &s.output;
     let mut observers: Observers<QuasiStatic> = Observers::new();

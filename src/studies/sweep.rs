@@ -246,13 +246,46 @@ pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, StudyError
     Ok(lines)
 }
 
-/// Joins `OUT/results/*.json` into `OUT/sweep.csv` and `OUT/fig2c.png`.
+/// A blocking advisory lock on `OUT/.merge.lock`: one merge at a time.
+struct MergeLock(std::fs::File);
+
+impl MergeLock {
+    fn acquire(out: &Path) -> Result<Self, StudyError> {
+        let p = out.join(".merge.lock");
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&p)
+            .map_err(|e| io_err(&p, e))?;
+        file.lock().map_err(|e| io_err(&p, e))?;
+        Ok(Self(file))
+    }
+}
+
+impl Drop for MergeLock {
+    fn drop(&mut self) {
+        let _ = self.0.unlock();
+    }
+}
+
+/// Joins `OUT/results/*.json` into `OUT/sweep.csv` and `OUT/fig2c.png` (one merge at a time:
+/// concurrent merges, e.g. of shards that finish together, wait for each other).
 ///
 /// # Errors
 /// Input errors of the sweep file; unreadable results; output failures.
 pub fn merge(path: &Path, out: &Path) -> Result<Vec<String>, StudyError> {
     let (sweep, grid, _) = load(path)?;
     let results = out.join("results");
+    if !results.is_dir() {
+        return Err(StudyError::InputFile {
+            path: results,
+            message: "no results to merge: run the sweep (or its shards) into this folder first"
+                .into(),
+        });
+    }
+    // Shards that finish together merge one after the other.
+    let _merging = MergeLock::acquire(out)?;
     let mut found: Vec<Option<PointResult>> = vec![None; grid.len()];
     if let Ok(entries) = std::fs::read_dir(&results) {
         for e in entries.flatten() {

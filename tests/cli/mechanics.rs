@@ -682,3 +682,69 @@ fn cv_ratio_is_the_same_with_either_mechanics_formulation() {
         "{ratios:?}"
     );
 }
+
+/// Goal: merges that run at once (shards that finish together) all succeed and leave a whole
+/// sweep.csv: two `sweep --merge` started together, 50 times (130 of 150 such pairs failed
+/// when both renamed one temporary file). A merge into a folder without results says so.
+#[test]
+fn concurrent_merges_all_succeed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = write(
+        tmp.path(),
+        "s.toml",
+        &format!(
+            "scenario = \"{}/scenarios/target-pattern-stretched.toml\"\nd1 = {{ from = -0.1, to = 0.1, steps = 3 }}\nd2 = {{ from = 0.0, to = 0.01, steps = 2 }}\n",
+            env!("CARGO_MANIFEST_DIR")
+        ),
+    );
+    let out = tmp.path().join("out");
+    let o = mefsim(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--merge",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no results to merge"), "{}", stderr(&o));
+    // Results of every point, as finished points write them.
+    std::fs::create_dir_all(out.join("results")).unwrap();
+    let mut k = 0;
+    for d2 in [0.0, 0.01] {
+        for d1 in [-0.1, 0.0, 0.1] {
+            let r = serde_json::json!({
+                "index": k, "d1": d1, "d2": d2, "status": "completed", "reason": null,
+                "cv_x": 1.5 + 0.1 * d1, "cv_y": 1.4, "ratio": (1.5 + 0.1 * d1) / 1.4,
+                "wall_seconds": 1.0
+            });
+            std::fs::write(out.join(format!("results/{k}.json")), r.to_string()).unwrap();
+            k += 1;
+        }
+    }
+    let args = [
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--merge",
+    ];
+    for round in 0..50 {
+        let children: Vec<_> = (0..2)
+            .map(|_| {
+                crate::common::bin()
+                    .args(args)
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for c in children {
+            let o = c.wait_with_output().unwrap();
+            assert!(o.status.success(), "round {round}: {}", stderr(&o));
+        }
+        let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 7, "round {round}: {csv}");
+        assert!(!csv.contains("missing"), "round {round}: {csv}");
+    }
+}

@@ -132,6 +132,62 @@ fn killed_spiral_run_resumes_bitwise() {
     assert_same_outputs(&a, &b);
 }
 
+/// Goal: one writer per output folder. While a run writes into a folder, a second run, a
+/// `--resume` and a `--force` into it are refused with exit 2, naming the holder's PID, and
+/// leave its outputs alone; once the holder is SIGKILLed, its stale lock file does not block
+/// `--resume`, which completes the run as if uninterrupted.
+#[test]
+fn a_second_writer_is_refused_and_a_killed_holder_does_not_block() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("spiral-s1s2.toml");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let o = mefsim(&run_args(&sc, &a, &SPIRAL));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut holder = bin()
+        .args(run_args(&sc, &b, &SPIRAL))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !b.join("checkpoints").exists() {
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
+        assert!(holder.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = holder.id().to_string();
+    for extra in [&[][..], &["--resume"][..], &["--force"][..]] {
+        let mut args = run_args(&sc, &b, &SPIRAL);
+        args.extend_from_slice(extra);
+        let o = mefsim(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains(&format!("another mefsim (PID {pid}) is writing into it")),
+            "{extra:?}: {err}"
+        );
+    }
+    assert!(
+        holder.try_wait().unwrap().is_none(),
+        "the holder kept running"
+    );
+    holder.kill().unwrap();
+    assert!(!holder.wait().unwrap().success());
+    assert!(
+        b.join(".mefsim.lock").exists(),
+        "a killed holder leaves its lock file"
+    );
+    let mut args = run_args(&sc, &b, &SPIRAL);
+    args.push("--resume");
+    let o = mefsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !b.join(".mefsim.lock").exists(),
+        "a finished run removes its lock file"
+    );
+    assert_same_outputs(&a, &b);
+}
+
 /// Goal: the same for the coupled electromechanics (staggered mechanics of the pacing scenario:
 /// mechanics state, diffusion field, displacement, coupling.csv), SIGKILLed half-way through
 /// its 4th checkpoint write (a fault hook stops the write there and waits for the kill): a
