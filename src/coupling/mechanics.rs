@@ -94,7 +94,7 @@ impl CoupledMechanics {
     /// caller checks the returned state's [`Self::last_record`] for ellipticity.
     ///
     /// # Errors
-    /// The mechanics failure of the ramp; [`CouplingError::Outside`] for meshes that do not
+    /// [`CouplingError::Ramp`] for a failing ramp; [`CouplingError::Outside`] for meshes that do not
     /// cover the same body; [`CouplingError::Inverted`] for J ≤ 0 at an EP point.
     pub fn new(
         parts: MechanicsParts,
@@ -118,7 +118,13 @@ impl CoupledMechanics {
                 (k - 1) as f64 / load_steps as f64,
                 k as f64 / load_steps as f64,
             );
-            let infos = solver.solve_increment(&mut state, &tension, (0.0, s0), (0.0, s1))?;
+            let infos = solver
+                .solve_increment(&mut state, &tension, (0.0, s0), (0.0, s1))
+                .map_err(|source| CouplingError::Ramp {
+                    load_steps,
+                    initial_tension,
+                    source,
+                })?;
             its += infos.iter().map(|i| i.iterations).sum::<usize>();
         }
         let mechanics_seconds = start.elapsed().as_secs_f64();
@@ -195,7 +201,8 @@ impl CoupledMechanics {
     /// policy and reassembles the EP operator.
     ///
     /// # Errors
-    /// The mechanics failure; [`CouplingError::InvertedAt`] for J ≤ 0 at an EP point.
+    /// [`CouplingError::Update`] naming the update's time; [`CouplingError::InvertedAt`] for
+    /// J ≤ 0 at an EP point.
     pub fn update(
         &mut self,
         ep_mesh: &Mesh,
@@ -213,12 +220,11 @@ impl CoupledMechanics {
             self.summary.transfer_seconds += start.elapsed().as_secs_f64();
             return Ok(self.last_record);
         }
-        let infos = self.solver.solve_increment(
-            &mut self.state,
-            &self.tension,
-            (self.last_time, 1.0),
-            (t, 1.0),
-        )?;
+        let from = self.last_time;
+        let infos = self
+            .solver
+            .solve_increment(&mut self.state, &self.tension, (from, 1.0), (t, 1.0))
+            .map_err(|source| CouplingError::Update { t, from, source })?;
         self.last_time = t;
         let mid = Instant::now();
         self.summary.mechanics_seconds += (mid - start).as_secs_f64();

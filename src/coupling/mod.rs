@@ -120,6 +120,27 @@ pub enum CouplingError {
     /// The mechanics solve failed.
     #[error(transparent)]
     Mechanics(#[from] MechanicsError),
+    /// The mechanics update at time `t` failed (its solve may have cut the increment from
+    /// `from` to `t`: the error's own time is that of the failing sub-increment).
+    #[error("the mechanics update at t = {t} (from t = {from}) failed: {source}")]
+    Update {
+        /// Time of the update.
+        t: f64,
+        /// Time of the previous update.
+        from: f64,
+        /// The solve's failure.
+        source: MechanicsError,
+    },
+    /// The load ramp at t = 0 failed.
+    #[error("the mechanics load ramp at t = 0 (mechanics.load_steps = {load_steps}, electro.ta_init = {initial_tension}) failed: {source}; more mechanics.load_steps or a smaller load or electro.ta_init may help")]
+    Ramp {
+        /// Increments of the ramp.
+        load_steps: usize,
+        /// Uniform Tₐ of the ramp.
+        initial_tension: f64,
+        /// The solve's failure.
+        source: MechanicsError,
+    },
     /// The EP step inside a coupled step failed.
     #[error(transparent)]
     Step(#[from] StepFailure),

@@ -10,6 +10,11 @@ use crate::io::checkpoint::{newest_valid_checkpoint, write_checkpoint, Decoder, 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The time of step `step` for messages: n·Δt rounded to 1e-9 (0.95, not 0.9500000000000001).
+pub fn display_time(step: u64, dt: f64) -> f64 {
+    (step as f64 * dt * 1e9).round() / 1e9
+}
+
 /// Writes and reads the checkpoints of one run.
 pub struct Checkpointer {
     dir: PathBuf,
@@ -129,7 +134,7 @@ impl Checkpointer {
         eprintln!(
             "mefsim: resuming from {} (t = {})",
             file.path.display(),
-            file.step as f64 * sim.dt()
+            display_time(file.step, sim.dt())
         );
         let mut d = Decoder::new(&file.payload);
         sim.decode(&mut d)?;

@@ -263,7 +263,7 @@ impl From<BcError> for SimError {
 fn step_category(e: &StepError) -> ErrorCategory {
     match e {
         StepError::NonFinite { .. } => ErrorCategory::Numerical,
-        StepError::Unstable { .. } => ErrorCategory::Input,
+        StepError::Unstable { .. } | StepError::Operator { .. } => ErrorCategory::Input,
         StepError::Direct(_) | StepError::Iterative(_) => ErrorCategory::LinearSolver,
     }
 }
@@ -292,7 +292,9 @@ impl SimError {
                 CouplingError::Inverted { .. } | CouplingError::InvertedAt { .. } => {
                     ErrorCategory::Inverted
                 }
-                CouplingError::Mechanics(e) => mechanics_category(e),
+                CouplingError::Mechanics(e)
+                | CouplingError::Update { source: e, .. }
+                | CouplingError::Ramp { source: e, .. } => mechanics_category(e),
                 CouplingError::Step(f) => step_category(&f.source),
                 CouplingError::FixedPointNotConverged { .. } => ErrorCategory::Nonlinear,
                 CouplingError::Ellipticity(_) => ErrorCategory::Ellipticity,

@@ -481,7 +481,7 @@ fn report_newest_checkpoint(dir: &std::path::Path, dt: f64) {
                 "mefsim: the outputs up to the failure are in {}; the newest checkpoint is {} (t = {})",
                 dir.display(),
                 ck_dir.join(crate::io::checkpoint::checkpoint_name(last)).display(),
-                last as f64 * dt
+                super::checkpoint::display_time(last, dt)
             );
         }
     }

@@ -170,6 +170,12 @@ pub enum StepError {
         /// Which part limits it.
         what: &'static str,
     },
+    /// The assembled diffusion operator overflows (a diffusion tensor far out of range).
+    #[error("the assembled diffusion operator has an entry of magnitude {max:e} (not finite, or beyond 1e150): the diffusion tensor is out of range (diffusion.d0, diffusion.anisotropy; coupled, also diffusion.d1, diffusion.d2 and the stress)")]
+    Operator {
+        /// The largest magnitude found (infinite or NaN for a non-finite entry).
+        max: f64,
+    },
     /// The direct solver failed.
     #[error(transparent)]
     Direct(#[from] LinearSolverError),
@@ -204,6 +210,7 @@ impl std::fmt::Display for StepFailure {
                 self.position
             ),
             e @ StepError::Unstable { .. } => write!(f, "time.dt: {e}"),
+            e @ StepError::Operator { .. } => write!(f, "diffusion at t = {t}: {e}"),
             other => write!(f, "linear solver failed at t = {t}: {other}"),
         }
     }
@@ -426,6 +433,18 @@ impl MonodomainStepper {
             &mut self.element_scratch,
             &mut self.stiffness,
         );
+        // CG squares residuals of the size of Δt K: entries beyond 1e150 overflow there.
+        let mut max = 0.0f64;
+        for k in &self.stiffness {
+            if !k.is_finite() {
+                max = f64::INFINITY;
+                break;
+            }
+            max = max.max(k.abs());
+        }
+        if !(max * self.params.dt.max(1.0) <= 1e150) {
+            return Err(StepError::Operator { max });
+        }
         let dt = self.params.dt;
         let result = match &mut self.solver {
             Solver::Explicit => {
@@ -718,5 +737,33 @@ mod tests {
             eprintln!("{precision:?}: max |ΔV|, |Δr| against the direct solve = {err:e}");
             assert!(err < 1e-5, "{precision:?}: max |ΔV|, |Δr| = {err:e}");
         }
+    }
+
+    /// Goal: a diffusion tensor so large that the assembled operator overflows (here 1e300
+    /// and infinity) is refused when the operator is built, naming the diffusion keys, instead
+    /// of breaking CG down later; a large but representable one (1e6) is accepted.
+    #[test]
+    fn an_overflowing_operator_is_refused() {
+        let mesh = unstructured_rectangle(10.0, 10.0, 2.0).unwrap();
+        let params = MonodomainParams::with_dt(0.01);
+        for scale in [1e300, f64::INFINITY] {
+            let d = TensorField::constant(
+                &mesh,
+                QuadratureRule::triangle(1),
+                Matrix2::identity() * scale,
+            );
+            match MonodomainStepper::new(&mesh, &d, params) {
+                Err(e @ StepError::Operator { .. }) => {
+                    assert!(e.to_string().contains("diffusion.d0"), "{e}")
+                }
+                other => panic!("{scale}: {:?}", other.map(|_| ())),
+            }
+        }
+        let d = TensorField::constant(
+            &mesh,
+            QuadratureRule::triangle(1),
+            Matrix2::identity() * 1e6,
+        );
+        assert!(MonodomainStepper::new(&mesh, &d, params).is_ok());
     }
 }

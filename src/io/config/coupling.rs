@@ -47,8 +47,9 @@ impl Default for CouplingConfig {
 }
 
 impl CouplingConfig {
-    /// The update interval > 0 and a whole number of steps, the fixed-point tolerance in
-    /// (0, 1) and 1..=100 iterations; `mechanics.mesh_h` only with the generator.
+    /// The update interval > 0, at least one and a whole number of steps, the fixed-point
+    /// tolerance in (0, 1) and 1..=100 iterations; no `mechanics.active_tension` (Tₐ comes
+    /// from the EP); `mechanics.mesh_h` only with the generator.
     ///
     /// # Errors
     /// The first invalid value.
@@ -56,12 +57,13 @@ impl CouplingConfig {
         let dt = s.time.dt;
         if !(self.mechanics_every > 0.0
             && self.mechanics_every.is_finite()
+            && (self.mechanics_every / dt).round() >= 1.0
             && whole_steps(self.mechanics_every, dt))
         {
             return Err(invalid(
                 "coupling.mechanics_every",
                 format!(
-                    "coupling.mechanics_every = {} must be > 0 and a whole number of steps of time.dt = {dt}",
+                    "coupling.mechanics_every = {:?} must be > 0, at least one step and a whole number of steps of time.dt = {dt:?}",
                     self.mechanics_every
                 ),
             ));
@@ -74,6 +76,12 @@ impl CouplingConfig {
                     "coupling.fixed_point_max_iter = {} must lie in 1..=100",
                     self.fixed_point_max_iter
                 ),
+            ));
+        }
+        if s.mechanics.active_tension != 0.0 {
+            return Err(invalid(
+                "mechanics.active_tension",
+                format!("mechanics.active_tension = {} is the uniform Ta of a model = \"mechanics\" run; a coupled run takes Ta from the excitable medium (electro.ta_init at t = 0, then eq. 2.2): remove it", s.mechanics.active_tension),
             ));
         }
         if s.mechanics.mesh_h.is_some() && s.mesh.file.is_some() {

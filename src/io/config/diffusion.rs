@@ -1,7 +1,7 @@
 //! `[diffusion]`: the stress-assisted law d(σ) = D0 (A + D1 σ + D2 σσ) (paper eq. 2.5) with a
 //! constant base anisotropy A (the identity in the paper).
 
-use super::checks::{finite, invalid, positive};
+use super::checks::{bounded, invalid, positive};
 use super::{ConfigError, ModelKind, Scenario};
 use serde::{Deserialize, Serialize};
 
@@ -31,17 +31,27 @@ impl Default for DiffusionConfig {
     }
 }
 
+/// The largest magnitude of D0, D1, D2 and the entries of A: 1e6 times the paper's values,
+/// far beyond any tissue, and far below where the assembled operator overflows.
+const LIMIT: f64 = 1e6;
+const PHYSICAL: &str = "1e6 times the paper's scale: not a tissue value";
+
 impl DiffusionConfig {
-    /// D0 > 0, D1 and D2 finite, A symmetric positive definite; and `mesh.align_to_diffusion`
+    /// D0 > 0; D0, D1, D2 and the entries of A at most 1e6 in magnitude; A symmetric positive
+    /// definite; and `mesh.align_to_diffusion`
     /// only where it applies (the generator, a diagonal A, electrophysiology).
     ///
     /// # Errors
     /// The first invalid value.
     pub fn validate(&self, s: &Scenario) -> Result<(), ConfigError> {
         positive("diffusion.d0", self.d0, "diffusivity, length^2/time")?;
-        finite("diffusion.d1", self.d1)?;
-        finite("diffusion.d2", self.d2)?;
+        bounded("diffusion.d0", self.d0, LIMIT, PHYSICAL)?;
+        bounded("diffusion.d1", self.d1, LIMIT, PHYSICAL)?;
+        bounded("diffusion.d2", self.d2, LIMIT, PHYSICAL)?;
         let [axx, ayy, axy] = self.anisotropy;
+        for v in self.anisotropy {
+            bounded("diffusion.anisotropy", v, LIMIT, PHYSICAL)?;
+        }
         if !(axx > 0.0 && ayy > 0.0 && axx * ayy - axy * axy > 0.0 && (axx + ayy + axy).is_finite())
         {
             return Err(invalid("diffusion.anisotropy", format!(

@@ -1,7 +1,7 @@
 //! `[electro]`: the Aliev–Panfilov kinetics (paper eq. 2.3), the active-tension ODE (eq. 2.2)
 //! and the initial state, with the defaults of Table 1.
 
-use super::checks::{finite, invalid, non_negative, positive};
+use super::checks::{bounded, finite, invalid, non_negative, positive};
 use super::ConfigError;
 use crate::physics::{ActiveTension, AlievPanfilov};
 use serde::{Deserialize, Serialize};
@@ -82,7 +82,7 @@ impl ElectroConfig {
 
 impl ElectroConfig {
     /// The kinetics' ranges: k, ε, μ2, ε0 > 0; a in (0, 1); b, μ1, k_Ta, r_init ≥ 0;
-    /// V_init > −μ2 (the recovery term's denominator μ2 + V stays positive).
+    /// V_init > −μ2 (the recovery term's denominator μ2 + V stays positive); |Ta_init| ≤ 1e3.
     ///
     /// # Errors
     /// The first invalid value.
@@ -114,6 +114,11 @@ impl ElectroConfig {
             ));
         }
         non_negative("electro.r_init", self.r_init)?;
-        finite("electro.ta_init", self.ta_init)
+        bounded(
+            "electro.ta_init",
+            self.ta_init,
+            1e3,
+            "stress units; the tension ODE tends to k_Ta V, 9.58 at V = 1 for Table 1",
+        )
     }
 }

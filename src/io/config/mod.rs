@@ -232,7 +232,7 @@ impl Scenario {
         probes::validate_stimuli(&self.stimulus, self)?;
         let names = probes::validate_probes(&self.probe)?;
         self.analysis.validate(&names)?;
-        self.tips.validate()?;
+        self.tips.validate(dt)?;
         self.output.validate_cadences(dt)?;
         self.checkpoint.validate(dt)?;
         self.output.validate_pictures()?;
@@ -340,5 +340,80 @@ mod tests {
         assert!(e.message.contains("did you mean `d0`"), "{}", e.message);
         assert!(Scenario::parse(text, "s", &["stimulus.3.value=1".into()]).is_err());
         assert!(Scenario::parse(text, "s", &["nonsense".into()]).is_err());
+    }
+
+    /// Goal: values a user would call nonsense are refused with the rule, not rounded into
+    /// something else: a run shorter than one step, output and checkpoint intervals shorter
+    /// than one step (they became "every step"), a CV pair of one probe (it gave null), an
+    /// active tension the coupled run ignores, diffusivities that overflow the operator.
+    #[test]
+    fn nonsense_is_refused_with_the_rule() {
+        let probes = "[[probe]]\nname = \"A\"\nposition = [1.0, 1.0]\n[[probe]]\nname = \"B\"\nposition = [2.0, 1.0]\n";
+        let em = "[scenario]\nmodel = \"electromechanics\"\n[[mechanics.boundary]]\nside = \"left\"\ntype = \"clamped\"\n";
+        for (text, set, key, words) in [
+            (
+                "",
+                "time.t_end=1e-12",
+                "time.t_end",
+                "shorter than one step",
+            ),
+            (
+                "",
+                "output.vtu_every=1e-9",
+                "output.vtu_every",
+                "shorter than one step",
+            ),
+            (
+                "",
+                "output.png_every=0.001",
+                "output.png_every",
+                "shorter than one step",
+            ),
+            (
+                "",
+                "output.probe_every=1e-9",
+                "output.probe_every",
+                "shorter than one step",
+            ),
+            (
+                "",
+                "checkpoint.every=1e-9",
+                "checkpoint.every",
+                "shorter than one step",
+            ),
+            ("", "tips.every=1e-9", "tips.every", "shorter than one step"),
+            (
+                probes,
+                "analysis.cv_x=[\"A\", \"A\"]",
+                "analysis.cv_x",
+                "one probe twice",
+            ),
+            ("", "diffusion.d0=1e308", "diffusion.d0", "outside"),
+            (
+                "",
+                "diffusion.anisotropy=[1e200, 1.0, 0.0]",
+                "diffusion.anisotropy",
+                "outside",
+            ),
+            ("", "diffusion.d2=-1e7", "diffusion.d2", "outside"),
+            (
+                em,
+                "coupling.mechanics_every=1e-9",
+                "coupling.mechanics_every",
+                "at least one step",
+            ),
+            (
+                em,
+                "mechanics.active_tension=5",
+                "mechanics.active_tension",
+                "takes Ta from the excitable medium",
+            ),
+        ] {
+            let e = Scenario::parse(text, "s.toml", &[set.to_string()]).unwrap_err();
+            assert_eq!(e.key.as_deref(), Some(key), "{set}: {e}");
+            assert!(e.message.contains(words), "{set}: {e}");
+        }
+        // Zero keeps its documented meaning.
+        assert!(Scenario::parse("", "s.toml", &["output.vtu_every=0".into()]).is_ok());
     }
 }

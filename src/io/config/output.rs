@@ -1,7 +1,7 @@
 //! `[output]` (cadences and sizes of the VTU, PNG and probe outputs, glyphs) and
 //! `[checkpoint]` (restart files for `mefsim run --resume`).
 
-use super::checks::{invalid, whole_steps};
+use super::checks::{interval, invalid};
 use super::ConfigError;
 use serde::{Deserialize, Serialize};
 
@@ -54,33 +54,20 @@ impl Default for CheckpointConfig {
 }
 
 impl OutputConfig {
-    /// The cadences: ≥ 0 and whole numbers of steps of `dt`.
+    /// The cadences: ≥ 0, at least one step and whole numbers of steps of `dt` (0: see each
+    /// key).
     ///
     /// # Errors
     /// The first invalid value.
     pub fn validate_cadences(&self, dt: f64) -> Result<(), ConfigError> {
-        let cadences = [
-            ("output.vtu_every", self.vtu_every),
-            ("output.png_every", self.png_every),
-            ("output.probe_every", self.probe_every),
-        ];
-        for (key, v) in cadences {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(invalid(
-                    key,
-                    format!("{key} = {v} must be >= 0 (time units; 0 = see the default scenario)"),
-                ));
-            }
-        }
-        for (key, v) in cadences {
-            if v > 0.0 && !whole_steps(v, dt) {
-                return Err(invalid(
-                    key,
-                    format!("{key} = {v} is not a whole number of steps of time.dt = {dt}"),
-                ));
-            }
-        }
-        Ok(())
+        interval(
+            "output.vtu_every",
+            self.vtu_every,
+            dt,
+            "only the first and the last",
+        )?;
+        interval("output.png_every", self.png_every, dt, "only the last")?;
+        interval("output.probe_every", self.probe_every, dt, "every step")
     }
 
     /// Glyphs per side in 0..=60 and a picture width in 64..=4096 pixels.
@@ -111,29 +98,12 @@ impl OutputConfig {
 }
 
 impl CheckpointConfig {
-    /// every ≥ 0 and a whole number of steps of `dt`; keep in 1..=100.
+    /// every ≥ 0, at least one step and a whole number of steps of `dt`; keep in 1..=100.
     ///
     /// # Errors
     /// The first invalid value.
     pub fn validate(&self, dt: f64) -> Result<(), ConfigError> {
-        if !(self.every >= 0.0 && self.every.is_finite()) {
-            return Err(invalid(
-                "checkpoint.every",
-                format!(
-                    "checkpoint.every = {} must be >= 0 (time units; 0 = no checkpoints)",
-                    self.every
-                ),
-            ));
-        }
-        if self.every > 0.0 && !whole_steps(self.every, dt) {
-            return Err(invalid(
-                "checkpoint.every",
-                format!(
-                    "checkpoint.every = {} is not a whole number of steps of time.dt = {dt}",
-                    self.every
-                ),
-            ));
-        }
+        interval("checkpoint.every", self.every, dt, "no checkpoints")?;
         if !(1..=100).contains(&self.keep) {
             return Err(invalid(
                 "checkpoint.keep",

@@ -2,7 +2,7 @@
 //! `[tips]` (spiral-tip tracking) and the checks of `[[stimulus]]` (the stimulus type itself is
 //! [`crate::physics::Stimulus`]).
 
-use super::checks::{finite, in_unit_interval, invalid, positive};
+use super::checks::{finite, in_unit_interval, interval, invalid, positive};
 use super::{ConfigError, Scenario};
 use crate::physics::stimulus::{Stimulus, StimulusKind, Variable};
 use serde::{Deserialize, Serialize};
@@ -166,13 +166,21 @@ pub fn validate_probes(probes: &[ProbeConfig]) -> Result<Vec<&str>, ConfigError>
 }
 
 impl AnalysisConfig {
-    /// The threshold in (0, 1) and CV pairs of defined probes (`names`).
+    /// The threshold in (0, 1) and CV pairs of two different defined probes (`names`).
     ///
     /// # Errors
     /// The first invalid value.
     pub fn validate(&self, names: &[&str]) -> Result<(), ConfigError> {
         in_unit_interval("analysis.activation_threshold", self.activation_threshold)?;
         for (key, pair) in [("analysis.cv_x", &self.cv_x), ("analysis.cv_y", &self.cv_y)] {
+            if let Some([a, b]) = pair {
+                if a == b {
+                    return Err(invalid(
+                        key,
+                        format!("{key} = [\"{a}\", \"{b}\"] names one probe twice: a conduction velocity needs two probes apart"),
+                    ));
+                }
+            }
             for n in pair.iter().flatten() {
                 if !names.contains(&n.as_str()) {
                     return Err(invalid(
@@ -190,20 +198,13 @@ impl AnalysisConfig {
 }
 
 impl TipsConfig {
-    /// every, from ≥ 0; V* in (0, 1); the linking distance > 0.
+    /// every ≥ 0, at least one and a whole number of steps of `dt`; from ≥ 0; V* in (0, 1); the
+    /// linking distance > 0.
     ///
     /// # Errors
     /// The first invalid value.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(self.every >= 0.0 && self.every.is_finite()) {
-            return Err(invalid(
-                "tips.every",
-                format!(
-                    "tips.every = {} must be >= 0 (time units; 0 disables)",
-                    self.every
-                ),
-            ));
-        }
+    pub fn validate(&self, dt: f64) -> Result<(), ConfigError> {
+        interval("tips.every", self.every, dt, "no tip tracking")?;
         if !(self.from >= 0.0 && self.from.is_finite()) {
             return Err(invalid(
                 "tips.from",

@@ -57,7 +57,8 @@ impl Default for SolverConfig {
 }
 
 impl TimeConfig {
-    /// Δt and t_end > 0, at most 1e9 steps, t_end a whole number of steps; the explicit scheme
+    /// Δt and t_end > 0, at most 1e9 steps, t_end at least one and a whole number of steps
+    /// (a shorter t_end would silently run one step); the explicit scheme
     /// with the lumped mass; and (electrophysiology) Δt below the stability bound of the
     /// explicit active-tension update, 2 / (10 ε0) (rate up to 10 ε0, forward Euler).
     ///
@@ -72,6 +73,15 @@ impl TimeConfig {
                 format!(
                     "time.t_end / time.dt = {:.2e} steps is more than 1e9",
                     self.t_end / self.dt
+                ),
+            ));
+        }
+        if (self.t_end / self.dt).round() < 1.0 {
+            return Err(invalid(
+                "time.t_end",
+                format!(
+                    "time.t_end = {:?} is shorter than one step of time.dt = {:?}",
+                    self.t_end, self.dt
                 ),
             ));
         }
