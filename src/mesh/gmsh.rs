@@ -16,6 +16,7 @@
 //! Nothing in here panics on malformed input: every problem becomes [`GmshError::Parse`] with
 //! the 1-based line number where it was found.
 
+use super::MeshError;
 use std::collections::hash_map::Entry;
 use std::collections::HashMap;
 use std::path::Path;
@@ -31,6 +32,66 @@ pub struct GmshMesh {
     pub lines: Vec<([usize; 2], i32)>,
     /// Physical names, (dimension, tag, name), from $PhysicalNames if present.
     pub physical_names: Vec<(i32, i32, String)>,
+    /// Per node: its tag in the file and the line that gives it.
+    pub node_origin: Vec<(u64, usize)>,
+    /// Per triangle: its element tag in the file and the line that gives it.
+    pub triangle_origin: Vec<(u64, usize)>,
+}
+
+impl GmshMesh {
+    /// The mesh check `e` of [`crate::mesh::Mesh::new`] on this file's arrays, in the file's
+    /// terms: node and element tags with their lines instead of 0-based indices.
+    pub fn describe(&self, e: &MeshError) -> String {
+        let node = |i: usize| match self.node_origin.get(i) {
+            Some((tag, line)) => format!("node tag {tag} (line {line})"),
+            None => format!("node {i}"),
+        };
+        let element = |t: usize| match self.triangle_origin.get(t) {
+            Some((tag, line)) => format!("triangle element {tag} (line {line})"),
+            None => format!("triangle {t}"),
+        };
+        let nodes = |n: &[usize; 3]| {
+            let tags: Vec<String> = n
+                .iter()
+                .map(|&i| {
+                    self.node_origin
+                        .get(i)
+                        .map_or(i as u64, |o| o.0)
+                        .to_string()
+                })
+                .collect();
+            format!("node tags {}", tags.join(", "))
+        };
+        match e {
+            MeshError::Duplicated { a, b, coords } => format!(
+                "{} and {} coincide at {coords:?} (a duplicated node: merge them, e.g. Gmsh's Coherence)",
+                node(*a),
+                node(*b)
+            ),
+            MeshError::NonFinite { node: n, coords } => {
+                format!("{} has a non-finite coordinate {coords:?}", node(*n))
+            }
+            MeshError::OutOfRange { node: n, coords } => format!(
+                "{} at {coords:?} lies beyond 1e100 in magnitude: lengths and areas would overflow; rescale the mesh",
+                node(*n)
+            ),
+            MeshError::Dangling { node: n, coords } => format!(
+                "{} at {coords:?} belongs to no triangle (a dangling node)",
+                node(*n)
+            ),
+            MeshError::Degenerate {
+                triangle, nodes: n, area,
+            } => format!("{} ({}) is degenerate: area {area:e}", element(*triangle), nodes(n)),
+            MeshError::Inverted {
+                triangle, nodes: n, area,
+            } => format!(
+                "{} ({}) is inverted relative to the others (signed area {area:e}); the mesh folds over itself",
+                element(*triangle),
+                nodes(n)
+            ),
+            other => other.to_string(),
+        }
+    }
 }
 
 /// Why a Gmsh file could not be read.
@@ -656,6 +717,8 @@ enum LineOwner {
 #[derive(Debug, Default)]
 struct Elements {
     triangles: Vec<[usize; 3]>,
+    /// (element tag, line) of each triangle.
+    triangle_origin: Vec<(u64, usize)>,
     lines: Vec<([usize; 2], LineOwner)>,
 }
 
@@ -706,6 +769,7 @@ fn read_element_body(
         ElementKind::Triangle => {
             let triangle = read_element_nodes::<3>(r, nodes, element)?;
             out.triangles.push(triangle);
+            out.triangle_origin.push((element, r.token_line));
         }
     }
     Ok(())
@@ -716,6 +780,7 @@ fn read_elements_v2(r: &mut Reader<'_>, nodes: &NodeTable) -> Res<Elements> {
     let count = r.count("the number of elements")?;
     let mut out = Elements {
         triangles: Vec::with_capacity(r.capacity(count)),
+        triangle_origin: Vec::with_capacity(r.capacity(count)),
         lines: Vec::new(),
     };
     for _ in 0..count {
@@ -1020,7 +1085,13 @@ fn assemble(s: Sections, last_line: usize) -> Res<GmshMesh> {
         ));
     }
     let curves = s.curves.map(|(_, c)| c).unwrap_or_default();
+    let mut node_origin = vec![(0u64, 0usize); nodes.coords.len()];
+    for (&tag, &(index, line)) in &nodes.index {
+        node_origin[index] = (tag, line);
+    }
     Ok(GmshMesh {
+        node_origin,
+        triangle_origin: elements.triangle_origin,
         nodes: nodes.coords,
         triangles: elements.triangles,
         lines: resolve_lines(elements.lines, &curves),
@@ -1196,11 +1267,19 @@ $EndElements
                 (1, 3, "top".to_string()),
                 (2, 10, "tissue".to_string()),
             ],
+            node_origin: Vec::new(),
+            triangle_origin: Vec::new(),
         }
     }
 
+    /// The parsed mesh without its file origins (tags and lines differ between the formats).
     fn parse(text: &str) -> GmshMesh {
-        parse_gmsh(text, "test.msh").unwrap_or_else(|e| panic!("{e}"))
+        let mut g = parse_gmsh(text, "test.msh").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(g.node_origin.len(), g.nodes.len());
+        assert_eq!(g.triangle_origin.len(), g.triangles.len());
+        g.node_origin.clear();
+        g.triangle_origin.clear();
+        g
     }
 
     /// The line and message of the parse error for `text`.

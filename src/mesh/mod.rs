@@ -68,6 +68,14 @@ pub enum MeshError {
         /// its coordinates
         coords: [f64; 2],
     },
+    /// A node coordinate so large that lengths and areas overflow.
+    #[error("node {node} at {coords:?} lies beyond 1e100 in magnitude: lengths and areas would overflow; rescale the mesh")]
+    OutOfRange {
+        /// node index
+        node: usize,
+        /// its coordinates
+        coords: [f64; 2],
+    },
     /// A triangle with (numerically) zero area or a repeated vertex.
     #[error("triangle {triangle} (nodes {nodes:?}) is degenerate: area {area:e}")]
     Degenerate {
@@ -162,6 +170,16 @@ impl Mesh {
             if !p[0].is_finite() || !p[1].is_finite() {
                 return Err(MeshError::NonFinite { node, coords: *p });
             }
+        }
+        // Areas are products of two coordinate differences: beyond 1e100 they can overflow.
+        if let Some(node) = points
+            .iter()
+            .position(|p| p[0].abs().max(p[1].abs()) > 1e100)
+        {
+            return Err(MeshError::OutOfRange {
+                node,
+                coords: points[node],
+            });
         }
         let n = points.len();
         for (t, tri) in triangles.iter().enumerate() {

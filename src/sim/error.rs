@@ -40,12 +40,14 @@ pub enum InputError {
     #[error("mesh.file: {0}")]
     MeshFile(#[from] GmshError),
     /// The Gmsh file's mesh is invalid.
-    #[error("mesh.file {path}: {source}", path = path.display())]
+    #[error("mesh.file {path}: {described}", path = path.display())]
     MeshInvalid {
         /// The file.
         path: PathBuf,
         /// What is wrong.
         source: MeshError,
+        /// The same in the file's terms (node and element tags, lines).
+        described: String,
     },
     /// A mesh generator failed (`key`: `mesh` or `mechanics.mesh_h`).
     #[error("{key}: {source}")]
@@ -54,6 +56,22 @@ pub enum InputError {
         key: &'static str,
         /// What is wrong.
         source: MeshError,
+    },
+    /// The mesh would need more memory than the machine has available.
+    #[error("mesh.h = {h} on {size:?} gives about {nodes:.2e} nodes, about {gib:.1} GiB for the mesh and the EP operators ({per_node} bytes per node, measured), more than the {available_gib:.1} GiB this machine has available: choose a larger mesh.h")]
+    TooLarge {
+        /// The element size.
+        h: f64,
+        /// The rectangle.
+        size: [f64; 2],
+        /// Estimated nodes.
+        nodes: f64,
+        /// Estimated memory (GiB).
+        gib: f64,
+        /// Bytes per node of the estimate.
+        per_node: u64,
+        /// Available memory (GiB).
+        available_gib: f64,
     },
     /// A stimulus region holds no mesh node.
     #[error(

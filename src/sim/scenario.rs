@@ -56,16 +56,18 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), InputError> {
     match &m.file {
         Some(path) => {
             let g = gmsh::read_gmsh(path)?;
-            let mut mesh = Mesh::new(g.nodes, g.triangles, g.lines).map_err(|source| {
-                InputError::MeshInvalid {
+            let (nodes, triangles, lines) = (g.nodes.clone(), g.triangles.clone(), g.lines.clone());
+            let mut mesh =
+                Mesh::new(nodes, triangles, lines).map_err(|source| InputError::MeshInvalid {
                     path: path.clone(),
+                    described: g.describe(&source),
                     source,
-                }
-            })?;
+                })?;
             mesh.renumber_spatially();
             Ok((mesh, format!("file {}", path.display())))
         }
         None => {
+            check_memory(s)?;
             let [lx, ly] = m.size;
             let stretch = if m.align_to_diffusion {
                 let [axx, ayy, _] = s.diffusion.anisotropy;
@@ -114,6 +116,52 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), InputError> {
                 Ok((mesh, format!("{kind} rectangle {lx} x {ly}, h = {}", m.h)))
             }
         }
+    }
+}
+
+/// Resident memory per EP node of `mefsim check` (mesh, quality, operators, stepper):
+/// measured 1,048 and 1,020 bytes per node on the 250 × 250 slab at h = 1 and 0.5 (114k and
+/// 453k nodes; `/usr/bin/time -v`), rounded up.
+const BYTES_PER_NODE: u64 = 1100;
+
+/// Nodes per unit area of the generators at h = 1: 1.823 for the unstructured one (measured,
+/// 113,958 nodes on 250²), 1 for the structured one.
+fn nodes_per_area(kind: MeshKind) -> f64 {
+    match kind {
+        MeshKind::Unstructured => 1.823,
+        MeshKind::Structured => 1.0,
+    }
+}
+
+/// The memory the machine has available (Linux `MemAvailable`), if it says.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Refuses, before meshing, a generated mesh whose estimated memory exceeds what the machine
+/// has available (a mesh.h a hundredth of the default would otherwise grow for minutes).
+fn check_memory(s: &Scenario) -> Result<(), InputError> {
+    memory_verdict(s, available_memory())
+}
+
+/// [`check_memory`] against `available` bytes (`None`: unknown, no check).
+fn memory_verdict(s: &Scenario, available: Option<u64>) -> Result<(), InputError> {
+    let m = &s.mesh;
+    let nodes = nodes_per_area(m.kind) * m.size[0] * m.size[1] / (m.h * m.h);
+    let bytes = nodes * BYTES_PER_NODE as f64;
+    match available {
+        Some(avail) if bytes > avail as f64 => Err(InputError::TooLarge {
+            h: m.h,
+            size: m.size,
+            nodes,
+            gib: bytes / (1u64 << 30) as f64,
+            per_node: BYTES_PER_NODE,
+            available_gib: avail as f64 / (1u64 << 30) as f64,
+        }),
+        _ => Ok(()),
     }
 }
 
@@ -563,4 +611,26 @@ pub fn run_or_resume(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimErro
             ..opts.clone()
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Goal: a generated mesh estimated (1,100 bytes per node) above the available memory is
+    /// refused before meshing, naming mesh.h, the estimate and the budget; below it, or with
+    /// the budget unknown, it is not.
+    #[test]
+    fn a_mesh_beyond_the_available_memory_is_refused_before_meshing() {
+        let s = Scenario::parse("[mesh]\nh = 0.5\n", "s.toml", &[]).unwrap();
+        // 1.823 × 250² / 0.25 = 455,750 nodes, about 0.47 GiB.
+        let e = memory_verdict(&s, Some(256 << 20)).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("mesh.h = 0.5") && m.contains("0.5 GiB") && m.contains("0.2 GiB"),
+            "{m}"
+        );
+        assert!(memory_verdict(&s, Some(1 << 30)).is_ok());
+        assert!(memory_verdict(&s, None).is_ok());
+    }
 }

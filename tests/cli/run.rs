@@ -323,6 +323,49 @@ fn gmsh_meshes_run_like_generated_ones() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.msh:"), "{}", stderr(&o));
+    // Problems of the mesh itself are reported in the file's terms: node tags and lines.
+    let square = std::fs::read_to_string(format!(
+        "{}/tests/data/square_v22.msh",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let duplicated = square
+        .replacen("$Nodes\n44\n", "$Nodes\n45\n", 1)
+        .replacen(
+            "$EndNodes",
+            "45 6.705676034824085 3.96448858445506 0\n$EndNodes",
+            1,
+        )
+        .replacen("24 2 2 10 1 25 26 33", "24 2 2 10 1 25 45 33", 1);
+    let far: String = square
+        .lines()
+        .map(|l| match l.split(' ').collect::<Vec<_>>()[..] {
+            [tag, x, y, z] if tag.parse::<u32>().is_ok() && x.parse::<f64>().is_ok() => {
+                format!("{tag} {x}e160 {y}e160 {z}\n")
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    for (mesh, needle) in [
+        (
+            duplicated,
+            "node tag 26 (line 39) and node tag 45 (line 58) coincide",
+        ),
+        (far, "lies beyond 1e100 in magnitude"),
+    ] {
+        write(tmp.path(), "m.msh", &mesh);
+        let p = write(
+            tmp.path(),
+            "m.toml",
+            &text.replace(
+                &format!("{}/tests/data/square_v41.msh", env!("CARGO_MANIFEST_DIR")),
+                "m.msh",
+            ),
+        );
+        let o = mefsim(&["check", p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+    }
 }
 
 #[test]

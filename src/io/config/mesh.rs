@@ -65,7 +65,9 @@ impl MeshConfig {
         if per_axis > 1.0e5 {
             return Err(invalid("mesh.h", format!("mesh.h = {} gives {per_axis:.2e} elements along one side of {:?}; the limit is 1e5 per side", self.h, self.size)));
         }
-        let n = self.size[0] * self.size[1] / (0.433 * self.h * self.h);
+        // Area per triangle of the generators: 0.276 h² (measured: 226,571 triangles on 250²
+        // at h = 1, the unstructured generator; the structured one makes 0.5 h²).
+        let n = self.size[0] * self.size[1] / (0.276 * self.h * self.h);
         if n > 2.0e7 {
             return Err(invalid(
                 "mesh.h",

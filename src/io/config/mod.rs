@@ -122,6 +122,9 @@ pub struct Scenario {
     pub coupling: CouplingConfig,
 }
 
+/// The longest output folder name (bytes): the usual file-system limit of a name.
+pub const MAX_NAME_BYTES: usize = 255;
+
 /// The commented default scenario (`mefsim config --default`): every key, unit, valid range and
 /// paper default.
 pub const DEFAULT_SCENARIO: &str = include_str!("default-scenario.toml");
@@ -142,7 +145,24 @@ impl Scenario {
         })?;
         let mut s = Self::parse(&text, &file, overrides)?;
         if s.scenario.name.is_none() {
-            s.scenario.name = path.file_stem().map(|n| n.to_string_lossy().into_owned());
+            // The folder name from the file name, without leading dots (`.hidden.toml` runs
+            // into out/hidden/).
+            let stem = path
+                .file_stem()
+                .map(|n| n.to_string_lossy().trim_start_matches('.').to_string())
+                .unwrap_or_default();
+            if stem.is_empty() || stem.len() > MAX_NAME_BYTES {
+                return Err(ConfigError {
+                    file: file.clone(),
+                    line: None,
+                    key: Some("scenario.name".into()),
+                    message: format!(
+                        "the file name gives no usable output folder name ({} bytes; 1..={MAX_NAME_BYTES}): set scenario.name",
+                        stem.len()
+                    ),
+                });
+            }
+            s.scenario.name = Some(stem);
             s.validate(&file)?;
         }
         if let Some(f) = &s.mesh.file {
@@ -253,6 +273,15 @@ impl Scenario {
             ));
         }
         if let Some(name) = &self.scenario.name {
+            if name.len() > MAX_NAME_BYTES {
+                return Err(checks::invalid(
+                    "scenario.name",
+                    format!(
+                        "scenario.name is {} bytes long: an output folder name may have at most {MAX_NAME_BYTES}",
+                        name.len()
+                    ),
+                ));
+            }
             if name.is_empty() || name.contains(['/', '\\', '\0']) || name.starts_with('.') {
                 return Err(checks::invalid(
                     "scenario.name",
@@ -415,5 +444,32 @@ mod tests {
         }
         // Zero keeps its documented meaning.
         assert!(Scenario::parse("", "s.toml", &["output.vtu_every=0".into()]).is_ok());
+    }
+
+    /// Goal: the messages of three confusing cases name what is wrong: a `--set` into a list
+    /// the scenario does not have ("invalid type: map, expected a sequence" before), a name too
+    /// long for a folder (the run failed with "File name too long" after `check` said ok), and
+    /// a file named `.hidden.toml` (its name became `.hidden`, refused as a `scenario.name` the
+    /// user never set; it now runs into `hidden`).
+    #[test]
+    fn confusing_cases_get_clear_messages() {
+        let e =
+            Scenario::parse("", "s.toml", &["mechanics.boundary.0.value=1".into()]).unwrap_err();
+        assert!(
+            e.message.contains("no `[[mechanics.boundary]]` entries"),
+            "{e}"
+        );
+        let e = Scenario::parse("", "s.toml", &["probe.0.name=A".into()]).unwrap_err();
+        assert!(e.message.contains("no `[[probe]]` entries"), "{e}");
+        let long = format!("scenario.name={}", "a".repeat(300));
+        let e = Scenario::parse("", "s.toml", &[long]).unwrap_err();
+        assert!(e.message.contains("at most 255"), "{e}");
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join(".hidden.toml");
+        std::fs::write(&p, "").unwrap();
+        assert_eq!(Scenario::load(&p, &[]).unwrap().name(), "hidden");
+        let p = tmp.path().join(format!("{}.toml", "b".repeat(250)));
+        std::fs::write(&p, "[scenario]\nname = \"short\"\n").unwrap();
+        assert_eq!(Scenario::load(&p, &[]).unwrap().name(), "short");
     }
 }

@@ -36,6 +36,13 @@ pub fn apply_override(doc: &mut toml::Table, assignment: &str) -> Result<(), Con
     let mut i = 0;
     while i < parts.len() - 1 {
         let part = parts[i];
+        let indexed = parts[i + 1].parse::<usize>().is_ok();
+        if indexed && !matches!(table.get(part), Some(toml::Value::Array(_))) {
+            let list = parts[..=i].join(".");
+            return Err(set_err(format!(
+                "`{path}`: the scenario has no `[[{list}]]` entries to change: add them to the file (--set changes the entries of a list, it cannot create them)"
+            )));
+        }
         let entry = table
             .entry(part.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
