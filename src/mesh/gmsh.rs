@@ -1756,8 +1756,12 @@ $EndElements
         assert_eq!(v22.triangles.len(), v41.triangles.len());
         assert_eq!(line_tags(&v22), line_tags(&v41));
         assert_eq!(v22.physical_names, v41.physical_names);
-        // Both were written by one Gmsh run from the same geometry, so they agree entirely.
-        assert_eq!(v22, v41);
+        // Both were written by one Gmsh run from the same geometry, so the meshes agree
+        // entirely; only the file lines the entities came from differ between the formats.
+        assert_eq!(v22.nodes, v41.nodes);
+        assert_eq!(v22.triangles, v41.triangles);
+        assert_eq!(v22.lines, v41.lines);
+        assert_ne!(v22.node_origin, v41.node_origin);
         assert!(v22.triangles.len() < 200);
     }
 
