@@ -1,15 +1,19 @@
 #!/usr/bin/env python3
 """Cross-check mefsim's ParaView output with an independent reader.
 
-Usage: check_vtu.py FILE [FILE ...]
+Usage: check_vtu.py [--reader auto|vtk|meshio|both] FILE [FILE ...]
 
 Each FILE is a .vtu (VTK XML UnstructuredGrid) or a .pvd (ParaView
-collection). A .vtu is read with VTK's vtkXMLUnstructuredGridReader (or with
-meshio when the vtk module is not installed) and the number of points and
-cells and, for each point-data and cell-data array, its number of components
-and min/max are printed. For a .pvd the XML is parsed, every DataSet's
-timestep is checked to be a number and every referenced file is checked to
-exist and is read as above.
+collection). A .vtu is read with VTK's vtkXMLUnstructuredGridReader and/or
+with meshio, and the number of points and cells and, for each point-data and
+cell-data array, its number of components and min/max are printed. For a .pvd
+the XML is parsed, every DataSet's timestep is checked to be a number and
+every referenced file is checked to exist and is read as above.
+
+--reader auto (the default) uses vtk when installed, else meshio. --reader
+both reads every file with both and requires the two to agree exactly: the
+same points, cells and cell types, the same array names and every value
+bit for bit.
 
 Exits non-zero on any failure.
 
@@ -80,19 +84,71 @@ def read_with_meshio(path, meshio):
     return len(mesh.points), n_cells, arrays
 
 
-def _backend():
-    try:
-        import vtk  # noqa: F401
+def compare_readers(path, vtk, meshio):
+    """Reads `path` with both readers and requires identical content."""
+    import numpy as np
+    from vtk.util.numpy_support import vtk_to_numpy
 
-        return "vtk", lambda p: read_with_vtk(p, vtk)
-    except ImportError:
-        pass
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(path)
+    reader.Update()
+    grid = reader.GetOutput()
     try:
-        import meshio
+        mesh = meshio.read(path)
+    except Exception as exc:  # meshio raises many kinds of errors
+        raise CheckError(f"{path}: meshio failed: {exc}") from exc
+    if not np.array_equal(vtk_to_numpy(grid.GetPoints().GetData()), mesh.points):
+        raise CheckError(f"{path}: vtk and meshio read different points")
+    triangles = [b.data for b in mesh.cells if b.type == "triangle"]
+    if len(triangles) != len(mesh.cells):
+        raise CheckError(f"{path}: meshio found non-triangle cells")
+    conn = vtk_to_numpy(grid.GetCells().GetConnectivityArray()).reshape(-1, 3)
+    if not np.array_equal(conn, np.concatenate(triangles) if triangles else conn[:0]):
+        raise CheckError(f"{path}: vtk and meshio read different connectivity")
+    pairs = (
+        ("point", grid.GetPointData(), mesh.point_data),
+        ("cell", grid.GetCellData(), {k: v[0] for k, v in mesh.cell_data.items()}),
+    )
+    for kind, vtk_data, meshio_data in pairs:
+        names = [vtk_data.GetArrayName(i) for i in range(vtk_data.GetNumberOfArrays())]
+        if sorted(names) != sorted(meshio_data):
+            raise CheckError(f"{path}: {kind} arrays differ: vtk {names}, meshio {list(meshio_data)}")
+        for name in names:
+            a = vtk_to_numpy(vtk_data.GetArray(name))
+            b = np.asarray(meshio_data[name])
+            if a.size != b.size or not np.array_equal(
+                a.reshape(-1), b.reshape(-1), equal_nan=True
+            ):
+                raise CheckError(f"{path}: {kind} array {name!r} differs between vtk and meshio")
 
-        return "meshio", lambda p: read_with_meshio(p, meshio)
-    except ImportError as exc:
-        raise CheckError("neither the vtk nor the meshio python module is installed") from exc
+
+def _readers(choice):
+    """The (name, read) pairs to use and, for `both`, the cross-check."""
+    modules = {}
+    for name in ("vtk", "meshio"):
+        try:
+            modules[name] = __import__(name)
+        except ImportError:
+            pass
+    wanted = {"auto": ["vtk"] if "vtk" in modules else ["meshio"], "both": ["vtk", "meshio"]}
+    names = wanted.get(choice, [choice])
+    missing = [n for n in names if n not in modules]
+    if missing:
+        raise CheckError(f"the {' and '.join(missing)} python module is not installed")
+    readers = {
+        "vtk": lambda p: read_with_vtk(p, modules["vtk"]),
+        "meshio": lambda p: read_with_meshio(p, modules["meshio"]),
+    }
+    chosen = [(n, readers[n]) for n in names]
+    if len(chosen) == 2:
+        first = chosen[0][1]
+
+        def read_both(p):
+            compare_readers(p, modules["vtk"], modules["meshio"])
+            return first(p)
+
+        return "vtk and meshio (compared)", read_both
+    return chosen[0]
 
 
 def check_vtu(path, read):
@@ -134,13 +190,17 @@ def check_pvd(path, read):
 
 
 def main(argv):
-    if len(argv) < 2:
+    args = argv[1:]
+    choice = "auto"
+    if args[:1] == ["--reader"] and len(args) >= 2:
+        choice, args = args[1], args[2:]
+    if not args or choice not in ("auto", "vtk", "meshio", "both"):
         print(__doc__, file=sys.stderr)
         return 2
     try:
-        name, read = _backend()
+        name, read = _readers(choice)
         print(f"reader: {name}")
-        for path in argv[1:]:
+        for path in args:
             if path.endswith(".pvd"):
                 check_pvd(path, read)
             else:

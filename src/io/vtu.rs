@@ -3,9 +3,19 @@
 //!
 //! A `.vtu` file holds one snapshot of a triangle mesh (points `(x, y, 0)`,
 //! VTK triangle cells of type 5) with point and cell data. The heavy arrays
-//! are stored binary in an `<AppendedData encoding="raw">` block with
+//! are stored in an `<AppendedData encoding="base64">` block with
 //! `header_type="UInt64"`, little endian: `Float64` for coordinates and
-//! fields, `Int64` for connectivity and offsets, `UInt8` for cell types.
+//! fields, `Int64` for connectivity and offsets, `UInt8` for cell types; each
+//! array (its byte count, then its values) is one base64 block, and its
+//! `offset` counts characters from the `_` marker.
+//!
+//! Why base64 rather than raw bytes: VTK and ParaView read both, but meshio
+//! (5.3.5, the Python ecosystem's converter) rewrites raw appended data to
+//! base64 and relabels each array's `offset` by searching for the old value,
+//! which goes wrong whenever a new (character) offset equals a later array's
+//! old (byte) offset: it then reads another array's data, depending on the
+//! node count (5 of 11 meshes between 224 and 1870 nodes failed). Appended
+//! base64 it reads as written. The price is a third more bytes per file.
 //!
 //! Both kinds of file are written atomically: the content goes to a
 //! temporary file in the destination directory, which is flushed, synced and
@@ -141,7 +151,12 @@ pub fn write_vtu(
         w.write_all(header.as_bytes())?;
         w.write_all(b"_")?;
         for block in &blocks {
-            write_block(w, &block.data)?;
+            let mut encoder = base64::write::EncoderWriter::new(
+                &mut *w,
+                &base64::engine::general_purpose::STANDARD,
+            );
+            write_block(&mut encoder, &block.data)?;
+            encoder.finish()?;
         }
         w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
     })
@@ -250,7 +265,8 @@ fn vtu_header(n_points: usize, n_cells: usize, blocks: &[Block]) -> String {
     let mut offset = 0usize;
     for b in blocks {
         offsets.push(offset);
-        offset += 8 + b.data.byte_len();
+        // Base64 of the byte count and the values: 4 characters per 3 bytes, padded.
+        offset += 4 * (8 + b.data.byte_len()).div_ceil(3);
     }
     let arrays = |section: Section| -> String {
         blocks
@@ -279,7 +295,7 @@ fn vtu_header(n_points: usize, n_cells: usize, blocks: &[Block]) -> String {
     s.push_str("      </Points>\n      <Cells>\n");
     s.push_str(&arrays(Section::Cells));
     s.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n");
-    s.push_str("  <AppendedData encoding=\"raw\">\n   ");
+    s.push_str("  <AppendedData encoding=\"base64\">\n   ");
     s
 }
 
@@ -465,9 +481,9 @@ mod tests {
         )
     }
 
-    /// Splits a written file into its XML text and the raw appended bytes.
+    /// Splits a written file into its XML text and the appended base64 text.
     fn split(bytes: &[u8]) -> (String, &[u8]) {
-        let marker = b"<AppendedData encoding=\"raw\">";
+        let marker = b"<AppendedData encoding=\"base64\">";
         let start = bytes
             .windows(marker.len())
             .position(|w| w == marker)
@@ -490,9 +506,26 @@ mod tests {
         rest[..rest.find('"').expect("quote")].parse().expect("int")
     }
 
-    fn block(raw: &[u8], offset: usize) -> &[u8] {
-        let len = u64::from_le_bytes(raw[offset..offset + 8].try_into().unwrap()) as usize;
-        &raw[offset + 8..offset + 8 + len]
+    /// Characters of the base64 block that holds `len` value bytes.
+    fn block_chars(len: usize) -> usize {
+        4 * (8 + len).div_ceil(3)
+    }
+
+    /// Decodes the block at character `offset`: its byte count, then its values.
+    fn block(text: &[u8], offset: usize) -> Vec<u8> {
+        use base64::Engine;
+        let engine = base64::engine::general_purpose::STANDARD;
+        // The first 12 characters decode to 9 bytes, the first 8 being the count.
+        let head = engine
+            .decode(&text[offset..offset + 12])
+            .expect("base64 header");
+        let len = u64::from_le_bytes(head[..8].try_into().unwrap()) as usize;
+        let chars = block_chars(len);
+        let decoded = engine
+            .decode(&text[offset..offset + chars])
+            .expect("base64 block");
+        assert_eq!(decoded.len(), 8 + len);
+        decoded[8..].to_vec()
     }
 
     fn f64s(b: &[u8]) -> Vec<f64> {
@@ -552,27 +585,27 @@ mod tests {
         assert!(xml.contains("type=\"UInt8\" Name=\"types\""));
         assert!(bytes.ends_with(b"</AppendedData>\n</VTKFile>\n"));
 
-        assert_eq!(f64s(block(raw, offset_of(&xml, "V"))), v.to_vec());
+        assert_eq!(f64s(&block(raw, offset_of(&xml, "V"))), v.to_vec());
         assert_eq!(
-            f64s(block(raw, offset_of(&xml, "u")))[..6],
+            f64s(&block(raw, offset_of(&xml, "u")))[..6],
             [1.0, 2.0, 0.0, 3.0, 4.0, 0.0]
         );
         assert_eq!(
-            f64s(block(raw, offset_of(&xml, "S")))[..9],
+            f64s(&block(raw, offset_of(&xml, "S")))[..9],
             [1.0, 0.5, 0.0, 0.5, 2.0, 0.0, 0.0, 0.0, 0.0]
         );
         assert_eq!(
-            f64s(block(raw, offset_of(&xml, "Points")))[6..9],
+            f64s(&block(raw, offset_of(&xml, "Points")))[6..9],
             [1.0, 1.0, 0.0]
         );
         assert_eq!(
-            i64s(block(raw, offset_of(&xml, "connectivity"))),
+            i64s(&block(raw, offset_of(&xml, "connectivity"))),
             vec![0, 1, 2, 0, 2, 3]
         );
-        assert_eq!(i64s(block(raw, offset_of(&xml, "offsets"))), vec![3, 6]);
-        assert_eq!(block(raw, offset_of(&xml, "types")), &[5, 5]);
+        assert_eq!(i64s(&block(raw, offset_of(&xml, "offsets"))), vec![3, 6]);
+        assert_eq!(block(raw, offset_of(&xml, "types")), vec![5, 5]);
         // The last block ends exactly where the closing tags begin.
-        let end = offset_of(&xml, "types") + 8 + 2;
+        let end = offset_of(&xml, "types") + block_chars(2);
         assert!(raw[end..].starts_with(b"\n  </AppendedData>"));
         // No temporary file is left behind.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);

@@ -6,12 +6,14 @@
 //! | `run` | the quick start's outputs, `check`, `config`, bad input (exit 2), Gmsh meshes, NaN (exit 3) |
 //! | `mechanics` | mechanics runs and their failures, `reproduce`, `sweep`, `bench` |
 //! | `full_disk` | a full disk under each table: whole lines, exit 1, a failed summary |
+//! | `interop` | every VTU series read by VTK and by meshio, identically |
 //! | `resume` | SIGKILL and `--resume` bitwise, damaged checkpoints, thread counts, failure checkpoints |
 
 #[path = "../common/mod.rs"]
 mod common;
 
 mod full_disk;
+mod interop;
 mod mechanics;
 mod resume;
 mod run;
