@@ -37,8 +37,15 @@ pub enum FieldData<'a> {
     /// A 2D vector per entry, written as 3 components with `z = 0`.
     Vector2(&'a [[f64; 2]]),
     /// A row-major 2x2 tensor `[xx, xy, yx, yy]` per entry, written as a
-    /// 9-component VTK tensor with zeros in the z row and column.
-    Tensor2(&'a [[f64; 4]]),
+    /// 9-component VTK tensor whose z row and column are zero except the
+    /// out-of-plane entry `zz`, the same for every entry.
+    Tensor2 {
+        /// The in-plane components.
+        values: &'a [[f64; 4]],
+        /// The out-of-plane diagonal entry (1 for a deformation gradient of
+        /// a 2D body, 0 for a tensor the 2D model has no out-of-plane part of).
+        zz: f64,
+    },
 }
 
 impl FieldData<'_> {
@@ -47,7 +54,7 @@ impl FieldData<'_> {
         match self {
             FieldData::Scalar(v) => v.len(),
             FieldData::Vector2(v) => v.len(),
-            FieldData::Tensor2(v) => v.len(),
+            FieldData::Tensor2 { values, .. } => values.len(),
         }
     }
 
@@ -61,7 +68,7 @@ impl FieldData<'_> {
         match self {
             FieldData::Scalar(_) => 1,
             FieldData::Vector2(_) => 3,
-            FieldData::Tensor2(_) => 9,
+            FieldData::Tensor2 { .. } => 9,
         }
     }
 }
@@ -92,11 +99,20 @@ impl<'a> Field<'a> {
         }
     }
 
-    /// A 2×2 tensor field `[xx, xy, yx, yy]` (written as a 9-component VTK tensor).
+    /// A 2×2 tensor field `[xx, xy, yx, yy]`, written as a 9-component VTK
+    /// tensor with `zz = 0`: for a tensor the 2D model has no out-of-plane
+    /// component of (stresses, diffusion tensors).
     pub fn tensor2(name: &'a str, values: &'a [[f64; 4]]) -> Self {
+        Self::tensor2_with_zz(name, values, 0.0)
+    }
+
+    /// A 2×2 tensor field written as a 9-component VTK tensor with the
+    /// out-of-plane entry `zz` (1 for the deformation gradient of a 2D body,
+    /// so that the 3×3 determinant is J).
+    pub fn tensor2_with_zz(name: &'a str, values: &'a [[f64; 4]], zz: f64) -> Self {
         Self {
             name,
-            data: FieldData::Tensor2(values),
+            data: FieldData::Tensor2 { values, zz },
         }
     }
 }
@@ -335,10 +351,11 @@ fn write_block<W: Write>(w: &mut W, data: &BlockData) -> std::io::Result<()> {
         BlockData::Field(FieldData::Vector2(v)) => {
             write_f64s(w, v.iter().flat_map(|&[x, y]| [x, y, 0.0]))
         }
-        BlockData::Field(FieldData::Tensor2(v)) => write_f64s(
+        BlockData::Field(FieldData::Tensor2 { values, zz }) => write_f64s(
             w,
-            v.iter()
-                .flat_map(|&[xx, xy, yx, yy]| [xx, xy, 0.0, yx, yy, 0.0, 0.0, 0.0, 0.0]),
+            values
+                .iter()
+                .flat_map(|&[xx, xy, yx, yy]| [xx, xy, 0.0, yx, yy, 0.0, 0.0, 0.0, *zz]),
         ),
         BlockData::Points(p) => write_f64s(w, p.iter().flat_map(|&[x, y]| [x, y, 0.0])),
         BlockData::Connectivity(t) => write_i64s(w, t.iter().flatten().map(|&i| i as i64)),
@@ -561,7 +578,10 @@ mod tests {
             },
             Field {
                 name: "sigma<&>",
-                data: FieldData::Tensor2(&s),
+                data: FieldData::Tensor2 {
+                    values: &s,
+                    zz: 1.0,
+                },
             },
         ];
         let cd = [
@@ -571,7 +591,10 @@ mod tests {
             },
             Field {
                 name: "S",
-                data: FieldData::Tensor2(&cs),
+                data: FieldData::Tensor2 {
+                    values: &cs,
+                    zz: 0.0,
+                },
             },
         ];
         write_vtu(&path, &p, &t, &pd, &cd).unwrap();
@@ -593,6 +616,10 @@ mod tests {
         assert_eq!(
             f64s(&block(raw, offset_of(&xml, "S")))[..9],
             [1.0, 0.5, 0.0, 0.5, 2.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        assert_eq!(
+            f64s(&block(raw, offset_of(&xml, "sigma&lt;&amp;&gt;")))[..9],
+            [1.0, 2.0, 0.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0]
         );
         assert_eq!(
             f64s(&block(raw, offset_of(&xml, "Points")))[6..9],

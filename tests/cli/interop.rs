@@ -94,4 +94,37 @@ fn vtk_and_meshio_read_every_series_identically() {
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         check_both(&python, &out_dir.join("state.pvd"));
     }
+    determinant_of_f_is_j(&python, &dir.path().join("mechanics"));
+}
+
+/// numpy's 3 × 3 determinant of the written `deformation_gradient` (F₃₃ = 1) equals the written
+/// `J` at every node of every snapshot, to 1e-12 (the two are computed from the same F in
+/// double precision; the uniaxial stretch has |F| ≈ 1.2).
+fn determinant_of_f_is_j(python: &str, run: &std::path::Path) {
+    let script = r#"
+import glob, sys, meshio, numpy as np
+files = sorted(glob.glob(sys.argv[1] + "/vtu/*.vtu"))
+assert files, "no VTU files"
+worst = 0.0
+for f in files:
+    m = meshio.read(f)
+    F = m.point_data["deformation_gradient"].reshape(-1, 3, 3)
+    assert np.all(F[:, 2, 2] == 1.0) and np.all(F[:, :2, 2] == 0.0) and np.all(F[:, 2, :2] == 0.0)
+    worst = max(worst, float(np.abs(np.linalg.det(F) - m.point_data["J"].reshape(-1)).max()))
+    for name in ("cauchy_stress", "pk2_stress"):
+        assert np.all(m.point_data[name].reshape(-1, 9)[:, [2, 5, 6, 7, 8]] == 0.0), name
+print(len(files), worst)
+assert worst < 1e-12, worst
+"#;
+    let out = Command::new(python)
+        .args(["-c", script])
+        .arg(run)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -58,13 +58,16 @@ fn write_state(
     let cell_pk2: Vec<[f64; 4]> = r.cells.iter().map(|c| flat(&c.pk2)).collect();
     let cell_j: Vec<f64> = r.cells.iter().map(|c| c.j).collect();
     let cell_p: Vec<f64> = r.cells.iter().map(|c| c.p).collect();
+    // The stresses are those of the 2D law (hyperelastic.rs): it has no out-of-plane
+    // component, written as zz = 0.
     let points = [
         Field::vector2("displacement", &r.displacement),
         Field::scalar("pressure", &r.pressure),
         Field::scalar("J", &r.j),
         Field::tensor2("cauchy_stress", &r.cauchy),
         Field::tensor2("pk2_stress", &r.pk2),
-        Field::tensor2("deformation_gradient", &r.grad),
+        // F of the 2D body with the out-of-plane direction unstretched: F33 = 1, det F = J.
+        Field::tensor2_with_zz("deformation_gradient", &r.grad, 1.0),
         Field::scalar("cauchy_principal_1", &r.principal[0]),
         Field::scalar("cauchy_principal_2", &r.principal[1]),
         Field::vector2("cauchy_principal_direction_1", &r.direction),

@@ -72,6 +72,7 @@ impl VtuObserver {
         let (pullback, pk2, cauchy) =
             (full(|e| &e.pullback), full(|e| &e.pk2), full(|e| &e.cauchy));
         let pressure: Vec<f64> = tensors.iter().flatten().map(|e| e.pressure).collect();
+        // The 2D diffusion and stress tensors have no out-of-plane part: zz = 0.
         let mut cell_fields = Vec::new();
         if let Some(d) = &deformation {
             point_fields.push(Field::vector2("displacement", &d.displacement));
