@@ -89,6 +89,14 @@ impl GmshMesh {
                 element(*triangle),
                 nodes(n)
             ),
+            MeshError::Unglued { pieces, seams } => {
+                crate::mesh::pieces::describe_unglued(pieces, seams, &|i| {
+                    match self.node_origin.get(i) {
+                        Some((tag, line)) => format!("node tag {tag} (line {line})"),
+                        None => format!("node {i}"),
+                    }
+                })
+            }
             other => other.to_string(),
         }
     }

@@ -3,7 +3,8 @@
 //! Owns: the [`Mesh`] type (reference node positions, counter-clockwise triangles, tagged boundary
 //! edges), its validation (degenerate, inverted, dangling, duplicated), quality measures
 //! (minimum angle, h_max), generators ([`structured_rectangle`], [`unstructured_rectangle`]), Gmsh
-//! import ([`gmsh`]) and point location ([`PointLocator`]).
+//! import ([`gmsh`]), connected pieces and unglued seams ([`pieces`]) and point location
+//! ([`PointLocator`]).
 //!
 //! Fields of the simulation live on the nodes of this reference mesh; the deformed position of a
 //! node is `reference + displacement` and is carried by the solver state, never by the mesh.
@@ -11,12 +12,14 @@
 pub mod generate;
 pub mod gmsh;
 pub mod locate;
+pub mod pieces;
 
 pub use generate::{
     diffusion_aligned_stretch, structured_rectangle, unstructured_rectangle,
     unstructured_rectangle_with_vertices,
 };
 pub use locate::{PointLocation, PointLocator};
+pub use pieces::{Piece, Pieces, Seam};
 
 use serde::Serialize;
 
@@ -119,6 +122,15 @@ pub enum MeshError {
     /// Triangles that overlap or are duplicated.
     #[error("{0}")]
     Overlap(String),
+    /// The mesh is in several pieces, or has boundary nodes that nearly coincide without
+    /// being shared (see [`pieces`]).
+    #[error("{}", pieces::describe_unglued(pieces, seams, &|i| format!("node {i}")))]
+    Unglued {
+        /// The pieces (all of them when there are several, the one otherwise).
+        pieces: Vec<Piece>,
+        /// The seams.
+        seams: Vec<Seam>,
+    },
     /// A generator argument is out of range.
     #[error("{0}")]
     Generator(String),

@@ -49,6 +49,14 @@ pub enum InputError {
         /// The same in the file's terms (node and element tags, lines).
         described: String,
     },
+    /// The Gmsh file's mesh is in several pieces or has unglued seams.
+    #[error("mesh.file {path}: {described}; merge the nodes (Gmsh: Coherence) or, if the pieces or the slit are meant, set mesh.allow_unglued = true", path = path.display())]
+    MeshUnglued {
+        /// The file.
+        path: PathBuf,
+        /// The pieces and seams in the file's terms.
+        described: String,
+    },
     /// A mesh generator failed (`key`: `mesh` or `mechanics.mesh_h`).
     #[error("{key}: {source}")]
     MeshGenerator {

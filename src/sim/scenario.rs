@@ -63,8 +63,23 @@ pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), InputError> {
                     described: g.describe(&source),
                     source,
                 })?;
+            let mut described = format!("file {}", path.display());
+            if m.allow_unglued {
+                let (pieces, seams) = (mesh.pieces().len(), mesh.seams().len());
+                if pieces > 1 || seams > 0 {
+                    described.push_str(&format!(
+                        ", {pieces} piece(s) and {seams} unglued seam node pair(s), allowed by mesh.allow_unglued"
+                    ));
+                }
+            } else {
+                // Before renumbering: node indices are still the file's order.
+                mesh.check_glued().map_err(|e| InputError::MeshUnglued {
+                    path: path.clone(),
+                    described: g.describe(&e),
+                })?;
+            }
             mesh.renumber_spatially();
-            Ok((mesh, format!("file {}", path.display())))
+            Ok((mesh, described))
         }
         None => {
             check_memory(s)?;

@@ -423,3 +423,128 @@ fn bad_flags_are_usage_errors_naming_the_flag() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// A Gmsh v2.2 file of two 10 × 10 halves, each an `n × n` grid, the right one shifted by
+/// `gap` along x and sharing no node with the left one: line tag 4 on the left side of the
+/// left half, tag 2 on the right side of the right half, 14 on the right half's left side.
+fn two_halves_msh(n: usize, gap: f64) -> String {
+    let h = 10.0 / n as f64;
+    let mut nodes = Vec::new();
+    let mut elements = Vec::new();
+    for half in 0..2 {
+        let x0 = half as f64 * (10.0 + gap);
+        let first = nodes.len();
+        for j in 0..=n {
+            for i in 0..=n {
+                nodes.push([x0 + i as f64 * h, j as f64 * h]);
+            }
+        }
+        let id = |i: usize, j: usize| first + j * (n + 1) + i + 1;
+        for j in 0..n {
+            for i in 0..n {
+                elements.push(format!(
+                    "2 2 10 1 {} {} {}",
+                    id(i, j),
+                    id(i + 1, j),
+                    id(i + 1, j + 1)
+                ));
+                elements.push(format!(
+                    "2 2 10 1 {} {} {}",
+                    id(i, j),
+                    id(i + 1, j + 1),
+                    id(i, j + 1)
+                ));
+            }
+        }
+        let (left_tag, right_tag) = if half == 0 { (4, 0) } else { (14, 2) };
+        for j in 0..n {
+            elements.push(format!("1 2 {left_tag} 1 {} {}", id(0, j), id(0, j + 1)));
+            if right_tag != 0 {
+                elements.push(format!("1 2 {right_tag} 1 {} {}", id(n, j), id(n, j + 1)));
+            }
+        }
+    }
+    let mut s = String::from(
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$PhysicalNames\n4\n1 2 \"right\"\n1 4 \"left\"\n\
+         1 14 \"seam\"\n2 10 \"tissue\"\n$EndPhysicalNames\n",
+    );
+    s.push_str(&format!("$Nodes\n{}\n", nodes.len()));
+    for (k, p) in nodes.iter().enumerate() {
+        s.push_str(&format!("{} {} {} 0\n", k + 1, p[0], p[1]));
+    }
+    s.push_str(&format!("$EndNodes\n$Elements\n{}\n", elements.len()));
+    for (k, e) in elements.iter().enumerate() {
+        s.push_str(&format!("{} {e}\n", k + 1));
+    }
+    s.push_str("$EndElements\n");
+    s
+}
+
+/// Goal: a mesh in two pieces that touch without being glued (nodes 1e-6 apart) is refused
+/// with the pieces and the seam's positions in the file's terms (exit 2); allowed by
+/// `mesh.allow_unglued`, the wave stops at the seam as the model says it must; with mechanics
+/// the piece without constraints is named instead of a singular saddle-point matrix.
+#[test]
+fn meshes_in_several_pieces_are_refused_unless_allowed() {
+    let tmp = tempfile::tempdir().unwrap();
+    write(tmp.path(), "halves.msh", &two_halves_msh(10, 1e-6));
+    let ep = "[mesh]\nfile = \"halves.msh\"\n[time]\ndt = 0.05\nt_end = 40.0\n\
+              [[stimulus]]\nkind = \"initial\"\nregion = { shape = \"half-plane\", point = [1.5, 0.0], normal = [1.0, 0.0] }\n\
+              [[probe]]\nname = \"L\"\nposition = [8.0, 5.0]\n[[probe]]\nname = \"R\"\nposition = [12.0, 5.0]\n";
+    let p = write(tmp.path(), "ep.toml", ep);
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let msg = stderr(&o);
+    for needle in [
+        "halves.msh",
+        "the mesh is in 2 pieces that share no node (piece 1: 200 triangles, 121 nodes, in [0, 0]–[10, 10], node tag 1 (line 13); piece 2: 200 triangles, 121 nodes, in [10.000001, 0]–[20.000000999999997, 10], node tag 122 (line 134))",
+        "11 pair(s) of boundary nodes nearly coincide",
+        "node tag 11 (line 23) at (10, 0) and node tag 122 (line 134) at distance 1.000e-6",
+        "mesh.allow_unglued = true",
+    ] {
+        assert!(msg.contains(needle), "missing {needle:?} in {msg}");
+    }
+
+    let out = tmp.path().join("ep");
+    let o = mefsim(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--set",
+        "mesh.allow_unglued=true",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["probes"]["L"]["activation_time"].is_number(), "{s}");
+    assert!(s["probes"]["R"]["activation_time"].is_null(), "{s}");
+    let source = s["mesh"]["source"].as_str().unwrap_or_default();
+    assert!(
+        source.ends_with(
+            "2 piece(s) and 11 unglued seam node pair(s), allowed by mesh.allow_unglued"
+        ),
+        "{s}"
+    );
+
+    let mech = "[scenario]\nmodel = \"mechanics\"\n[mesh]\nfile = \"halves.msh\"\nallow_unglued = true\n\
+                [mechanics]\nload_steps = 1\n\
+                [[mechanics.boundary]]\ntag = 4\ntype = \"clamped\"\n\
+                [[mechanics.boundary]]\ntag = 2\ntype = \"displacement\"\ncomponent = \"x\"\nvalue = 1.0\n";
+    let p = write(tmp.path(), "mech.toml", mech);
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the boundary conditions leave a rigid-body translation in y free on piece 2 of 2 of the mesh (in [10.000001, 0]–[20.000000999999997, 10]; each piece needs its own constraints)"),
+        "{}",
+        stderr(&o)
+    );
+    let glued = mech.replace(
+        "value = 1.0\n",
+        "value = 1.0\n[[mechanics.boundary]]\ntag = 14\ntype = \"clamped\"\n",
+    );
+    let p = write(tmp.path(), "mech2.toml", &glued);
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

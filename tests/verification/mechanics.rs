@@ -11,7 +11,8 @@ use mefsim::mesh::{side, structured_rectangle, unstructured_rectangle, Mesh};
 use mefsim::physics::hyperelastic::{ActiveStress, HyperelasticMaterial, MooneyRivlin};
 use mefsim::solvers::mechanics::{
     newton_linear_params, BcError, Component, DisplacementLaw, EdgeCondition, Incompressibility,
-    MechanicsBcs, MechanicsError, MechanicsModel, TaylorHood, TaylorHoodSolver,
+    MechanicsBcs, MechanicsError, MechanicsModel, MixedPrimal, MixedPrimalParams, PieceOfBody,
+    TaylorHood, TaylorHoodSolver,
 };
 use mefsim::solvers::newton::{observed_order, NewtonParams};
 use mefsim::solvers::DirectMethod;
@@ -467,7 +468,9 @@ fn bad_boundary_conditions_are_rejected() {
         pinned: vec![],
     };
     match TaylorHood::new(&mesh, &only_x, &model) {
-        Err(BcError::RigidMotion { mode }) => assert!(mode.contains("translation in y"), "{mode}"),
+        Err(BcError::RigidMotion { mode, .. }) => {
+            assert!(mode.contains("translation in y"), "{mode}")
+        }
         other => panic!("expected rigid-motion error, got {other:?}"),
     }
     let none = MechanicsBcs::default();
@@ -484,7 +487,7 @@ fn bad_boundary_conditions_are_rejected() {
     };
     assert!(matches!(
         TaylorHood::new(&mesh, &all, &model),
-        Err(BcError::PressureUndetermined)
+        Err(BcError::PressureUndetermined { piece: None })
     ));
     let penalty = MechanicsModel {
         incompressibility: Incompressibility::Penalty {
@@ -614,5 +617,86 @@ fn penalty_variant_converges_to_incompressible_limit() {
     assert!(
         errs[0].0 > 50.0 * errs[1].0 && errs[0].1 > 50.0 * errs[1].1,
         "{errs:?}"
+    );
+}
+
+/// Two 2 × 2 squares 1 apart (tags 1–4 on the left one, 11–14 on the right one): a body in
+/// two pieces.
+fn two_pieces() -> Mesh {
+    let left = structured_rectangle(2.0, 2.0, 2, 2).unwrap();
+    let n = left.n_nodes();
+    let mut points = left.points.clone();
+    points.extend(left.points.iter().map(|p| [p[0] + 3.0, p[1]]));
+    let mut triangles = left.triangles.clone();
+    triangles.extend(left.triangles.iter().map(|t| t.map(|v| v + n)));
+    let mut boundary = left.boundary.clone();
+    boundary.extend(
+        left.boundary
+            .iter()
+            .map(|(e, t)| (e.map(|v| v + n), t + 10)),
+    );
+    Mesh::new(points, triangles, boundary).unwrap()
+}
+
+/// Each piece of a body in several pieces needs its own constraints: clamping the left piece
+/// leaves all three rigid motions of the right one free, and the error names that piece with
+/// its bounding box (both formulations); clamping one side of each piece is accepted.
+#[test]
+fn every_piece_needs_its_own_constraints() {
+    let mesh = two_pieces();
+    assert_eq!(mesh.pieces().len(), 2);
+    let left_only = MechanicsBcs {
+        edges: vec![(side::LEFT, EdgeCondition::Clamped)],
+        pinned: vec![],
+    };
+    let expected_piece = Some(PieceOfBody {
+        number: 2,
+        count: 2,
+        bounding_box: ([3.0, 0.0], [5.0, 2.0]),
+    });
+    let model = MechanicsModel::default();
+    let taylor_hood = TaylorHood::new(&mesh, &left_only, &model).unwrap_err();
+    let mixed = MixedPrimal::new(&mesh, &left_only, MixedPrimalParams::default()).unwrap_err();
+    for err in [taylor_hood, mixed] {
+        match &err {
+            BcError::RigidMotion { mode, piece } => {
+                assert_eq!(mode, "rotation and translation in x and translation in y");
+                assert_eq!(*piece, expected_piece);
+            }
+            other => panic!("expected a rigid motion of piece 2, got {other:?}"),
+        }
+        assert!(
+            err.to_string()
+                .contains("free on piece 2 of 2 of the mesh (in [3, 0]–[5, 2]; each piece needs its own constraints)"),
+            "{err}"
+        );
+    }
+    let both = MechanicsBcs {
+        edges: vec![
+            (side::LEFT, EdgeCondition::Clamped),
+            (side::LEFT + 10, EdgeCondition::Clamped),
+        ],
+        pinned: vec![],
+    };
+    assert!(TaylorHood::new(&mesh, &both, &model).is_ok());
+    assert!(MixedPrimal::new(&mesh, &both, MixedPrimalParams::default()).is_ok());
+    // The right piece fully clamped: its constant pressure is undetermined, and only its.
+    let right_all: Vec<(i32, EdgeCondition)> =
+        (11..=14).map(|t| (t, EdgeCondition::Clamped)).collect();
+    let confined = MechanicsBcs {
+        edges: [vec![(side::LEFT, EdgeCondition::Clamped)], right_all].concat(),
+        pinned: vec![],
+    };
+    assert_eq!(
+        TaylorHood::new(&mesh, &confined, &model).unwrap_err(),
+        BcError::PressureUndetermined {
+            piece: expected_piece
+        }
+    );
+    assert_eq!(
+        MixedPrimal::new(&mesh, &confined, MixedPrimalParams::default()).unwrap_err(),
+        BcError::PressureUndetermined {
+            piece: expected_piece
+        }
     );
 }

@@ -139,7 +139,7 @@ fn undetermined_pressure_is_refused() {
         pinned: vec![],
     };
     let e = MixedPrimal::new(&mesh, &all_rollers, MixedPrimalParams::default()).unwrap_err();
-    assert_eq!(e, BcError::PressureUndetermined);
+    assert_eq!(e, BcError::PressureUndetermined { piece: None });
     // The penalty variant determines the pressure: accepted.
     let penalty = MixedPrimalParams {
         exact_incompressibility: false,
@@ -152,7 +152,7 @@ fn undetermined_pressure_is_refused() {
         ..MechanicsBcs::uniaxial_stretch(1.0, [0.0, 0.0])
     };
     match MixedPrimal::new(&mesh, &no_pin, MixedPrimalParams::default()) {
-        Err(BcError::RigidMotion { mode }) => assert_eq!(mode, "translation in y"),
+        Err(BcError::RigidMotion { mode, .. }) => assert_eq!(mode, "translation in y"),
         other => panic!("{other:?}"),
     }
     // Nothing prescribed: all three rigid motions are free.
@@ -161,7 +161,7 @@ fn undetermined_pressure_is_refused() {
         &MechanicsBcs::default(),
         MixedPrimalParams::default(),
     ) {
-        Err(BcError::RigidMotion { mode }) => {
+        Err(BcError::RigidMotion { mode, .. }) => {
             assert_eq!(mode, "rotation and translation in x and translation in y")
         }
         other => panic!("{other:?}"),

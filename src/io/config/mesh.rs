@@ -30,6 +30,11 @@ pub struct MeshConfig {
     /// Generate the mesh aligned with the constant diagonal `diffusion.anisotropy` (isotropic
     /// in the coordinates where the diffusion is; see `mesh::diffusion_aligned_stretch`).
     pub align_to_diffusion: bool,
+    /// Accept a mesh file in several pieces or with unglued seams (boundary nodes that nearly
+    /// coincide without being shared): waves stop at them, and each piece needs its own
+    /// mechanics constraints. Off, such a mesh is refused.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub allow_unglued: bool,
 }
 
 impl Default for MeshConfig {
@@ -40,6 +45,7 @@ impl Default for MeshConfig {
             kind: MeshKind::Unstructured,
             file: None,
             align_to_diffusion: false,
+            allow_unglued: false,
         }
     }
 }

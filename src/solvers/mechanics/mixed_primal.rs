@@ -42,6 +42,7 @@
 use super::newton::{
     self, increment_with_cuts, NewtonPolicy, NewtonProblem, NewtonSystem, StallRule,
 };
+use super::rigid::RigidMotions;
 use super::{
     BcError, BodyForce, Component, DisplacementLaw, EdgeCondition, Incompressibility, Inversion,
     MechanicsBcs, MechanicsError, MechanicsModel, PointStress,
@@ -193,8 +194,8 @@ impl MixedPrimal {
     ) -> Result<Self, BcError> {
         let this = Self::build(mesh, bcs, params)?;
         this.check_rigid_motions()?;
-        if params.exact_incompressibility && this.pressure_is_undetermined() {
-            return Err(BcError::PressureUndetermined);
+        if params.exact_incompressibility {
+            this.check_pressure_determined()?;
         }
         Ok(this)
     }
@@ -456,37 +457,26 @@ impl MixedPrimal {
         })
     }
 
-    /// The rigid motions r ∈ {(1, 0), (0, 1), (−y, x)} must be excluded by the data: the 3 × 3
-    /// Gram matrix of their values under every constraint functional (the eliminated normal
-    /// moments ∫_e (r·n_e) λ, the Nitsche edges' tangential moments ∫_e (r·t) λ, the pins'
-    /// components, each normalised) must be nonsingular.
+    /// The rigid motions r ∈ {(1, 0), (0, 1), (−y, x)} of every piece must be excluded by the
+    /// data: the 3 × 3 Gram matrix of their values under every constraint functional of the
+    /// piece (the eliminated normal moments ∫_e (r·n_e) λ, the Nitsche edges' tangential
+    /// moments ∫_e (r·t) λ, the pins' components, each normalised) must be nonsingular.
     fn check_rigid_motions(&self) -> Result<(), BcError> {
-        let (lo, hi) = self.mesh.bounding_box();
-        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-        let size = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
-        let rigid = |x: [f64; 2]| {
-            let (px, py) = ((x[0] - c[0]) / size, (x[1] - c[1]) / size);
-            [
-                Vector2::new(1.0, 0.0),
-                Vector2::new(0.0, 1.0),
-                Vector2::new(-py, px),
-            ]
-        };
-        let mut g = nalgebra::Matrix3::<f64>::zeros();
-        let mut add = |v: nalgebra::Vector3<f64>| {
+        let pieces = self.mesh.pieces();
+        let of_node = &pieces.of_node;
+        let mut motions = RigidMotions::new(&self.mesh.points, of_node, pieces.len());
+        let normalised = |v: nalgebra::Vector3<f64>| {
             let n = v.norm();
-            if n > 0.0 {
-                g += v * v.transpose() / (n * n);
-            }
+            (n > 0.0).then(|| v / n)
         };
-        // Edge moments of the rigid motions: ∫_e (r·d) λ_j for a direction d.
-        let moments = |e: usize, d: Vector2<f64>| {
+        // Edge moments of the piece's rigid motions: ∫_e (r·d) λ_j for a direction d.
+        let moments = |motions: &RigidMotions, e: usize, d: Vector2<f64>| {
             let [va, vb] = self.edges.edges[e];
             let (pa, pb) = (self.mesh.points[va], self.mesh.points[vb]);
             let mut m = [nalgebra::Vector3::zeros(); 2];
             for &(sq, w) in &EDGE_GAUSS {
                 let x = [pa[0] + sq * (pb[0] - pa[0]), pa[1] + sq * (pb[1] - pa[1])];
-                let r = rigid(x);
+                let r = motions.motions_at(of_node[va], x);
                 for k in 0..3 {
                     m[0][k] += w * (1.0 - sq) * r[k].dot(&d);
                     m[1][k] += w * sq * r[k].dot(&d);
@@ -498,52 +488,52 @@ impl MixedPrimal {
         for con in &self.constraints {
             let e = (con.dof - 2 * ne) / 2;
             let (n, _) = self.edges.normal(&self.mesh, e);
-            add(moments(e, n)[(con.dof - 2 * ne) % 2]);
+            let m = moments(&motions, e, n)[(con.dof - 2 * ne) % 2];
+            if let Some(v) = normalised(m) {
+                motions.add(of_node[self.edges.edges[e][0]], v);
+            }
         }
         for term in self.edge_terms.iter().filter(|t| t.plus == usize::MAX) {
             let t = Vector2::new(-term.normal.y, term.normal.x);
-            for m in moments(term.edge, t) {
-                add(m);
+            for m in moments(&motions, term.edge, t) {
+                if let Some(v) = normalised(m) {
+                    motions.add(of_node[self.edges.edges[term.edge][0]], v);
+                }
             }
         }
         for sp in &self.springs {
             let x = self.position(sp.triangle, sp.barycentric);
-            let r = rigid([x.x, x.y]);
-            add(nalgebra::Vector3::new(
-                r[0][sp.component],
-                r[1][sp.component],
-                r[2][sp.component],
-            ));
-        }
-        let eig = g.symmetric_eigen();
-        let scale = eig.eigenvalues.max().max(1.0);
-        let names = ["translation in x", "translation in y", "rotation"];
-        let mut free = Vec::new();
-        for k in 0..3 {
-            if eig.eigenvalues[k] <= 1e-10 * scale {
-                let (i, _) = eig.eigenvectors.column(k).iamax_full();
-                free.push(names[i]);
+            let piece = of_node[self.mesh.triangles[sp.triangle][0]];
+            let r = motions.motions_at(piece, [x.x, x.y]);
+            let v =
+                nalgebra::Vector3::new(r[0][sp.component], r[1][sp.component], r[2][sp.component]);
+            if let Some(v) = normalised(v) {
+                motions.add(piece, v);
             }
         }
-        if free.is_empty() {
-            return Ok(());
-        }
-        free.sort_unstable();
-        free.dedup();
-        Err(BcError::RigidMotion {
-            mode: free.join(" and "),
-        })
+        motions.check()
     }
 
-    /// A constant pressure does work only through the normal displacement on the boundary
-    /// (∫ q div v = q ∮ v·n at the reference state): it is undetermined when every boundary
-    /// edge has its normal moments prescribed.
-    fn pressure_is_undetermined(&self) -> bool {
+    /// A constant pressure on a piece does work only through the normal displacement on its
+    /// boundary (∫ q div v = q ∮ v·n at the reference state): it is undetermined when every
+    /// boundary edge of the piece has its normal moments prescribed.
+    fn check_pressure_determined(&self) -> Result<(), BcError> {
         let ne = self.n_edges();
-        (0..ne).all(|e| {
-            self.edges.edge_triangles[e][1] != usize::MAX
-                || self.constrained[2 * ne + 2 * e] != u32::MAX
-        })
+        let pieces = self.mesh.pieces();
+        let mut has_free_normal = vec![false; pieces.len()];
+        for e in 0..ne {
+            if self.edges.edge_triangles[e][1] == usize::MAX
+                && self.constrained[2 * ne + 2 * e] == u32::MAX
+            {
+                has_free_normal[pieces.of_node[self.edges.edges[e][0]]] = true;
+            }
+        }
+        match has_free_normal.iter().position(|free| !free) {
+            None => Ok(()),
+            Some(k) => Err(BcError::PressureUndetermined {
+                piece: RigidMotions::new(&self.mesh.points, &pieces.of_node, pieces.len()).piece(k),
+            }),
+        }
     }
 
     /// Eliminates BDM1 moment `dof` (≥ 2E) at `value` (manufactured solutions: data that vary

@@ -17,6 +17,7 @@
 pub mod mixed_primal;
 pub mod newton;
 pub mod recovery;
+mod rigid;
 pub mod taylor_hood;
 
 pub use mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
@@ -211,14 +212,43 @@ pub enum BcError {
         distance: f64,
     },
     /// The constraints leave a rigid motion free.
-    #[error("the boundary conditions leave a rigid-body {mode} free: constrain more displacement components (e.g. pin a point or clamp an edge)")]
+    #[error("the boundary conditions leave a rigid-body {mode} free{}: constrain more displacement components (e.g. pin a point or clamp an edge)", on_piece(piece))]
     RigidMotion {
         /// "translation in x", "translation in y", "rotation", or a combination.
         mode: String,
+        /// The piece, for a body in several pieces.
+        piece: Option<PieceOfBody>,
     },
     /// Exactly incompressible and a constant pressure invisible to the free dofs: p undetermined.
-    #[error("a constant pressure does no work on the free displacements (the boundary is fully prescribed, or confined by rollers and prescribed normal displacements): with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant")]
-    PressureUndetermined,
+    #[error("a constant pressure{} does no work on the free displacements (the boundary is fully prescribed, or confined by rollers and prescribed normal displacements): with exact incompressibility the pressure is then undetermined up to a constant; leave part of the boundary traction-free or use the penalty variant", on_piece(piece))]
+    PressureUndetermined {
+        /// The piece, for a body in several pieces.
+        piece: Option<PieceOfBody>,
+    },
+}
+
+/// One piece of a body in several pieces, as a boundary-condition error names it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PieceOfBody {
+    /// 1-based number, pieces ordered by their lowest node.
+    pub number: usize,
+    /// How many pieces the body has.
+    pub count: usize,
+    /// The piece's bounding box (min, max).
+    pub bounding_box: ([f64; 2], [f64; 2]),
+}
+
+fn on_piece(piece: &Option<PieceOfBody>) -> String {
+    match piece {
+        None => String::new(),
+        Some(p) => {
+            let (lo, hi) = p.bounding_box;
+            format!(
+                " on piece {} of {} of the mesh (in [{}, {}]–[{}, {}]; each piece needs its own constraints)",
+                p.number, p.count, lo[0], lo[1], hi[0], hi[1]
+            )
+        }
+    }
 }
 
 impl MechanicsBcs {

@@ -22,6 +22,7 @@
 //! Dof layout: u_x, u_y of P2 node k at 2k, 2k+1; pressure of vertex v at 2·n_nodes + v.
 
 use super::newton::{self, increment_with_cuts, NewtonPolicy, NewtonProblem, NewtonSystem};
+use super::rigid::RigidMotions;
 use super::{
     element_means_with, project_to_vertices, BcError, BodyForce, Component, DisplacementLaw,
     EdgeCondition, EliminationOrder, Incompressibility, Inversion, MechanicsBcs, MechanicsError,
@@ -283,18 +284,24 @@ impl TaylorHood {
             }
         }
         self.check_rigid_motions()?;
-        if model.incompressibility == Incompressibility::Exact && self.pressure_is_undetermined() {
-            return Err(BcError::PressureUndetermined);
+        if model.incompressibility == Incompressibility::Exact {
+            self.check_pressure_determined()?;
         }
         Ok(())
     }
 
-    /// Whether a constant pressure is invisible to the equilibrium: the coupling of p ≡ 1 to the
-    /// free displacement dofs at the reference state, g_{a,i} = ∫ ∂N_a/∂X_i dX (= ∮ N_a n_i ds),
-    /// vanishes. True when every boundary component is prescribed, and also for confined bodies
-    /// (rollers on straight sides plus prescribed normal displacements: the free tangential
-    /// components have n_i = 0). Then the exactly incompressible problem is singular.
-    fn pressure_is_undetermined(&self) -> bool {
+    /// The piece of every P2 node (elements joined through shared nodes) and their number.
+    fn pieces(&self) -> (Vec<usize>, usize) {
+        crate::mesh::pieces::label_pieces(self.n_nodes(), &self.space.elements)
+    }
+
+    /// A piece whose constant pressure is invisible to the equilibrium: the coupling of p ≡ 1
+    /// on the piece to the free displacement dofs at the reference state,
+    /// g_{a,i} = ∫ ∂N_a/∂X_i dX (= ∮ N_a n_i ds), vanishes. True when every boundary component
+    /// of the piece is prescribed, and also for confined bodies (rollers on straight sides plus
+    /// prescribed normal displacements: the free tangential components have n_i = 0). Then the
+    /// exactly incompressible problem is singular.
+    fn check_pressure_determined(&self) -> Result<(), BcError> {
         let mut g = vec![0.0; 2 * self.n_nodes()];
         for (e, nodes) in self.space.elements.iter().enumerate() {
             let geo = &self.geometry[e];
@@ -306,61 +313,40 @@ impl TaylorHood {
                 }
             }
         }
-        // Scale: the boundary length times a typical basis value, ~ perimeter.
-        let scale: f64 = g
-            .iter()
-            .map(|v| v.abs())
-            .sum::<f64>()
-            .max(f64::MIN_POSITIVE);
-        let free: f64 = g
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| self.constrained[*i] == u32::MAX)
-            .map(|(_, v)| v.abs())
-            .sum();
-        free <= 1e-10 * scale
+        let (piece, n_pieces) = self.pieces();
+        // Scale: the boundary length times a typical basis value, ~ perimeter (per piece).
+        let mut scale = vec![0.0f64; n_pieces];
+        let mut free = vec![0.0f64; n_pieces];
+        for (i, v) in g.iter().enumerate() {
+            scale[piece[i / 2]] += v.abs();
+            if self.constrained[i] == u32::MAX {
+                free[piece[i / 2]] += v.abs();
+            }
+        }
+        let motions = RigidMotions::new(&self.space.points, &piece, n_pieces);
+        for k in 0..n_pieces {
+            if free[k] <= 1e-10 * scale[k].max(f64::MIN_POSITIVE) {
+                return Err(BcError::PressureUndetermined {
+                    piece: motions.piece(k),
+                });
+            }
+        }
+        Ok(())
     }
 
-    /// The rigid motions (1,0), (0,1), (−y, x) must be excluded by the constrained components:
-    /// the 3×3 Gram matrix Σ rᵀr of their constrained values r must be nonsingular.
+    /// The rigid motions (1,0), (0,1), (−y, x) of every piece must be excluded by the
+    /// constrained components (see [`RigidMotions`]).
     fn check_rigid_motions(&self) -> Result<(), BcError> {
-        let mut g = nalgebra::Matrix3::<f64>::zeros();
-        let (lo, hi) = bounds(&self.space.points);
-        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-        let size = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
+        let (piece, n_pieces) = self.pieces();
+        let mut motions = RigidMotions::new(&self.space.points, &piece, n_pieces);
         for con in &self.constraints {
             if con.dof >= self.pressure_offset() {
                 continue;
             }
-            let p = self.space.points[con.dof / 2];
-            let (x, y) = ((p[0] - c[0]) / size, (p[1] - c[1]) / size);
-            let r = if con.dof % 2 == 0 {
-                nalgebra::Vector3::new(1.0, 0.0, -y)
-            } else {
-                nalgebra::Vector3::new(0.0, 1.0, x)
-            };
-            g += r * r.transpose();
+            let node = con.dof / 2;
+            motions.add_component(piece[node], self.space.points[node], con.dof % 2);
         }
-        let eig = g.symmetric_eigen();
-        let scale = eig.eigenvalues.max().max(1.0);
-        let names = ["translation in x", "translation in y", "rotation"];
-        let mut free = Vec::new();
-        for k in 0..3 {
-            if eig.eigenvalues[k] <= 1e-10 * scale {
-                let v = eig.eigenvectors.column(k);
-                let (i, _) = v.iamax_full();
-                free.push(names[i]);
-            }
-        }
-        if free.is_empty() {
-            Ok(())
-        } else {
-            free.sort_unstable();
-            free.dedup();
-            Err(BcError::RigidMotion {
-                mode: free.join(" and "),
-            })
-        }
+        motions.check()
     }
 
     /// Sets the constrained dofs of `x` to their values at (t, s).
