@@ -1,5 +1,6 @@
 //! Gmsh reader and mesh checks (`mesh.file`): any bytes must give a mesh or a GmshError /
-//! MeshError, never a panic.
+//! MeshError (described in the file's terms), never a panic; a valid mesh then goes through
+//! the piece and seam checks, quality and renumbering.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use mefsim::mesh::{gmsh::parse_gmsh, Mesh};
@@ -7,9 +8,17 @@ use mefsim::mesh::{gmsh::parse_gmsh, Mesh};
 fuzz_target!(|data: &[u8]| {
     let text = String::from_utf8_lossy(data);
     if let Ok(g) = parse_gmsh(&text, "fuzz.msh") {
-        if let Ok(mut m) = Mesh::new(g.nodes, g.triangles, g.lines) {
-            let _ = m.quality();
-            m.renumber_spatially();
+        match Mesh::new(g.nodes.clone(), g.triangles.clone(), g.lines.clone()) {
+            Ok(mut m) => {
+                if let Err(e) = m.check_glued() {
+                    let _ = g.describe(&e);
+                }
+                let _ = m.quality();
+                m.renumber_spatially();
+            }
+            Err(e) => {
+                let _ = g.describe(&e);
+            }
         }
     }
 });
