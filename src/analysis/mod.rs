@@ -14,6 +14,7 @@
 pub mod action_potential;
 pub mod convergence;
 pub mod ellipticity;
+pub mod maps;
 pub mod tips;
 
 use crate::mesh::{Mesh, PointLocation, PointLocator};

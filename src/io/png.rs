@@ -604,6 +604,56 @@ pub fn render_field_with_markers(
     Ok(canvas)
 }
 
+/// Lines and arrows drawn over a field by [`render_field_with_overlay`], in the field's
+/// physical coordinates.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Overlay<'a> {
+    /// Segments drawn as thin dark lines (e.g. isochrones).
+    pub segments: &'a [[[f64; 2]; 2]],
+    /// Arrows `(tail, vector)`, white with a dark shadow (visible on any colour).
+    pub arrows: &'a [([f64; 2], [f64; 2])],
+}
+
+/// As [`render_field`], with the segments and arrows of `overlay` over the field (clipped to
+/// the canvas).
+///
+/// # Errors
+/// As [`render_field`].
+pub fn render_field_with_overlay(
+    image: &FieldImage,
+    overlay: &Overlay,
+) -> Result<Canvas, PngError> {
+    let plan = Plan::new(image)?;
+    let mut canvas = render_field(image)?;
+    let l = &plan.layout;
+    let origin = [f64::from(l.plot_x), f64::from(l.plot_y)];
+    for [a, b] in overlay.segments {
+        canvas.line(plan.view.map(*a, origin), plan.view.map(*b, origin), INK);
+    }
+    for (tail, v) in overlay.arrows {
+        let a = plan.view.map(*tail, origin);
+        let b = plan.view.map([tail[0] + v[0], tail[1] + v[1]], origin);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = dx.hypot(dy);
+        if !(len.is_finite() && len >= 1.0) {
+            continue;
+        }
+        // Head: two strokes of a third of the shaft (at most 8 pixels per scale) at ±25°.
+        let head = (len / 3.0).min(8.0 * f64::from(l.scale));
+        let (c, s) = (25f64.to_radians().cos(), 25f64.to_radians().sin());
+        let (ux, uy) = (-dx / len * head, -dy / len * head);
+        let left = [b[0] + c * ux - s * uy, b[1] + s * ux + c * uy];
+        let right = [b[0] + c * ux + s * uy, b[1] - s * ux + c * uy];
+        for (shift, colour) in [(1.0, INK), (0.0, [255, 255, 255])] {
+            let o = |p: [f64; 2]| [p[0] + shift, p[1] + shift];
+            canvas.line(o(a), o(b), colour);
+            canvas.line(o(b), o(left), colour);
+            canvas.line(o(b), o(right), colour);
+        }
+    }
+    Ok(canvas)
+}
+
 /// Tiles canvases in a grid of `columns` (row-major), on white, each cell as large as the
 /// largest canvas.
 pub fn tile(canvases: &[Canvas], columns: usize) -> Canvas {

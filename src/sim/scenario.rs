@@ -9,8 +9,8 @@ use super::observer::{Cadence, Observers, RunEnd};
 use super::observers::mechanics::{MechanicsPictures, MechanicsVtu};
 use super::observers::progress::Progress;
 use super::observers::{
-    ActivationObserver, ConductionObserver, CouplingTable, GlyphsObserver, PicturesObserver,
-    ProbeTable, ProgressObserver, TipsObserver, VtuObserver,
+    ActivationObserver, ConductionObserver, CouplingTable, GlyphsObserver, MapsObserver,
+    PicturesObserver, ProbeTable, ProgressObserver, TipsObserver, VtuObserver,
 };
 use super::output_dir::{prepare_output_dir, OutputLock};
 use super::quasi_static::{MechanicsTimings, QuasiStatic, Schedule};
@@ -570,6 +570,14 @@ pub fn scenario_observers(
     ));
     if s.tips.every > 0.0 {
         obs.push(TipsObserver::new(&s.tips, dt, dir, out.png_width));
+    }
+    if s.maps.enabled {
+        obs.push(MapsObserver::new(
+            &s.maps,
+            s.analysis.activation_threshold,
+            dir,
+            out.png_width,
+        ));
     }
     let probe_cadence = match Cadence::from_interval(out.probe_every, dt) {
         c if c.is_set() => c,

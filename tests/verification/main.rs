@@ -8,6 +8,7 @@
 //! | `hdiv_mixed_poisson` | `fem::hdiv` | RT0/BDM1 mixed Poisson rates |
 //! | `ionic_models` | `physics::ionic`, `solvers::reaction` | every model's action potential against a stiff reference integration, first order in Δt, both gate schemes |
 //! | `ionic_tissue` | `physics::ionic`, `solvers::monodomain` | planar CV of every model under Δt and h refinement |
+//! | `maps` | `analysis::maps` | CV estimators' rates, a planar wave's uniform APD/CV/DI, the stretched target pattern's CV field against its probe pairs |
 //! | `mechanics` | `solvers::mechanics::taylor_hood` | uniaxial stretch closed form, FD Jacobians, MMS rates, quadratic Newton |
 //! | `mixed_primal` | `solvers::mechanics::mixed_primal` | uniaxial stress, agreement with Taylor–Hood |
 //! | `mixed_primal_rates` | `solvers::mechanics::mixed_primal` | MMS rates at small and finite strain |
@@ -27,6 +28,7 @@ mod electrophysiology;
 mod hdiv_mixed_poisson;
 mod ionic_models;
 mod ionic_tissue;
+mod maps;
 mod mechanics;
 mod mixed_primal;
 mod mixed_primal_rates;

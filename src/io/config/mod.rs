@@ -20,6 +20,7 @@ pub mod diffusion;
 pub mod electro;
 pub mod fibres;
 mod locate;
+pub mod maps;
 pub mod mechanics;
 pub mod mesh;
 pub mod output;
@@ -33,6 +34,7 @@ pub use coupling::{CouplingConfig, CouplingMode, EllipticityPolicy};
 pub use diffusion::DiffusionConfig;
 pub use electro::ElectroConfig;
 pub use fibres::{Axis, FibreSource, FibresConfig};
+pub use maps::MapsConfig;
 pub use mechanics::MechanicsConfig;
 pub use mesh::{MeshConfig, MeshKind};
 pub use output::{CheckpointConfig, OutputConfig};
@@ -124,6 +126,9 @@ pub struct Scenario {
     pub analysis: AnalysisConfig,
     /// `[tips]`.
     pub tips: TipsConfig,
+    /// `[maps]` (per-beat maps; off by default).
+    #[serde(skip_serializing_if = "MapsConfig::is_default")]
+    pub maps: MapsConfig,
     /// `[output]`.
     pub output: OutputConfig,
     /// `[checkpoint]`.
@@ -277,6 +282,7 @@ impl Scenario {
         let names = probes::validate_probes(&self.probe)?;
         self.analysis.validate(&names)?;
         self.tips.validate(dt)?;
+        self.maps.validate(self.scenario.model)?;
         self.output.validate_cadences(dt)?;
         self.checkpoint.validate(dt)?;
         self.output.validate_pictures()?;

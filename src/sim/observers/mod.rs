@@ -9,6 +9,7 @@
 //! | [`VtuObserver`] | `state.pvd`, `vtu/state_*.vtu` | |
 //! | [`PicturesObserver`] | `png/V_t*.png`, `png/r_t*.png` | |
 //! | [`TipsObserver`] | `tips.csv`, `png/tips.png` | `tips` |
+//! | [`MapsObserver`] | `maps.pvd`, `maps/beat_*.vtu`, `maps.csv`, `cv_histogram.csv`, `png/maps/` | `maps` |
 //! | [`GlyphsObserver`] | `png/glyphs_*.png` | |
 //! | [`ProgressObserver`] | the terminal | |
 //!
@@ -17,6 +18,7 @@
 pub mod activation;
 pub mod conduction;
 pub mod glyphs;
+pub mod maps;
 pub mod mechanics;
 pub mod pictures;
 pub mod progress;
@@ -27,6 +29,7 @@ pub mod vtu;
 pub use activation::{ActivationObserver, ProbeEntries, ProbeEntry, SharedActivation};
 pub use conduction::{ConductionObserver, CvSummary};
 pub use glyphs::{write_glyph_pictures, GlyphsObserver};
+pub use maps::MapsObserver;
 pub use pictures::PicturesObserver;
 pub use progress::{Progress, ProgressObserver};
 pub use tables::{CouplingTable, ProbeTable};
