@@ -583,7 +583,7 @@ pub fn scenario_observers(
         c if c.is_set() => c,
         _ => Cadence::every_step(),
     };
-    obs.push(ProbeTable::new(dir, probe_cadence));
+    obs.push(ProbeTable::new(dir, probe_cadence, Some(out.png_width)));
     if s.scenario.model == ModelKind::Electromechanics {
         obs.push(CouplingTable::new(dir));
     }

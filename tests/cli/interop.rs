@@ -47,7 +47,8 @@ fn check_both(python: &str, pvd: &std::path::Path) {
 }
 
 /// An EP series with 224 nodes (a node count at which meshio 5.3.5 misread raw appended data),
-/// a coupled series with displacement and 3 × 3 cell tensors, and a mechanics-only series.
+/// a coupled series with displacement and 3 × 3 cell tensors (and its maps, NaN where not
+/// measured), and a mechanics-only series.
 #[test]
 fn vtk_and_meshio_read_every_series_identically() {
     let (python, required) = python();
@@ -74,7 +75,12 @@ fn vtk_and_meshio_read_every_series_identically() {
         (
             "coupled",
             "target-pattern-stretched.toml",
-            &["mesh.h=10", "mechanics.mesh_h=50", "time.t_end=4"],
+            &[
+                "mesh.h=10",
+                "mechanics.mesh_h=50",
+                "time.t_end=4",
+                "maps.enabled=true",
+            ],
         ),
         ("mechanics", "uniaxial-stretch.toml", &["mesh.h=5"]),
         (
@@ -108,6 +114,9 @@ fn vtk_and_meshio_read_every_series_identically() {
         let o = mefsim(&refs);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         check_both(&python, &out_dir.join("state.pvd"));
+        if name == "coupled" {
+            check_both(&python, &out_dir.join("maps.pvd"));
+        }
     }
     determinant_of_f_is_j(&python, &dir.path().join("mechanics"));
 }

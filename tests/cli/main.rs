@@ -8,6 +8,7 @@
 //! | `full_disk` | a full disk under each table: whole lines, exit 1, a failed summary |
 //! | `interop` | every VTU series read by VTK and by meshio, identically |
 //! | `tissue` | fibre sources agree, bad fibre input (exit 2), `ellipticity` on fibred tissue |
+//! | `maps` | the maps' files and their consistency, probe traces, bad maps input (exit 2) |
 //! | `regions` | bad region input (exit 2), a Gmsh physical surface as a scar |
 //! | `resume` | SIGKILL and `--resume` bitwise, damaged checkpoints, thread counts, failure checkpoints |
 
@@ -17,6 +18,7 @@ mod common;
 mod full_disk;
 mod interop;
 mod ionic;
+mod maps;
 mod mechanics;
 mod regions;
 mod resume;

@@ -588,7 +588,8 @@ fn killed_run_resumes_bitwise(sc: &str, a: &Path, b: &Path, extra: &[&str]) {
 
 /// A SIGKILLed and resumed run with the stretch-activated current (fibre active stress, so the
 /// node stretches change at every update, and the fixed point) is bitwise identical to the
-/// uninterrupted one: the stretches are recomputed from the restored mechanics state.
+/// uninterrupted one: the stretches are recomputed from the restored mechanics state; so are
+/// its maps (the positions at activation of a deforming body).
 #[test]
 fn killed_run_with_stretch_activated_current_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
@@ -612,15 +613,19 @@ fn killed_run_with_stretch_activated_current_resumes_bitwise() {
         "diffusion.d1=0.02",
         "--set",
         "sac.g_s=0.1",
+        "--set",
+        "maps.enabled=true",
     ];
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     killed_run_resumes_bitwise(&sc, &a, &b, &extra);
+    assert!(a.join("maps/beat_001.vtu").is_file());
     let vtu = std::fs::read(a.join("vtu/state_00000000.vtu")).unwrap();
     assert!(String::from_utf8_lossy(&vtu).contains("Name=\"fibre_stretch\""));
 }
 
 /// A SIGKILLed and resumed run of another ionic model (Fenton–Karma: the gates v and w in the
-/// checkpoint by name, through S2) is bitwise identical to the uninterrupted one.
+/// checkpoint by name, through S2) is bitwise identical to the uninterrupted one, and so are
+/// its maps of two beats (open beats and their peaks in the checkpoint).
 #[test]
 fn killed_fenton_karma_run_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
@@ -638,6 +643,10 @@ fn killed_fenton_karma_run_resumes_bitwise() {
         "output.vtu_every=150",
         "--set",
         "tips.from=400",
+        "--set",
+        "maps.enabled=true",
     ];
-    killed_run_resumes_bitwise(&sc, &tmp.path().join("a"), &tmp.path().join("b"), &extra);
+    let a = tmp.path().join("a");
+    killed_run_resumes_bitwise(&sc, &a, &tmp.path().join("b"), &extra);
+    assert!(a.join("maps/beat_002.vtu").is_file());
 }

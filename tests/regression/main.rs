@@ -321,6 +321,43 @@ fn spiral_cross_field() {
     );
 }
 
+/// The S1–S2 spiral with its maps: two beats at the nodes the spiral re-excites, their
+/// diastolic intervals, the CV field of a rotating wave.
+#[test]
+fn spiral_s1s2_maps() {
+    check(
+        "spiral-s1s2-maps",
+        "spiral-s1s2.toml",
+        &[
+            "mesh.h=2.5",
+            "time.dt=0.02",
+            "time.t_end=130",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "maps.enabled=true",
+        ],
+    );
+}
+
+/// The stretched target pattern with its maps (positions at activation on the deforming body).
+#[test]
+fn target_pattern_stretched_maps() {
+    check(
+        "target-pattern-stretched-maps",
+        "target-pattern-stretched.toml",
+        &[
+            "mesh.h=2.5",
+            "time.dt=0.02",
+            "time.t_end=60",
+            "mechanics.mesh_h=12.5",
+            "diffusion.d1=0.05",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "maps.enabled=true",
+        ],
+    );
+}
+
 /// The 20 % uniaxial stretch (mechanics only, Taylor–Hood).
 #[test]
 fn uniaxial_stretch() {

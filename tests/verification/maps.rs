@@ -2,7 +2,7 @@
 //! planar wave's uniform APD and CV, and the CV field of the target pattern on the stretched
 //! slab against its probe-pair CVs.
 
-use mefsim::analysis::maps::{element_cv, node_neighbours, nodal_cv, BeatRules, BeatTracker};
+use mefsim::analysis::maps::{element_cv, nodal_cv, node_neighbours, BeatRules, BeatTracker};
 use mefsim::io::config::Scenario;
 use mefsim::mesh::{unstructured_rectangle, Mesh, PointLocator};
 use mefsim::sim::scenario::build_simulation;
@@ -197,7 +197,10 @@ region = { shape = "rectangle", min = [0.0, 0.0], max = [3.0, 6.0] }
         measured.push((apd.0, sp.0, sideways));
     }
     let (apd, speed, sideways) = measured[1];
-    assert!(apd <= 0.03 && speed <= 0.03 && sideways <= 0.02, "{measured:?}");
+    assert!(
+        apd <= 0.03 && speed <= 0.03 && sideways <= 0.02,
+        "{measured:?}"
+    );
 }
 
 /// # The CV field of the target pattern on the stretched slab agrees with its probe pairs

@@ -9,6 +9,8 @@
 
 use crate::coupling::CouplingUpdate;
 use crate::io::checkpoint::{Decoder, Encoder};
+use crate::io::plot::{render_line_plot, LinePlot, Series};
+use crate::io::png::tile;
 use crate::io::LineLog;
 use crate::sim::error::{ResumeError, SimError};
 use crate::sim::observer::{Cadence, Observer, RunEnd};
@@ -70,14 +72,17 @@ impl Table {
 pub struct ProbeTable {
     table: Table,
     cadence: Cadence,
+    traces: Option<(PathBuf, u32)>,
 }
 
 impl ProbeTable {
-    /// `dir/probes.csv` every `cadence` (and at the start and the last step).
-    pub fn new(dir: &Path, cadence: Cadence) -> Self {
+    /// `dir/probes.csv` every `cadence` (and at the start and the last step); with
+    /// `traces_width`, the traces in `dir/png/probes.png` at the end.
+    pub fn new(dir: &Path, cadence: Cadence, traces_width: Option<u32>) -> Self {
         Self {
             table: Table::new(dir.join("probes.csv")),
             cadence,
+            traces: traces_width.map(|w| (dir.join("png/probes.png"), w)),
         }
     }
 
@@ -132,9 +137,83 @@ impl Observer for ProbeTable {
         Ok(())
     }
 
-    fn finish(&mut self, _: &Simulation, _: &RunEnd, _: &mut Summary) -> Result<(), SimError> {
-        self.table.flush().map(|_| ())
+    fn finish(&mut self, sim: &Simulation, end: &RunEnd, _: &mut Summary) -> Result<(), SimError> {
+        self.table.flush()?;
+        match &self.traces {
+            Some((path, width)) if end.has_result() && !sim.probes().is_empty() => {
+                draw_traces(&self.table.path, path, *width)
+            }
+            _ => Ok(()),
+        }
     }
+}
+
+/// `probes.png`: one panel per variable of probes.csv (columns `<probe>_<variable>`), a line per
+/// probe against t, the panels stacked.
+fn draw_traces(csv: &Path, png: &Path, width: u32) -> Result<(), SimError> {
+    let text = std::fs::read_to_string(csv).map_err(|e| SimError::output(csv, e))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    // Variables in the order of the first probe's columns.
+    let mut variables: Vec<&str> = Vec::new();
+    let mut columns: Vec<(&str, &str, usize)> = Vec::new();
+    for (c, name) in header.iter().enumerate().skip(1) {
+        let Some((probe, var)) = name.rsplit_once('_') else {
+            continue;
+        };
+        if !variables.contains(&var) {
+            variables.push(var);
+        }
+        columns.push((probe, var, c));
+    }
+    let height = (width * 2 / 5).max(64);
+    let mut panels = Vec::with_capacity(variables.len());
+    for var in &variables {
+        let traces: Vec<(&str, Vec<[f64; 2]>)> = columns
+            .iter()
+            .filter(|(_, v, _)| v == var)
+            .map(|&(probe, _, c)| {
+                let pts = rows
+                    .iter()
+                    .filter(|r| r.len() == header.len())
+                    .map(|r| [r[0], r[c]])
+                    .collect();
+                (probe, pts)
+            })
+            .collect();
+        let series: Vec<Series> = traces
+            .iter()
+            .map(|(label, points)| Series {
+                label,
+                points,
+                colour: None,
+                markers: false,
+            })
+            .collect();
+        let title = format!("{var} at the probes");
+        let plot = LinePlot {
+            title: &title,
+            x_label: "t",
+            y_label: var,
+            series: &series,
+            x_range: None,
+            y_range: None,
+            equal_aspect: false,
+            legend: None,
+            size: [width.max(64), height],
+        };
+        panels.push(render_line_plot(&plot).map_err(|e| SimError::output(png, e))?);
+    }
+    tile(&panels, 1)
+        .save(png)
+        .map_err(|e| SimError::output(png, e))
 }
 
 /// `coupling.csv`.
