@@ -149,7 +149,7 @@ impl Observer for ProbeTable {
 }
 
 /// `probes.png`: one panel per variable of probes.csv (columns `<probe>_<variable>`), a line per
-/// probe against t, the panels stacked.
+/// probe against t, the panels stacked, `width` pixels wide (at least 400).
 fn draw_traces(csv: &Path, png: &Path, width: u32) -> Result<(), SimError> {
     let text = std::fs::read_to_string(csv).map_err(|e| SimError::output(csv, e))?;
     let mut lines = text.lines();
@@ -173,7 +173,8 @@ fn draw_traces(csv: &Path, png: &Path, width: u32) -> Result<(), SimError> {
         }
         columns.push((probe, var, c));
     }
-    let height = (width * 2 / 5).max(64);
+    // A line plot needs room for its ticks and legend: at least 400 × 200 per panel.
+    let (width, height) = (width.max(400), (width * 2 / 5).max(200));
     let mut panels = Vec::with_capacity(variables.len());
     for var in &variables {
         let traces: Vec<(&str, Vec<[f64; 2]>)> = columns
@@ -207,7 +208,7 @@ fn draw_traces(csv: &Path, png: &Path, width: u32) -> Result<(), SimError> {
             y_range: None,
             equal_aspect: false,
             legend: None,
-            size: [width.max(64), height],
+            size: [width, height],
         };
         panels.push(render_line_plot(&plot).map_err(|e| SimError::output(png, e))?);
     }
