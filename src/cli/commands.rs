@@ -259,6 +259,41 @@ pub fn sweep(
     Ok(())
 }
 
+/// `mefsim fit`.
+///
+/// # Errors
+/// The fit's failure.
+pub fn fit(
+    file: &Path,
+    out: Option<PathBuf>,
+    quick: bool,
+    jobs: Option<u64>,
+    shard: Option<(usize, usize)>,
+) -> Result<(), CommandError> {
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("out").join(
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "fit".into()),
+        )
+    });
+    let lines = mefsim::studies::fit::fit(
+        file,
+        &mefsim::studies::fit::FitOptions {
+            out,
+            quick,
+            jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
+            shard: shard.unwrap_or((0, 1)),
+            progress: Progress::Hidden,
+            log: true,
+        },
+    )?;
+    for l in lines {
+        println!("{l}");
+    }
+    Ok(())
+}
+
 /// The fibred-tissue options of `mefsim ellipticity` (all `None`: the paper's law).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct FibredTissue {

@@ -100,7 +100,9 @@ fn parse_dt(s: &str) -> Result<f64, String> {
 enum Command {
     /// Run a scenario and write VTU/PVD, PNG, CSV and summary.json: the excitable medium
     /// (`scenario.model = "electrophysiology"`, the default), the finite-strain mechanics
-    /// (`"mechanics"`) or both coupled (`"electromechanics"`).
+    /// (`"mechanics"`) or both coupled (`"electromechanics"`). `--set maps.enabled=true` adds
+    /// the per-beat maps (activation, repolarisation, APD, diastolic interval, CV vectors:
+    /// maps.pvd, maps.csv, png/maps/; docs/maps.md).
     Run {
         /// Scenario file (TOML); see `mefsim config --default` for every key.
         scenario: PathBuf,
@@ -210,6 +212,30 @@ enum Command {
         #[arg(long)]
         merge: bool,
     },
+    /// Fit scenario parameters (any numeric keys, with bounds) to an observed activation map
+    /// (CSV x, y, t[, weight]; empty t = missing): a coarse grid (parallel, shardable), then
+    /// Nelder–Mead, then a linearised uncertainty. Resumable: evaluations are cached in
+    /// OUT/evaluations/. Writes summary.json (estimates, standard errors, 95 % intervals),
+    /// landscape.csv/png, comparison.csv, png/comparison.png and the fitted run in OUT/best/
+    /// (docs/fitting.md).
+    Fit {
+        /// Fit file (TOML): scenario, set = [...], data, [[parameter]] key/from/to/grid,
+        /// [optimiser], [quick].
+        fit: PathBuf,
+        /// Output folder [default: out/<fit file stem>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The CI-sized fit of the file's [quick] section.
+        #[arg(long)]
+        quick: bool,
+        /// Parallel evaluations of the grid and the uncertainty [default: number of cores].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: Option<u64>,
+        /// Evaluate only the grid points with index ≡ i (mod n), then stop (a job array);
+        /// a final `mefsim fit` without --shard, on the same --out, finishes the fit.
+        #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+    },
     /// Eigenvalues of d(σ) = D0 (I + D1 σ + D2 σσ) for principal stresses (s1, s2), the
     /// ellipticity verdict and the predicted planar-front ratio CV_x / CV_y = √(d_xx / d_yy).
     /// With --sigma-l/--sigma-t, the law of fibred tissue: the tissue tensor
@@ -285,6 +311,13 @@ pub fn dispatch(cli: Cli) -> std::process::ExitCode {
             jobs,
             merge,
         } => commands::sweep(&sweep, out, shard, jobs, merge),
+        Command::Fit {
+            fit,
+            out,
+            quick,
+            jobs,
+            shard,
+        } => commands::fit(&fit, out, quick, jobs, shard),
         Command::Ellipticity {
             d1,
             d2,

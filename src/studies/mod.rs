@@ -1,9 +1,11 @@
-//! Studies: programs of many runs over the library, behind `mefsim reproduce`, `mefsim sweep`
-//! and `mefsim bench`.
+//! Studies: programs of many runs over the library, behind `mefsim reproduce`, `mefsim sweep`,
+//! `mefsim fit` and `mefsim bench`.
 //!
 //! * [`reproduce`]: every figure of the paper from one command, as PNG + CSV (+ report.md),
 //!   and [`mef_competition`], the stretch-activated current against stress-assisted diffusion.
 //! * [`sweep`]: a (D1, D2) parameter sweep of a scenario, resumable and shardable.
+//! * [`fit`]: scenario parameters fitted to an observed activation map (grid, Nelder–Mead,
+//!   linearised uncertainty).
 //! * [`bench`]: throughput of the EP step, the mechanics Newton solve, and each stage of a
 //!   coupled update against the EP step.
 //!
@@ -12,6 +14,7 @@
 
 pub mod bench;
 pub mod cell;
+pub mod fit;
 pub mod mef_competition;
 pub mod reproduce;
 pub mod sweep;

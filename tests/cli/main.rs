@@ -5,6 +5,7 @@
 //! |---|---|
 //! | `run` | the quick start's outputs, `check`, `config`, bad input (exit 2), Gmsh meshes, NaN (exit 3) |
 //! | `mechanics` | mechanics runs and their failures, `reproduce`, `sweep`, `bench` |
+//! | `fit` | the synthetic optical map fitted at CI size (recovery, coverage, shards, resume), a non-elliptic start, bad fit input (exit 2) |
 //! | `full_disk` | a full disk under each table: whole lines, exit 1, a failed summary |
 //! | `interop` | every VTU series read by VTK and by meshio, identically |
 //! | `tissue` | fibre sources agree, bad fibre input (exit 2), `ellipticity` on fibred tissue |
@@ -15,6 +16,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod fit;
 mod full_disk;
 mod interop;
 mod ionic;

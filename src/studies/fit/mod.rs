@@ -1,0 +1,555 @@
+//! `mefsim fit FIT.toml`: the parameters of a scenario fitted to an observed activation map.
+//!
+//! A fit file names a scenario, the observed times and the parameters with their bounds:
+//!
+//! ```toml
+//! scenario = "biaxial-target.toml"       # relative to the fit file
+//! set = ["time.t_end=60"]                # overrides of every evaluation
+//! data = "synthetic-optical-map.csv"     # x, y, t[, weight]; an empty t is a missing pixel
+//!
+//! [[parameter]]
+//! key = "diffusion.d1"                   # any scenario key that takes a number
+//! from = -0.15
+//! to = 0.15
+//! grid = 5                               # values of the coarse start along this parameter
+//!
+//! [optimiser]
+//! max_iterations = 40                    # Nelder–Mead iterations
+//! tolerance = 0.01                       # stop when the simplex's misfits agree to this (time units)
+//!
+//! [quick]                                # what --quick changes: a CI-sized fit
+//! grid = 3
+//! max_iterations = 15
+//! ```
+//!
+//! **Objective** ([`objective`]): the RMS difference between the observed times and the model's
+//! (P1 at the observed points), with the unknown time offset eliminated (weighted mean).
+//! **Method**: every point of the coarse grid runs in parallel (`--jobs`), and `--shard i/n`
+//! runs only the grid points with index ≡ i (mod n). Then Nelder–Mead (argmin) runs in the
+//! parameters scaled to [0, 1], from the best feasible grid point (or the fit file's `start`,
+//! when that one is feasible). Its first simplex steps half a grid cell along each parameter.
+//! Infeasible points (non-elliptic, not propagating, failed, out of bounds) cost 10 × the
+//! observed time span: a simplex moves away from them. Every evaluation is cached
+//! (`OUT/evaluations/`), so a killed fit resumes where it stopped.
+//! **Uncertainty** ([`uncertainty`]): the linearised covariance of nonlinear least squares,
+//! C = s² (JᵀWJ)⁻¹ with s² = Σ w r² / (n − p − 1) (the offset is a parameter too). J holds the
+//! central-difference derivatives of the residuals (steps of `optimiser.step` × the range). It
+//! assumes independent errors and a misfit that is locally quadratic.
+//! **Outputs** ([`report`]): `summary.json`, `evaluations.csv`, `landscape.csv` (and
+//! `landscape.png` for two parameters), `comparison.csv` and `png/comparison.png` (observed,
+//! fitted and residual maps), and the fitted run with its maps in `OUT/best/`.
+
+pub mod data;
+pub mod objective;
+pub mod report;
+pub mod uncertainty;
+
+use crate::io::config::Scenario;
+use crate::sim::observers::progress::Progress;
+use crate::studies::StudyError;
+use argmin::core::{CostFunction, Executor};
+use argmin::solver::neldermead::NelderMead;
+use data::ObservedMap;
+use objective::{Evaluation, Feasibility, Problem};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// One fitted parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FittedParameter {
+    /// The scenario key (`diffusion.d1`).
+    pub key: String,
+    /// Lower bound.
+    pub from: f64,
+    /// Upper bound.
+    pub to: f64,
+    /// Values of the coarse grid, 1..=50 (default 5).
+    #[serde(default = "default_grid")]
+    pub grid: usize,
+    /// A start of the local search (all parameters or none); default: the best grid point.
+    #[serde(default)]
+    pub start: Option<f64>,
+}
+
+fn default_grid() -> usize {
+    5
+}
+
+/// `[optimiser]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OptimiserConfig {
+    /// Nelder–Mead iterations, 0..=1000 (0: the best grid point is the fit).
+    pub max_iterations: u64,
+    /// Stop when the standard deviation of the simplex's misfits is below this (time units).
+    pub tolerance: f64,
+    /// Finite-difference step of the uncertainty, as a fraction of each range, in (0, 0.5].
+    pub step: f64,
+}
+
+impl Default for OptimiserConfig {
+    fn default() -> Self {
+        Self {
+            max_iterations: 40,
+            tolerance: 0.01,
+            step: 0.02,
+        }
+    }
+}
+
+/// `[quick]`: what `--quick` changes.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QuickConfig {
+    /// Extra overrides.
+    pub set: Vec<String>,
+    /// Grid values per parameter.
+    pub grid: Option<usize>,
+    /// Nelder–Mead iterations.
+    pub max_iterations: Option<u64>,
+}
+
+/// A fit file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitFile {
+    /// Scenario, relative to the fit file.
+    pub scenario: PathBuf,
+    /// Overrides of every evaluation.
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Observed activation times (CSV), relative to the fit file.
+    pub data: PathBuf,
+    /// The fitted parameters.
+    pub parameter: Vec<FittedParameter>,
+    /// The local search.
+    #[serde(default)]
+    pub optimiser: OptimiserConfig,
+    /// `--quick`.
+    #[serde(default)]
+    pub quick: QuickConfig,
+}
+
+/// Options of [`fit`].
+#[derive(Debug, Clone)]
+pub struct FitOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// The CI-sized fit of `[quick]`.
+    pub quick: bool,
+    /// Parallel evaluations.
+    pub jobs: usize,
+    /// `(i, n)`: run only the grid points with index ≡ i (mod n), then stop.
+    pub shard: (usize, usize),
+    /// How the fitted run reports progress.
+    pub progress: Progress,
+    /// A line on stderr for every evaluation run.
+    pub log: bool,
+}
+
+fn invalid(path: &Path, message: String) -> StudyError {
+    StudyError::InputFile {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// Reads and checks a fit file; returns it (with `[quick]` applied under `quick`), the problem
+/// and the scenario.
+///
+/// # Errors
+/// [`StudyError`] for unreadable or malformed files, bounds, grids and starts out of range,
+/// keys the scenario does not have, data outside the mesh.
+pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), StudyError> {
+    let text = std::fs::read_to_string(path).map_err(|source| StudyError::Unreadable {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut fit: FitFile =
+        toml::from_str(&text).map_err(|e| invalid(path, e.message().to_string()))?;
+    if quick {
+        fit.set.extend(fit.quick.set.iter().cloned());
+        if let Some(g) = fit.quick.grid {
+            fit.parameter.iter_mut().for_each(|p| p.grid = g);
+        }
+        if let Some(m) = fit.quick.max_iterations {
+            fit.optimiser.max_iterations = m;
+        }
+    }
+    check_fit_file(&fit, path)?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let data_path = base.join(&fit.data);
+    let problem = Problem {
+        scenario: base.join(&fit.scenario),
+        set: fit.set.clone(),
+        keys: fit.parameter.iter().map(|p| p.key.clone()).collect(),
+        data: ObservedMap::read(&data_path)?,
+        cache: out.join("evaluations"),
+        log: false,
+    };
+    // The keys and the overrides, once, at the centre of the box.
+    let centre: Vec<f64> = fit
+        .parameter
+        .iter()
+        .map(|p| 0.5 * (p.from + p.to))
+        .collect();
+    let s = Scenario::load(&problem.scenario, &problem.overrides(&centre))?;
+    objective::check_points_in_mesh(&s, &problem.data, &data_path)?;
+    Ok((fit, problem))
+}
+
+fn check_fit_file(fit: &FitFile, path: &Path) -> Result<(), StudyError> {
+    if fit.parameter.is_empty() || fit.parameter.len() > 6 {
+        return Err(invalid(
+            path,
+            format!(
+                "{} [[parameter]] sections: a fit takes 1 to 6",
+                fit.parameter.len()
+            ),
+        ));
+    }
+    for (k, p) in fit.parameter.iter().enumerate() {
+        if !(p.from.is_finite() && p.to.is_finite() && p.from < p.to) {
+            return Err(invalid(
+                path,
+                format!(
+                    "parameter {k} ({}): from = {} and to = {} must be finite with from < to",
+                    p.key, p.from, p.to
+                ),
+            ));
+        }
+        if !(1..=50).contains(&p.grid) {
+            return Err(invalid(
+                path,
+                format!(
+                    "parameter {k} ({}): grid = {} must lie in 1..=50",
+                    p.key, p.grid
+                ),
+            ));
+        }
+        if let Some(s) = p.start {
+            if !(p.from..=p.to).contains(&s) {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "parameter {k} ({}): start = {s} lies outside [{}, {}]",
+                        p.key, p.from, p.to
+                    ),
+                ));
+            }
+        }
+        if fit.parameter[..k].iter().any(|q| q.key == p.key) {
+            return Err(invalid(
+                path,
+                format!("parameter {k}: the key {} is fitted twice", p.key),
+            ));
+        }
+    }
+    let starts = fit.parameter.iter().filter(|p| p.start.is_some()).count();
+    if starts != 0 && starts != fit.parameter.len() {
+        return Err(invalid(
+            path,
+            "a start is given for some parameters only: give one for every parameter or none"
+                .into(),
+        ));
+    }
+    let o = &fit.optimiser;
+    if o.max_iterations > 1000
+        || !(o.tolerance >= 0.0 && o.tolerance.is_finite())
+        || !(o.step > 0.0 && o.step <= 0.5)
+    {
+        return Err(invalid(path, format!("[optimiser]: max_iterations = {} must lie in 0..=1000, tolerance = {} be >= 0, step = {} lie in (0, 0.5]", o.max_iterations, o.tolerance, o.step)));
+    }
+    let points: usize = fit.parameter.iter().map(|p| p.grid).product();
+    if points > 10_000 {
+        return Err(invalid(
+            path,
+            format!("the grid has {points} points: at most 10000"),
+        ));
+    }
+    Ok(())
+}
+
+/// The grid points, the first parameter varying fastest.
+pub fn grid_points(params: &[FittedParameter]) -> Vec<Vec<f64>> {
+    let axes: Vec<Vec<f64>> = params
+        .iter()
+        .map(|p| {
+            if p.grid == 1 {
+                return vec![0.5 * (p.from + p.to)];
+            }
+            (0..p.grid)
+                .map(|k| p.from + (p.to - p.from) * k as f64 / (p.grid - 1) as f64)
+                .collect()
+        })
+        .collect();
+    let total: usize = axes.iter().map(Vec::len).product();
+    (0..total)
+        .map(|mut index| {
+            axes.iter()
+                .map(|a| {
+                    let v = a[index % a.len()];
+                    index /= a.len();
+                    v
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The Nelder–Mead objective in the scaled parameters u ∈ [0, 1]ᵖ, logging every evaluation.
+struct ScaledObjective<'a> {
+    problem: &'a Problem,
+    params: &'a [FittedParameter],
+    penalty: f64,
+    log: Mutex<Vec<Evaluation>>,
+    failure: Mutex<Option<StudyError>>,
+}
+
+impl ScaledObjective<'_> {
+    fn values(&self, u: &[f64]) -> Vec<f64> {
+        u.iter()
+            .zip(self.params)
+            .map(|(u, p)| p.from + u * (p.to - p.from))
+            .collect()
+    }
+}
+
+/// argmin's view of the objective (which the executor owns).
+struct Borrowed<'a, 'b>(&'a ScaledObjective<'b>);
+
+impl CostFunction for Borrowed<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        self.0.cost(u)
+    }
+}
+
+impl ScaledObjective<'_> {
+    fn cost(&self, u: &[f64]) -> Result<f64, argmin::core::Error> {
+        let values = self.values(u);
+        let outside: f64 = u.iter().map(|x| (x - x.clamp(0.0, 1.0)).abs()).sum();
+        if outside > 0.0 {
+            let mut log = self.log.lock().unwrap_or_else(|p| p.into_inner());
+            log.push(Evaluation {
+                values,
+                status: Feasibility::OutOfBounds,
+                reason: Some("outside the bounds".into()),
+                rms: None,
+                offset: None,
+                residuals: Vec::new(),
+                wall_seconds: 0.0,
+            });
+            return Ok(self.penalty * (1.0 + outside));
+        }
+        match self.problem.evaluate(&values) {
+            Ok(e) => {
+                let cost = e.rms.unwrap_or(self.penalty);
+                self.log.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+                Ok(cost)
+            }
+            Err(e) => {
+                *self.failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                Err(argmin::core::Error::msg(
+                    "an evaluation could not be cached",
+                ))
+            }
+        }
+    }
+}
+
+/// The best feasible evaluation of `list` (lowest misfit).
+pub fn best_of(list: &[Evaluation]) -> Option<&Evaluation> {
+    list.iter()
+        .filter(|e| e.status == Feasibility::Feasible)
+        .min_by(|a, b| {
+            a.rms
+                .unwrap_or(f64::INFINITY)
+                .total_cmp(&b.rms.unwrap_or(f64::INFINITY))
+        })
+}
+
+/// Runs the grid points of this shard that are not cached, `jobs` at a time.
+fn run_grid(
+    problem: &Problem,
+    grid: &[Vec<f64>],
+    opts: &FitOptions,
+) -> Result<Vec<Evaluation>, StudyError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| StudyError::Parameter {
+            what: "--jobs",
+            message: e.to_string(),
+        })?;
+    let (i, n) = opts.shard;
+    let mine: Vec<usize> = (0..grid.len()).filter(|k| k % n == i).collect();
+    pool.install(|| {
+        mine.par_iter()
+            .map(|&k| problem.evaluate(&grid[k]))
+            .collect()
+    })
+}
+
+/// The Nelder–Mead search from `start`; returns the evaluations it made.
+fn local_search(
+    problem: &Problem,
+    fit: &FitFile,
+    start: &[f64],
+    penalty: f64,
+) -> Result<Vec<Evaluation>, StudyError> {
+    let params = &fit.parameter;
+    let u0: Vec<f64> = start
+        .iter()
+        .zip(params)
+        .map(|(v, p)| (v - p.from) / (p.to - p.from))
+        .collect();
+    let mut simplex = vec![u0.clone()];
+    for (j, p) in params.iter().enumerate() {
+        let step = 0.5 / (p.grid.max(2) - 1) as f64;
+        let mut v = u0.clone();
+        v[j] += if v[j] + step <= 1.0 { step } else { -step };
+        simplex.push(v);
+    }
+    let objective = ScaledObjective {
+        problem,
+        params,
+        penalty,
+        log: Mutex::new(Vec::new()),
+        failure: Mutex::new(None),
+    };
+    if fit.optimiser.max_iterations == 0 {
+        return Ok(Vec::new());
+    }
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(fit.optimiser.tolerance)
+        .map_err(|e| StudyError::Parameter {
+            what: "optimiser.tolerance",
+            message: e.to_string(),
+        })?;
+    let result = Executor::new(Borrowed(&objective), solver)
+        .configure(|s| s.max_iters(fit.optimiser.max_iterations))
+        .run();
+    if let Some(e) = objective
+        .failure
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .take()
+    {
+        return Err(e);
+    }
+    if let Err(e) = &result {
+        return Err(StudyError::Parameter {
+            what: "optimiser",
+            message: e.to_string(),
+        });
+    }
+    Ok(objective
+        .log
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner()))
+}
+
+/// Runs the fit (or this shard's part of its grid); returns the lines to print.
+///
+/// # Errors
+/// Input errors of the fit file, its data and its scenario; no feasible grid point; outputs
+/// that cannot be written.
+pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
+    let started = std::time::Instant::now();
+    let (fit, mut problem) = load(path, &opts.out, opts.quick)?;
+    problem.log = opts.log;
+    std::fs::create_dir_all(&problem.cache).map_err(|e| StudyError::output(&problem.cache, e))?;
+    let grid = grid_points(&fit.parameter);
+    let grid_evals = run_grid(&problem, &grid, opts)?;
+    if opts.shard.1 > 1 {
+        return Ok(vec![format!(
+            "fit: shard {}/{}: {} of the {} grid points evaluated; run `mefsim fit` without --shard (same --out) to finish",
+            opts.shard.0,
+            opts.shard.1,
+            grid_evals.len(),
+            grid.len()
+        )]);
+    }
+    report::write_landscape(&opts.out, &fit, &grid_evals)?;
+    let (lo, hi) = problem.data.time_span();
+    let penalty = 10.0 * (hi - lo).max(1.0);
+    let mut notes = Vec::new();
+    let start = start_point(&problem, &fit, &grid_evals, &mut notes)?;
+    let local = local_search(&problem, &fit, &start.values, penalty)?;
+    let searched: Vec<Evaluation> = grid_evals
+        .iter()
+        .chain(&local)
+        .chain([&start])
+        .cloned()
+        .collect();
+    let best = best_of(&searched)
+        .cloned()
+        .ok_or_else(|| StudyError::Parameter {
+            what: "fit",
+            message: "no feasible evaluation".into(),
+        })?;
+    let infeasible = grid_evals
+        .iter()
+        .chain(&local)
+        .filter(|e| e.status != Feasibility::Feasible)
+        .count();
+    let unc = uncertainty::estimate(&problem, &fit, &best, opts.jobs)?;
+    report::fitted_run(&problem, &best, &opts.out, opts.progress)?;
+    let counts = report::EvaluationCounts {
+        grid: grid_evals.len(),
+        local: local.len(),
+        uncertainty: unc.evaluations,
+        infeasible,
+    };
+    let wall = started.elapsed().as_secs_f64();
+    let summary = report::FitSummary::new(&fit, &problem, &best, &unc, counts, notes, wall);
+    report::write_outputs(
+        &opts.out,
+        &problem,
+        &summary,
+        &grid_evals,
+        &local,
+        &best,
+        &fit,
+    )?;
+    Ok(summary.lines())
+}
+
+/// The start of the local search: the fit file's, when given and feasible, else the best
+/// feasible grid point.
+fn start_point(
+    problem: &Problem,
+    fit: &FitFile,
+    grid: &[Evaluation],
+    notes: &mut Vec<String>,
+) -> Result<Evaluation, StudyError> {
+    let best_grid = best_of(grid).cloned();
+    if let Some(values) = fit
+        .parameter
+        .iter()
+        .map(|p| p.start)
+        .collect::<Option<Vec<f64>>>()
+    {
+        let e = problem.evaluate(&values)?;
+        if e.status == Feasibility::Feasible {
+            return Ok(e);
+        }
+        notes.push(format!(
+            "the start {values:?} is infeasible ({}): the search starts from the best feasible grid point instead",
+            e.reason.as_deref().unwrap_or("?")
+        ));
+    }
+    best_grid.ok_or_else(|| StudyError::Parameter {
+        what: "fit",
+        message: format!(
+            "none of the {} grid points is feasible (every one non-elliptic, not propagating or failed: see evaluations/); widen or move the bounds",
+            grid.len()
+        ),
+    })
+}

@@ -1,0 +1,229 @@
+//! `mefsim fit` as a user runs it: the documented synthetic optical map fitted at CI size, its
+//! shards and its resume, a start in the non-elliptic region, and bad fit input (exit 2).
+
+use crate::common::{mefsim, stderr, write};
+use serde_json::Value;
+use std::path::Path;
+
+const FIT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fits/synthetic-optical-map.toml"
+);
+
+/// The hidden parameters of fits/synthetic-optical-map.csv (examples/synthetic_optical_map.rs).
+const TRUTH: [f64; 2] = [0.037, -0.0013];
+
+fn summary(dir: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn fit(args: &[&str]) -> std::process::Output {
+    let mut all = vec!["fit"];
+    all.extend_from_slice(args);
+    mefsim(&all)
+}
+
+/// # The quick fit recovers the hidden (D1, D2), sharded and resumed
+///
+/// * Goal: the documented fit, at CI size (`--quick`: a 3 × 3 grid, 12 Nelder–Mead
+///   iterations), recovers the hidden parameters of the synthetic map, and its reported
+///   uncertainty covers them. Its grid, split in two shards and finished by a third call,
+///   gives the same fit as a call that finds every evaluation cached.
+/// * Data: fits/biaxial-target.toml at (D1, D2) = (0.037, −0.0013), 400 pixels, 33 % missing,
+///   noise N(0, 1), offset 12.5.
+/// * Tolerances, from the noise: the linearised standard errors propagate the noise sd of 1
+///   time unit to the parameters. So each estimate lies within 3 standard errors of the truth
+///   (a 99.7 % event for a linear model), and the 95 % intervals contain the truth. The
+///   residual sd estimates the noise sd: within 10 % of 1, which is more than 2 standard
+///   deviations of an sd estimated from 264 degrees of freedom (1/√528 = 4.4 %).
+///   Measured: (0.0168 ± 0.0106, 0.00024 ± 0.0012), residual sd 1.000, correlation −0.98:
+///   the data fix one combination of D1 and D2 much better than the other.
+#[test]
+fn the_quick_fit_recovers_the_hidden_parameters() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("fit");
+    let o = out.to_str().unwrap();
+    for shard in ["0/2", "1/2"] {
+        let r = fit(&[FIT, "--quick", "--out", o, "--shard", shard]);
+        assert!(r.status.success(), "{}", stderr(&r));
+        assert!(String::from_utf8_lossy(&r.stdout).contains("without --shard"));
+    }
+    let r = fit(&[FIT, "--quick", "--out", o]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let s = summary(&out);
+    for (j, p) in s["parameters"].as_array().unwrap().iter().enumerate() {
+        let (v, se) = (
+            p["value"].as_f64().unwrap(),
+            p["standard_error"].as_f64().unwrap(),
+        );
+        let [lo, hi] = [
+            p["ci95"][0].as_f64().unwrap(),
+            p["ci95"][1].as_f64().unwrap(),
+        ];
+        eprintln!("{}: {v} ± {se} (truth {})", p["key"], TRUTH[j]);
+        assert!((v - TRUTH[j]).abs() <= 3.0 * se, "{p}");
+        assert!(lo <= TRUTH[j] && TRUTH[j] <= hi, "{p}");
+    }
+    let sd = s["uncertainty"]["residual_sd"].as_f64().unwrap();
+    assert!((sd - 1.0).abs() <= 0.1, "residual sd {sd}");
+    assert!(
+        s["evaluations"]["infeasible"].as_u64().unwrap() > 0,
+        "the non-elliptic corner"
+    );
+    for f in [
+        "landscape.csv",
+        "landscape.png",
+        "evaluations.csv",
+        "comparison.csv",
+        "png/comparison.png",
+        "best/maps.pvd",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // Every evaluation is cached: a second call redoes nothing and gives the same estimates.
+    let r = fit(&[FIT, "--quick", "--out", o]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(
+        !stderr(&r).contains("-> RMS"),
+        "nothing is run again: {}",
+        stderr(&r)
+    );
+    assert_eq!(summary(&out)["parameters"], s["parameters"]);
+}
+
+/// A fit file beside a copy of the synthetic data, with `extra` appended.
+fn fit_file(dir: &Path, name: &str, extra: &str) -> String {
+    let base = std::fs::read_to_string(FIT).unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/fits/biaxial-target.toml");
+    let data = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fits/synthetic-optical-map.csv"
+    );
+    let text = base
+        .replace(
+            "scenario = \"biaxial-target.toml\"",
+            &format!("scenario = {scenario:?}"),
+        )
+        .replace(
+            "data = \"synthetic-optical-map.csv\"",
+            &format!("data = {data:?}"),
+        );
+    write(dir, name, &format!("{text}\n{extra}"))
+        .display()
+        .to_string()
+}
+
+/// Goal: a start in the non-elliptic region is an infeasible point, replaced by the best
+/// feasible grid point, with a note; the fit completes (a 2 × 2 grid, 3 iterations).
+#[test]
+fn a_start_in_the_non_elliptic_region_is_handled() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(fit_file(tmp.path(), "base.toml", "")).unwrap();
+    let text = text
+        .replace("grid = 5", "grid = 2")
+        .replace("max_iterations = 40", "max_iterations = 3")
+        .replacen("grid = 2", "grid = 2\nstart = -0.15", 1)
+        .replacen(
+            "to = 0.02\ngrid = 2",
+            "to = 0.02\ngrid = 2\nstart = -0.02",
+            1,
+        );
+    let f = write(tmp.path(), "start.toml", &text);
+    let out = tmp.path().join("out");
+    let r = fit(&[f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let notes = summary(&out)["notes"].to_string();
+    assert!(
+        notes.contains("is infeasible") && notes.contains("best feasible grid point"),
+        "{notes}"
+    );
+}
+
+/// Goal: every bad fit input is refused before any run, naming the file and what is wrong,
+/// exit 2, and nothing is written (docs/bad-input.md).
+#[test]
+fn bad_fit_input_is_refused_with_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(fit_file(tmp.path(), "base.toml", "")).unwrap();
+    let data = write(
+        tmp.path(),
+        "outside.csv",
+        "x,y,t\n10,10,1\n20,20,2\n500,10,3\n",
+    );
+    let bad_row = write(tmp.path(), "row.csv", "x,y,t\n10,10,1\n20,x,2\n");
+    let cases: Vec<(String, &str)> = vec![
+        (
+            base.replace("from = -0.15", "from = 0.5"),
+            "from = 0.5 and to = 0.15 must be finite with from < to",
+        ),
+        (
+            base.replace("key = \"diffusion.d1\"", "key = \"diffusion.d9\""),
+            "unknown key `d9`",
+        ),
+        (
+            base.replace("grid = 5", "grid = 0"),
+            "grid = 0 must lie in 1..=50",
+        ),
+        (
+            base.replacen("grid = 5", "grid = 5\nstart = 0.2", 1),
+            "start = 0.2 lies outside [-0.15, 0.15]",
+        ),
+        (
+            base.replacen("grid = 5", "grid = 5\nstart = 0.0", 1),
+            "a start is given for some parameters only",
+        ),
+        (
+            base.replace("key = \"diffusion.d2\"", "key = \"diffusion.d1\""),
+            "the key diffusion.d1 is fitted twice",
+        ),
+        (
+            base.replace("tolerance = 0.002", "tolerance = -1.0"),
+            "[optimiser]",
+        ),
+        (
+            base.replace("max_iterations = 40", "max_iteration = 40"),
+            "unknown field `max_iteration`",
+        ),
+        (
+            base.replace(
+                &*concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/fits/synthetic-optical-map.csv"
+                ),
+                data.to_str().unwrap(),
+            ),
+            "the observed point (500, 10) lies outside the scenario's mesh",
+        ),
+        (
+            base.replace(
+                &*concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/fits/synthetic-optical-map.csv"
+                ),
+                bad_row.to_str().unwrap(),
+            ),
+            "line 3: y = `x` is not a finite number",
+        ),
+        (
+            base.replace(
+                &*concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/fits/synthetic-optical-map.csv"
+                ),
+                "/nonexistent/map.csv",
+            ),
+            "cannot read /nonexistent/map.csv",
+        ),
+    ];
+    for (k, (text, want)) in cases.into_iter().enumerate() {
+        let f = write(tmp.path(), &format!("case{k}.toml"), &text);
+        let out = tmp.path().join(format!("out{k}"));
+        let r = fit(&[f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let e = stderr(&r);
+        assert_eq!(r.status.code(), Some(2), "case {k} ({want}): {e}");
+        assert!(e.contains(want), "case {k}: expected `{want}` in {e}");
+        assert!(!out.exists(), "case {k}: nothing is written");
+    }
+    let r = fit(&[FIT, "--shard", "2/2"]);
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+}
