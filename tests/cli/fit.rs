@@ -1,5 +1,5 @@
-//! `mefsim fit` as a user runs it: the documented synthetic optical map fitted at CI size, its
-//! shards and its resume, a start in the non-elliptic region, and bad fit input (exit 2).
+//! `mefsim fit` as a user runs it: the documented synthetic optical map fitted, its shards and
+//! its resume, a start in the non-elliptic region, and bad fit input (exit 2).
 
 use crate::common::{mefsim, stderr, write};
 use serde_json::Value;
@@ -23,12 +23,12 @@ fn fit(args: &[&str]) -> std::process::Output {
     mefsim(&all)
 }
 
-/// # The quick fit recovers the hidden (D1, D2), sharded and resumed
+/// # The documented fit recovers the hidden (D1, D2), sharded and resumed
 ///
-/// * Goal: the documented fit, at CI size (`--quick`: a 3 × 3 grid, 12 Nelder–Mead
-///   iterations), recovers the hidden parameters of the synthetic map, and its reported
-///   uncertainty covers them. Its grid, split in two shards and finished by a third call,
-///   gives the same fit as a call that finds every evaluation cached.
+/// * Goal: the documented fit (a 5 × 5 grid, Nelder–Mead, 44 runs) recovers the hidden
+///   parameters of the synthetic map, and its reported uncertainty covers them. Its grid,
+///   split in two shards and finished by a third call, gives the same fit as a call that finds
+///   every evaluation cached.
 /// * Data: fits/biaxial-target.toml at (D1, D2) = (0.037, −0.0013), 400 pixels, 33 % missing,
 ///   noise N(0, 1), offset 12.5.
 /// * Tolerances, from the noise: the linearised standard errors propagate the noise sd of 1
@@ -36,19 +36,19 @@ fn fit(args: &[&str]) -> std::process::Output {
 ///   (a 99.7 % event for a linear model), and the 95 % intervals contain the truth. The
 ///   residual sd estimates the noise sd: within 10 % of 1, which is more than 2 standard
 ///   deviations of an sd estimated from 264 degrees of freedom (1/√528 = 4.4 %).
-///   Measured: (0.0168 ± 0.0106, 0.00024 ± 0.0012), residual sd 1.000, correlation −0.98:
+///   Measured: (0.0351 ± 0.0110, −0.00149 ± 0.00125), residual sd 0.993, correlation −0.98:
 ///   the data fix one combination of D1 and D2 much better than the other.
 #[test]
-fn the_quick_fit_recovers_the_hidden_parameters() {
+fn the_documented_fit_recovers_the_hidden_parameters() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("fit");
     let o = out.to_str().unwrap();
     for shard in ["0/2", "1/2"] {
-        let r = fit(&[FIT, "--quick", "--out", o, "--shard", shard]);
+        let r = fit(&[FIT, "--out", o, "--shard", shard]);
         assert!(r.status.success(), "{}", stderr(&r));
         assert!(String::from_utf8_lossy(&r.stdout).contains("without --shard"));
     }
-    let r = fit(&[FIT, "--quick", "--out", o]);
+    let r = fit(&[FIT, "--out", o]);
     assert!(r.status.success(), "{}", stderr(&r));
     let s = summary(&out);
     for (j, p) in s["parameters"].as_array().unwrap().iter().enumerate() {
@@ -121,7 +121,7 @@ fn a_start_in_the_non_elliptic_region_is_handled() {
     let text = std::fs::read_to_string(fit_file(tmp.path(), "base.toml", "")).unwrap();
     let text = text
         .replace("grid = 5", "grid = 2")
-        .replace("max_iterations = 40", "max_iterations = 3")
+        .replace("max_iterations = 40", "max_iterations = 2")
         .replacen("grid = 2", "grid = 2\nstart = -0.15", 1)
         .replacen(
             "to = 0.02\ngrid = 2",

@@ -171,13 +171,7 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
     let mut fit: FitFile =
         toml::from_str(&text).map_err(|e| invalid(path, e.message().to_string()))?;
     if quick {
-        fit.set.extend(fit.quick.set.iter().cloned());
-        if let Some(g) = fit.quick.grid {
-            fit.parameter.iter_mut().for_each(|p| p.grid = g);
-        }
-        if let Some(m) = fit.quick.max_iterations {
-            fit.optimiser.max_iterations = m;
-        }
+        apply_quick(&mut fit);
     }
     check_fit_file(&fit, path)?;
     let base = path.parent().unwrap_or(Path::new("."));
@@ -199,6 +193,17 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
     let s = Scenario::load(&problem.scenario, &problem.overrides(&centre))?;
     objective::check_points_in_mesh(&s, &problem.data, &data_path)?;
     Ok((fit, problem))
+}
+
+/// `[quick]` applied to `fit`.
+fn apply_quick(fit: &mut FitFile) {
+    fit.set.extend(fit.quick.set.iter().cloned());
+    if let Some(g) = fit.quick.grid {
+        fit.parameter.iter_mut().for_each(|p| p.grid = g);
+    }
+    if let Some(m) = fit.quick.max_iterations {
+        fit.optimiser.max_iterations = m;
+    }
 }
 
 fn check_fit_file(fit: &FitFile, path: &Path) -> Result<(), StudyError> {
@@ -552,4 +557,39 @@ fn start_point(
             grid.len()
         ),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_parameters(quick: &str) -> FitFile {
+        let text = format!(
+            "scenario = \"s.toml\"\ndata = \"d.csv\"\nset = [\"mesh.h=2\"]\n\
+             [[parameter]]\nkey = \"diffusion.d1\"\nfrom = 0.0\nto = 1.0\ngrid = 3\n\
+             [[parameter]]\nkey = \"diffusion.d2\"\nfrom = -1.0\nto = 1.0\ngrid = 2\n{quick}"
+        );
+        toml::from_str(&text).unwrap()
+    }
+
+    #[test]
+    fn the_grid_varies_the_first_parameter_fastest() {
+        let g = grid_points(&two_parameters("").parameter);
+        assert_eq!(g.len(), 6);
+        assert_eq!(g[1], vec![0.5, -1.0]);
+        assert_eq!(g[3], vec![0.0, 1.0]);
+    }
+
+    #[test]
+    fn quick_changes_the_grid_the_iterations_and_the_overrides() {
+        let mut f =
+            two_parameters("[quick]\ngrid = 2\nmax_iterations = 4\nset = [\"time.dt=0.05\"]\n");
+        apply_quick(&mut f);
+        assert!(f.parameter.iter().all(|p| p.grid == 2));
+        assert_eq!(f.optimiser.max_iterations, 4);
+        assert_eq!(
+            f.set,
+            vec!["mesh.h=2".to_string(), "time.dt=0.05".to_string()]
+        );
+    }
 }
