@@ -4,13 +4,18 @@
 //! * **Beats** ([`BeatTracker`]). The k-th beat of a node begins at the k-th upward crossing of
 //!   the activation threshold V* (its activation time, interpolated linearly between the two
 //!   steps that bracket it, the rule of [`super::ActivationTimes`]; a node at or above V* at the
-//!   start is activated then). It ends at the first downward crossing, after the beat's peak, of
-//!   the repolarisation level V_rest + (1 − x)(V_peak − V_rest), x the repolarisation fraction
-//!   (0.9: APD90) and V_peak the largest V since the activation (the rule of
-//!   [`super::action_potential`]). A node that reactivates before it repolarises leaves that
-//!   beat without a repolarisation time.
-//! * **APD** = repolarisation − activation time of a beat; the **diastolic interval** of beat
-//!   k ≥ 2 is its activation time minus the repolarisation time of beat k − 1.
+//!   start is activated then). It ends at the first downward crossing of the repolarisation
+//!   level V_rest + (1 − x)(V_peak − V_rest), x the repolarisation fraction (0.9: APD90) and
+//!   V_peak the largest V since the activation, known when V falls: the level of
+//!   [`super::action_potential`]. A node that reactivates before it repolarises leaves that
+//!   beat without a repolarisation time. A notch that dips below the level (possible for small
+//!   x in a spike-and-dome action potential) ends the beat there.
+//! * **APD** = repolarisation − activation time of a beat, the tissue convention (the
+//!   activation time marks the upstroke). `mefsim cell`'s APD starts at the upward crossing of
+//!   the repolarisation level instead: for a level below V* (APD90 with V* = 0.5) that one is
+//!   longer by the upstroke's rise from the level to V*. The
+//!   **diastolic interval** of beat k ≥ 2 is its activation time minus the repolarisation time
+//!   of beat k − 1.
 //! * **CV vectors** from the activation-time field T(x) of one beat, x each node's position at
 //!   its activation (the deformed body in an electromechanics run): the speed is 1/|∇T| along
 //!   ∇T, c = ∇T / |∇T|².
@@ -422,7 +427,7 @@ pub struct Histogram {
 }
 
 impl Histogram {
-    /// `bins` bins over [0, upper); with `upper` not positive and finite, one empty bin [0, 1).
+    /// `bins` bins over [0, upper); with `upper` not positive and finite, one bin [0, 1).
     pub fn of(values: &[f64], bins: usize, upper: f64) -> Self {
         let (bins, upper) = if upper > 0.0 && upper.is_finite() {
             (bins.max(1), upper)

@@ -125,15 +125,25 @@ pub fn prepare_output_dir(dir: &Path, refuse_previous_run: bool) -> Result<(), S
         crate::io::remove_interrupted_writes(dir).map_err(|e| SimError::output(dir, e))?;
     }
     // A previous run's summary (and probe table) must not outlive the outputs it describes.
-    for name in ["summary.json", "probes.csv", "coupling.csv", "tips.csv"] {
+    for name in [
+        "summary.json",
+        "probes.csv",
+        "coupling.csv",
+        "tips.csv",
+        "maps.csv",
+        "cv_histogram.csv",
+        "maps.pvd",
+    ] {
         let stale = dir.join(name);
         if stale.exists() {
             std::fs::remove_file(&stale).map_err(|e| SimError::output(&stale, e))?;
         }
     }
-    let checkpoints = dir.join("checkpoints");
-    if checkpoints.exists() {
-        std::fs::remove_dir_all(&checkpoints).map_err(|e| SimError::output(&checkpoints, e))?;
+    for sub in ["checkpoints", "maps"] {
+        let stale = dir.join(sub);
+        if stale.exists() {
+            std::fs::remove_dir_all(&stale).map_err(|e| SimError::output(&stale, e))?;
+        }
     }
     for sub in ["vtu", "png"] {
         let p = dir.join(sub);

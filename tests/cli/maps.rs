@@ -121,7 +121,8 @@ fn bad_maps_input_is_refused_with_the_key_and_exit_2() {
     );
 }
 
-/// Goal: maps are off by default and `--set maps.enabled=true` turns them on.
+/// Goal: maps are off by default and `--set maps.enabled=true` turns them on; a run that
+/// replaces one with maps (`--force`) leaves none of the old maps behind.
 #[test]
 fn maps_are_off_by_default() {
     let tmp = tempfile::tempdir().unwrap();
@@ -148,4 +149,17 @@ fn maps_are_off_by_default() {
     let o = mefsim(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(on.join("maps.pvd").is_file());
+    let mut args = base.to_vec();
+    args.extend([on.to_str().unwrap(), "--force"]);
+    let o = mefsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for stale in [
+        "maps.pvd",
+        "maps.csv",
+        "cv_histogram.csv",
+        "maps",
+        "png/maps",
+    ] {
+        assert!(!on.join(stale).exists(), "{stale} outlived its run");
+    }
 }

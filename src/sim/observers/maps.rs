@@ -276,11 +276,16 @@ impl MapsObserver {
             return Vec::new();
         }
         spacing = spacing.max((s.max - s.min) / MAX_ISOCHRONES);
-        let mut level = (s.min / spacing).floor() * spacing + spacing;
+        // Levels k · spacing strictly inside (min, max), by an integer k: at most
+        // MAX_ISOCHRONES + 1 of them, whatever the rounding.
+        let first = (s.min / spacing).floor() as i64 + 1;
+        let last = (s.max / spacing).ceil() as i64 - 1;
         let mut out = Vec::new();
-        while level < s.max {
-            out.extend(isoline_segments(&self.body, &mesh.triangles, times, level));
-            level += spacing;
+        for k in first..=last.min(first + MAX_ISOCHRONES as i64) {
+            let level = k as f64 * spacing;
+            if level > s.min && level < s.max {
+                out.extend(isoline_segments(&self.body, &mesh.triangles, times, level));
+            }
         }
         out
     }

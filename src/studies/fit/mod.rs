@@ -29,7 +29,7 @@
 //! parameters scaled to [0, 1], from the best feasible grid point (or the fit file's `start`,
 //! when that one is feasible). Its first simplex steps half a grid cell along each parameter.
 //! Infeasible points (non-elliptic, not propagating, failed, out of bounds) cost 10 × the
-//! observed time span: a simplex moves away from them. Every evaluation is cached
+//! observed time span (at least 10): a simplex moves away from them. Every evaluation is cached
 //! (`OUT/evaluations/`), so a killed fit resumes where it stopped.
 //! **Uncertainty** ([`uncertainty`]): the linearised covariance of nonlinear least squares,
 //! C = s² (JᵀWJ)⁻¹ with s² = Σ w r² / (n − p − 1) (the offset is a parameter too). J holds the
@@ -176,13 +176,15 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
     check_fit_file(&fit, path)?;
     let base = path.parent().unwrap_or(Path::new("."));
     let data_path = base.join(&fit.data);
+    let scenario = base.join(&fit.scenario);
     let problem = Problem {
-        scenario: base.join(&fit.scenario),
+        scenario: scenario.clone(),
         set: fit.set.clone(),
         keys: fit.parameter.iter().map(|p| p.key.clone()).collect(),
         data: ObservedMap::read(&data_path)?,
         cache: out.join("evaluations"),
         log: false,
+        context: 0,
     };
     // The keys and the overrides, once, at the centre of the box.
     let centre: Vec<f64> = fit
@@ -192,7 +194,10 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
         .collect();
     let s = Scenario::load(&problem.scenario, &problem.overrides(&centre))?;
     objective::check_points_in_mesh(&s, &problem.data, &data_path)?;
-    Ok((fit, problem))
+    let mut files = vec![scenario.as_path(), data_path.as_path()];
+    files.extend(s.mesh.file.as_deref());
+    let context = objective::context_hash(&files);
+    Ok((fit, Problem { context, ..problem }))
 }
 
 /// `[quick]` applied to `fit`.
@@ -309,6 +314,8 @@ pub fn grid_points(params: &[FittedParameter]) -> Vec<Vec<f64>> {
 struct ScaledObjective<'a> {
     problem: &'a Problem,
     params: &'a [FittedParameter],
+    /// The start, exactly (its scaled image does not map back bit for bit), and that image.
+    start: (&'a [f64], Vec<f64>),
     penalty: f64,
     log: Mutex<Vec<Evaluation>>,
     failure: Mutex<Option<StudyError>>,
@@ -316,6 +323,9 @@ struct ScaledObjective<'a> {
 
 impl ScaledObjective<'_> {
     fn values(&self, u: &[f64]) -> Vec<f64> {
+        if u == self.start.1.as_slice() {
+            return self.start.0.to_vec();
+        }
         u.iter()
             .zip(self.params)
             .map(|(u, p)| p.from + u * (p.to - p.from))
@@ -424,6 +434,7 @@ fn local_search(
     let objective = ScaledObjective {
         problem,
         params,
+        start: (start, u0.clone()),
         penalty,
         log: Mutex::new(Vec::new()),
         failure: Mutex::new(None),

@@ -5,8 +5,10 @@
 //! A parameter vector the model cannot take is an infeasible point, not a failure: a stress-
 //! assisted diffusion that is not elliptic (at the initial load or later in the run), an
 //! observed point the wave has not reached by `time.t_end`, a run that fails (Newton, a NaN).
-//! Each evaluation is cached in `OUT/evaluations/<key>.json`, the key a hash of the overrides
-//! that define it, so that a killed fit resumes without running a point twice.
+//! Each evaluation is cached in `OUT/evaluations/<key>.json`, so that a killed fit resumes
+//! without running a point twice. The key hashes everything that defines the evaluation: the
+//! overrides, the scenario file, its mesh file, the data file and the mefsim version
+//! ([`Problem::context`]); a cached entry whose residuals do not match the data is run again.
 
 use super::data::{misfit, ObservedMap};
 use crate::io::atomic_write;
@@ -71,6 +73,19 @@ pub struct Problem {
     pub cache: PathBuf,
     /// Print a line on stderr for every run.
     pub log: bool,
+    /// A hash of the scenario file, its mesh file, the data file and the mefsim version: part
+    /// of every cache key.
+    pub context: u64,
+}
+
+/// The hash of the bytes of `files` (a missing file hashes as its name) and the mefsim version.
+pub fn context_hash(files: &[&Path]) -> u64 {
+    let mut bytes = env!("CARGO_PKG_VERSION").as_bytes().to_vec();
+    for f in files {
+        bytes.extend_from_slice(f.to_string_lossy().as_bytes());
+        bytes.extend(std::fs::read(f).unwrap_or_default());
+    }
+    fnv1a64(&bytes)
 }
 
 impl Problem {
@@ -88,7 +103,12 @@ impl Problem {
     }
 
     fn cache_path(&self, values: &[f64]) -> PathBuf {
-        let key = fnv1a64(self.overrides(values).join("\n").as_bytes());
+        let text = format!(
+            "{:016x}\n{}",
+            self.context,
+            self.overrides(values).join("\n")
+        );
+        let key = fnv1a64(text.as_bytes());
         self.cache.join(format!("{key:016x}.json"))
     }
 
@@ -98,9 +118,12 @@ impl Problem {
     /// Only a cache that cannot be written; the model's failures are infeasible points.
     pub fn evaluate(&self, values: &[f64]) -> Result<Evaluation, StudyError> {
         let path = self.cache_path(values);
+        let n = self.data.points.len();
         if let Some(e) = std::fs::read_to_string(&path)
             .ok()
             .and_then(|t| serde_json::from_str::<Evaluation>(&t).ok())
+            .filter(|e| e.values == values)
+            .filter(|e| e.status != Feasibility::Feasible || e.residuals.len() == n)
         {
             return Ok(e);
         }

@@ -6,7 +6,8 @@
 //! with r the residuals after the offset elimination (so the offset is the (p + 1)-th
 //! parameter, profiled out), W = diag(w), and J = ∂r/∂θ by central differences of step
 //! `optimiser.step` × (to − from) (one-sided at a bound or next to an infeasible point). The
-//! standard errors are √C_jj and the 95 % intervals θ*_j ± 1.96 √C_jj. The estimate assumes
+//! standard errors are √C_jj and the 95 % intervals θ*_j ± 1.96 √C_jj (the normal quantile:
+//! with few degrees of freedom a Student t interval is wider). The estimate assumes
 //! independent errors and a misfit that is quadratic over a few standard errors.
 
 use super::objective::{Evaluation, Feasibility, Problem};
