@@ -47,6 +47,20 @@ pub(crate) fn conduction_velocity_of_run(
         .unwrap_or_default())
 }
 
+/// A pool of `jobs` worker threads (at least one) for a study's parallel runs.
+///
+/// # Errors
+/// [`StudyError::Parameter`] (`--jobs`) if the threads cannot be started.
+pub(crate) fn job_pool(jobs: usize) -> Result<rayon::ThreadPool, StudyError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| StudyError::Parameter {
+            what: "--jobs",
+            message: e.to_string(),
+        })
+}
+
 /// The failure of a study.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {

@@ -268,13 +268,7 @@ pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, StudyError
         .filter(|k| k % n == i && !results.join(format!("{k}.json")).exists())
         .collect();
     let skipped = grid.iter().enumerate().filter(|(k, _)| k % n == i).count() - todo.len();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()
-        .map_err(|e| StudyError::Parameter {
-            what: "--jobs",
-            message: e.to_string(),
-        })?;
+    let pool = crate::studies::job_pool(opts.jobs)?;
     let progress = PointProgress::new(todo.len(), opts.progress);
     let written: Result<Vec<()>, StudyError> = pool.install(|| {
         todo.par_iter()

@@ -395,13 +395,7 @@ fn run_grid(
     grid: &[Vec<f64>],
     opts: &FitOptions,
 ) -> Result<Vec<Evaluation>, StudyError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()
-        .map_err(|e| StudyError::Parameter {
-            what: "--jobs",
-            message: e.to_string(),
-        })?;
+    let pool = crate::studies::job_pool(opts.jobs)?;
     let (i, n) = opts.shard;
     let mine: Vec<usize> = (0..grid.len()).filter(|k| k % n == i).collect();
     pool.install(|| {

@@ -109,13 +109,7 @@ pub fn estimate(
         .flat_map(|j| [shifted(j, 1.0), shifted(j, -1.0)])
         .collect();
     out.evaluations = points.iter().flatten().count();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
-        .build()
-        .map_err(|e| StudyError::Parameter {
-            what: "--jobs",
-            message: e.to_string(),
-        })?;
+    let pool = crate::studies::job_pool(jobs)?;
     let evals: Vec<Option<Evaluation>> = pool.install(|| {
         points
             .par_iter()
