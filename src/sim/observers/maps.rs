@@ -174,12 +174,15 @@ impl MapsObserver {
         let path = self.dir.join("maps").join(&name);
         let mesh = sim.mesh();
         let apd_name = self.config.apd_name();
-        let moved: Vec<[f64; 2]> = layer
-            .position
-            .iter()
-            .zip(&mesh.points)
-            .map(|(x, p)| [x[0] - p[0], x[1] - p[1]])
-            .collect();
+        let moved: Vec<[f64; 2]> = match sim.coupling() {
+            Some(_) => layer
+                .position
+                .iter()
+                .zip(&mesh.points)
+                .map(|(x, p)| [x[0] - p[0], x[1] - p[1]])
+                .collect(),
+            None => Vec::new(),
+        };
         let mut points = vec![
             Field::scalar("activation_time", &layer.activation),
             Field::scalar("repolarisation_time", &layer.repolarisation),
@@ -200,14 +203,14 @@ impl MapsObserver {
         Ok(format!("maps/{name}"))
     }
 
+    /// The beat's pictures; `median` is the median nodal CV speed, `locator` that of the mesh.
     fn pictures(
         &self,
-        sim: &Simulation,
+        (mesh, locator): (&Mesh, &PointLocator),
         k: usize,
         layer: &BeatLayer,
-        f: &BeatFields,
+        (f, median): (&BeatFields, f64),
     ) -> Result<(), SimError> {
-        let mesh = sim.mesh();
         let beat = k + 1;
         let segments = self.isochrones(mesh, &layer.activation);
         let title = match self.config.isochrones {
@@ -224,8 +227,7 @@ impl MapsObserver {
             &format!("activation_beat{beat}.png"),
         )?;
         if self.config.cv_arrows > 0 {
-            let arrows = self.arrows(mesh, &f.node_cv);
-            let median = Statistics::of(&f.node_speed).median;
+            let arrows = self.arrows(mesh, locator, &f.node_cv, median);
             let title =
                 format!("CV vectors over activation time, beat {beat} (median speed {median:.4})");
             let overlay = Overlay {
@@ -292,16 +294,19 @@ impl MapsObserver {
 
     /// CV arrows at a grid of the reference body (`maps.cv_arrows` along its longer side),
     /// interpolated from the nodal vectors and drawn where the grid point is on the picture's
-    /// body; the median speed is drawn 0.8 grid spacings long, none longer than 1.6.
-    fn arrows(&self, mesh: &Mesh, cv: &[[f64; 2]]) -> Vec<([f64; 2], [f64; 2])> {
+    /// body; the `median` speed is drawn 0.8 grid spacings long, none longer than 1.6.
+    fn arrows(
+        &self,
+        mesh: &Mesh,
+        locator: &PointLocator,
+        cv: &[[f64; 2]],
+        median: f64,
+    ) -> Vec<([f64; 2], [f64; 2])> {
         let (lo, hi) = mesh.bounding_box();
         let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
         let spacing = w.max(h) / self.config.cv_arrows as f64;
         let n = |len: f64| ((len / spacing).round() as usize).max(1);
         let grid = crate::io::plot::sample_glyph_points([lo, hi], n(w), n(h));
-        let locator = PointLocator::new(mesh);
-        let speeds: Vec<f64> = cv.iter().map(|c| c[0].hypot(c[1])).collect();
-        let median = Statistics::of(&speeds).median;
         let mut out = Vec::new();
         for p in grid {
             let Some(loc) = locator.locate(mesh, p) else {
@@ -382,6 +387,7 @@ impl MapsObserver {
         }
         let mesh = sim.mesh();
         let nb = node_neighbours(mesh.n_nodes(), &mesh.triangles);
+        let locator = PointLocator::new(mesh);
         let layers = tracker.layers();
         let mut beats = Vec::with_capacity(layers.len());
         let mut speeds = Vec::with_capacity(layers.len());
@@ -390,8 +396,7 @@ impl MapsObserver {
         for (k, layer) in layers.iter().enumerate() {
             let f = BeatFields::of(layer, k.checked_sub(1).map(|p| &layers[p]), mesh, &nb);
             entries.push(((k + 1) as f64, self.write_beat(sim, k, layer, &f)?));
-            self.pictures(sim, k, layer, &f)?;
-            beats.push(BeatSummary {
+            let beat = BeatSummary {
                 beat: k + 1,
                 activated_nodes: layer.activation.iter().filter(|t| !t.is_nan()).count(),
                 activation_time: Statistics::of(&layer.activation),
@@ -399,7 +404,9 @@ impl MapsObserver {
                 apd: Statistics::of(&f.apd),
                 diastolic_interval: Statistics::of(&f.di),
                 cv_speed: Statistics::of(&f.node_speed),
-            });
+            };
+            self.pictures((mesh, &locator), k, layer, (&f, beat.cv_speed.median))?;
+            beats.push(beat);
             for p in sim.probes() {
                 probes
                     .entry(p.name.clone())

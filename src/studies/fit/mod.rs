@@ -351,15 +351,11 @@ impl ScaledObjective<'_> {
         let outside: f64 = u.iter().map(|x| (x - x.clamp(0.0, 1.0)).abs()).sum();
         if outside > 0.0 {
             let mut log = self.log.lock().unwrap_or_else(|p| p.into_inner());
-            log.push(Evaluation {
+            log.push(Evaluation::infeasible(
                 values,
-                status: Feasibility::OutOfBounds,
-                reason: Some("outside the bounds".into()),
-                rms: None,
-                offset: None,
-                residuals: Vec::new(),
-                wall_seconds: 0.0,
-            });
+                Feasibility::OutOfBounds,
+                "outside the bounds".into(),
+            ));
             return Ok(self.penalty * (1.0 + outside));
         }
         match self.problem.evaluate(&values) {
@@ -378,9 +374,9 @@ impl ScaledObjective<'_> {
     }
 }
 
-/// The best feasible evaluation of `list` (lowest misfit).
-pub fn best_of(list: &[Evaluation]) -> Option<&Evaluation> {
-    list.iter()
+/// The best feasible evaluation of `list` (lowest misfit; the first of equals).
+pub fn best_of<'a>(list: impl IntoIterator<Item = &'a Evaluation>) -> Option<&'a Evaluation> {
+    list.into_iter()
         .filter(|e| e.status == Feasibility::Feasible)
         .min_by(|a, b| {
             a.rms
@@ -492,13 +488,7 @@ pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
     let mut notes = Vec::new();
     let start = start_point(&problem, &fit, &grid_evals, &mut notes)?;
     let local = local_search(&problem, &fit, &start.values, penalty)?;
-    let searched: Vec<Evaluation> = grid_evals
-        .iter()
-        .chain(&local)
-        .chain([&start])
-        .cloned()
-        .collect();
-    let best = best_of(&searched)
+    let best = best_of(grid_evals.iter().chain(&local).chain([&start]))
         .cloned()
         .ok_or_else(|| StudyError::Parameter {
             what: "fit",

@@ -58,6 +58,21 @@ pub struct Evaluation {
     pub wall_seconds: f64,
 }
 
+impl Evaluation {
+    /// An infeasible point (not run, or run without a misfit), and why.
+    pub fn infeasible(values: Vec<f64>, status: Feasibility, reason: String) -> Self {
+        Self {
+            values,
+            status,
+            reason: Some(reason),
+            rms: None,
+            offset: None,
+            residuals: Vec::new(),
+            wall_seconds: 0.0,
+        }
+    }
+}
+
 /// What every evaluation shares.
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -154,15 +169,7 @@ impl Problem {
     }
 
     fn run(&self, values: &[f64]) -> Evaluation {
-        let infeasible = |status, reason: String| Evaluation {
-            values: values.to_vec(),
-            status,
-            reason: Some(reason),
-            rms: None,
-            offset: None,
-            residuals: Vec::new(),
-            wall_seconds: 0.0,
-        };
+        let infeasible = |status, reason| Evaluation::infeasible(values.to_vec(), status, reason);
         let s = match Scenario::load(&self.scenario, &self.overrides(values)) {
             Ok(s) => s,
             Err(e) => return infeasible(Feasibility::Failed, e.to_string()),
