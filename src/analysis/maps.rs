@@ -29,6 +29,7 @@
 //! * **Statistics** ([`Statistics`]) of a field's finite values, and the speed
 //!   [`Histogram`].
 
+use crate::fem::p1::P1Triangle;
 use serde::Serialize;
 
 /// One beat at every node: NaN where the node did not reach that part of the beat.
@@ -229,16 +230,11 @@ pub fn element_cv(positions: &[[f64; 2]], triangles: &[[usize; 3]], t: &[f64]) -
     triangles
         .iter()
         .map(|tri| {
-            let [p0, p1, p2] = tri.map(|k| positions[k]);
+            let g = P1Triangle::new(&tri.map(|k| positions[k])).gradients;
             let [t0, t1, t2] = tri.map(|k| t[k]);
-            let (a, b) = (
-                [p1[0] - p0[0], p1[1] - p0[1]],
-                [p2[0] - p0[0], p2[1] - p0[1]],
-            );
-            let det = a[0] * b[1] - a[1] * b[0];
-            let (d1, d2) = (t1 - t0, t2 - t0);
-            let g = [(d1 * b[1] - d2 * a[1]) / det, (a[0] * d2 - b[0] * d1) / det];
-            velocity_of_gradient(g)
+            // ∇T = ∇λ₁ (t₁ − t₀) + ∇λ₂ (t₂ − t₀) (Σ∇λᵢ = 0): exactly zero for a uniform T.
+            let grad = g[1] * (t1 - t0) + g[2] * (t2 - t0);
+            velocity_of_gradient([grad.x, grad.y])
         })
         .collect()
 }
