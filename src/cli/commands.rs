@@ -2,7 +2,7 @@
 //! report a user reads.
 
 use super::exit::CommandError;
-use super::FigureArg;
+use super::{FigureArg, ShardArg};
 use mefsim::analysis::ellipticity::{diffusion_eigenvalues, predicted_cv_ratio};
 use mefsim::io::config::{ModelKind, Scenario, DEFAULT_SCENARIO};
 use mefsim::sim::driver::{MeshSummary, TimeSummary};
@@ -221,13 +221,93 @@ pub fn reproduce(
     Ok(())
 }
 
+/// What `mefsim sweep` does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SweepMode {
+    /// Run the points of shard `(i, n)`, then merge.
+    Shard(usize, usize),
+    /// Run one point.
+    Point(usize),
+    /// Print the points.
+    List,
+    /// Merge the results found.
+    Merge,
+}
+
+impl SweepMode {
+    /// The mode of the flags (clap refuses the conflicting ones).
+    ///
+    /// # Errors
+    /// `--merge` with `--shard` or `--point`; `--shard slurm` outside a Slurm array task.
+    pub fn of(
+        shard: Option<ShardArg>,
+        point: Option<usize>,
+        list: bool,
+        merge: bool,
+    ) -> Result<Self, CommandError> {
+        if merge && (shard.is_some() || point.is_some()) {
+            return Err(CommandError::Usage(
+                "--merge joins the results found: it takes no --shard or --point".into(),
+            ));
+        }
+        Ok(match (shard, point) {
+            _ if list => Self::List,
+            _ if merge => Self::Merge,
+            (_, Some(k)) => Self::Point(k),
+            (Some(s), None) => {
+                let (i, n) = resolve_shard(s)?;
+                Self::Shard(i, n)
+            }
+            (None, None) => Self::Shard(0, 1),
+        })
+    }
+}
+
+/// `(i, n)` of a `--shard`: as given, or this task's place in its Slurm job array.
+///
+/// # Errors
+/// [`CommandError::Usage`] naming the variable that is missing or inconsistent.
+pub fn resolve_shard(shard: ShardArg) -> Result<(usize, usize), CommandError> {
+    let var = |name: &str| -> Result<Option<usize>, CommandError> {
+        match std::env::var(name) {
+            Err(_) => Ok(None),
+            Ok(v) => v.trim().parse().map(Some).map_err(|_| {
+                CommandError::Usage(format!("--shard slurm: {name} = `{v}` is not a count"))
+            }),
+        }
+    };
+    let ShardArg::Fixed(i, n) = shard else {
+        let need = |name: &str| {
+            var(name)?.ok_or_else(|| {
+                CommandError::Usage(format!(
+                    "--shard slurm: {name} is not set (run inside a Slurm job array, sbatch --array=...)"
+                ))
+            })
+        };
+        let (id, min, count) = (
+            need("SLURM_ARRAY_TASK_ID")?,
+            need("SLURM_ARRAY_TASK_MIN")?,
+            need("SLURM_ARRAY_TASK_COUNT")?,
+        );
+        let step = var("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        let offset = id.checked_sub(min).filter(|o| o % step == 0);
+        return match offset.map(|o| o / step) {
+            Some(i) if i < count => Ok((i, count)),
+            _ => Err(CommandError::Usage(format!(
+                "--shard slurm: task {id} is not one of the {count} tasks from {min} in steps of {step}: an array of shards needs evenly spaced task ids (sbatch --array=0-{}).",
+                count.saturating_sub(1)
+            ))),
+        };
+    };
+    Ok((i, n))
+}
+
 /// `mefsim sweep`.
 pub fn sweep(
     file: &Path,
     out: Option<PathBuf>,
-    shard: Option<(usize, usize)>,
+    mode: SweepMode,
     jobs: Option<u64>,
-    merge: bool,
 ) -> Result<(), CommandError> {
     let out = out.unwrap_or_else(|| {
         PathBuf::from("out").join(
@@ -236,23 +316,35 @@ pub fn sweep(
                 .unwrap_or_else(|| "sweep".into()),
         )
     });
-    let lines = if merge {
-        sweeps::merge(file, &out)?
-    } else {
-        sweeps::sweep(
-            file,
-            &sweeps::SweepOptions {
-                out: out.clone(),
-                shard: shard.unwrap_or((0, 1)),
-                jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
-                progress: if std::io::stderr().is_terminal() {
-                    Progress::Bar
-                } else {
-                    Progress::Log
-                },
-            },
-        )?
+    let selection = match mode {
+        SweepMode::List => {
+            for l in sweeps::list(file)? {
+                println!("{l}");
+            }
+            return Ok(());
+        }
+        SweepMode::Merge => {
+            for l in sweeps::merge(file, &out)? {
+                println!("{l}");
+            }
+            return Ok(());
+        }
+        SweepMode::Point(k) => sweeps::Selection::Point(k),
+        SweepMode::Shard(i, n) => sweeps::Selection::Shard(i, n),
     };
+    let lines = sweeps::sweep(
+        file,
+        &sweeps::SweepOptions {
+            out: out.clone(),
+            selection,
+            jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
+            progress: if std::io::stderr().is_terminal() {
+                Progress::Bar
+            } else {
+                Progress::Log
+            },
+        },
+    )?;
     for l in lines {
         println!("{l}");
     }
@@ -268,8 +360,9 @@ pub fn fit(
     out: Option<PathBuf>,
     quick: bool,
     jobs: Option<u64>,
-    shard: Option<(usize, usize)>,
+    shard: Option<ShardArg>,
 ) -> Result<(), CommandError> {
+    let shard = shard.map(resolve_shard).transpose()?;
     let out = out.unwrap_or_else(|| {
         PathBuf::from("out").join(
             file.file_stem()

@@ -77,13 +77,25 @@ pub enum MassArg {
     Mixed,
 }
 
-/// `I/N`: run only the points with index ≡ I (mod N).
-fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+/// `--shard`: `I/N`, or `slurm` for the task's place in a Slurm job array.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShardArg {
+    /// Run only the points with index ≡ I (mod N).
+    Fixed(usize, usize),
+    /// I = (SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN) / SLURM_ARRAY_TASK_STEP,
+    /// N = SLURM_ARRAY_TASK_COUNT.
+    Slurm,
+}
+
+fn parse_shard(s: &str) -> Result<ShardArg, String> {
+    if s.trim() == "slurm" {
+        return Ok(ShardArg::Slurm);
+    }
     let (i, n) = s
         .split_once('/')
-        .ok_or_else(|| format!("`{s}`: --shard takes I/N, e.g. 0/4"))?;
+        .ok_or_else(|| format!("`{s}`: --shard takes I/N, e.g. 0/4, or slurm"))?;
     match (i.trim().parse::<usize>(), n.trim().parse::<usize>()) {
-        (Ok(i), Ok(n)) if n >= 1 && i < n => Ok((i, n)),
+        (Ok(i), Ok(n)) if n >= 1 && i < n => Ok(ShardArg::Fixed(i, n)),
         _ => Err(format!("`{s}`: --shard I/N needs integers with 0 <= I < N")),
     }
 }
@@ -194,17 +206,29 @@ enum Command {
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         set: Vec<String>,
     },
-    /// Run a (D1, D2) sweep of a scenario (Figure 2c): points in parallel, one result file each
-    /// as it finishes, resumable, shardable; then merge into sweep.csv and fig2c.png.
+    /// Sweep any numeric scenario keys (grid, list, Latin hypercube or Halton design; the
+    /// (D1, D2) grid of Figure 2c is sweeps/fig2c.toml): points in parallel, one result file
+    /// each as it finishes, resumable, shardable over a job array or GNU parallel; then merge
+    /// into sweep.csv (one column per key) and sweep.png (docs/cluster.md).
     Sweep {
-        /// Sweep file (TOML): scenario, set = [...], d1 = {from, to, steps}, d2 = {...}.
+        /// Sweep file (TOML): scenario, set = [...], design, [[parameter]] key = "...", from,
+        /// to, steps (or values = [...]), record = [...] (docs/cluster.md).
         sweep: PathBuf,
         /// Output folder [default: out/<sweep file stem>].
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Run only the points with index ≡ i (mod n), e.g. `--shard 3/16` in a job array.
-        #[arg(long, value_name = "I/N", value_parser = parse_shard)]
-        shard: Option<(usize, usize)>,
+        /// Run only the points with index ≡ i (mod n), e.g. `--shard 3/16`; `--shard slurm`
+        /// takes i and n from the Slurm job array (SLURM_ARRAY_TASK_ID relative to
+        /// SLURM_ARRAY_TASK_MIN, SLURM_ARRAY_TASK_COUNT).
+        #[arg(long, value_name = "I/N|slurm", value_parser = parse_shard, conflicts_with_all = ["point", "list"])]
+        shard: Option<ShardArg>,
+        /// Run point K alone, without merging (one point per job: GNU parallel, a job array
+        /// over points); `--list` gives the indices.
+        #[arg(long, value_name = "K", conflicts_with = "list")]
+        point: Option<usize>,
+        /// Print every point's index and values as CSV, and run nothing.
+        #[arg(long, conflicts_with = "merge")]
+        list: bool,
         /// Parallel points [default: number of cores].
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         jobs: Option<u64>,
@@ -231,10 +255,11 @@ enum Command {
         /// Parallel evaluations of the grid and the uncertainty [default: number of cores].
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         jobs: Option<u64>,
-        /// Evaluate only the grid points with index ≡ i (mod n), then stop (a job array);
-        /// a final `mefsim fit` without --shard, on the same --out, finishes the fit.
-        #[arg(long, value_name = "I/N", value_parser = parse_shard)]
-        shard: Option<(usize, usize)>,
+        /// Evaluate only the grid points with index ≡ i (mod n), then stop (a job array;
+        /// `--shard slurm` as for sweep); a final `mefsim fit` without --shard, on the same
+        /// --out, finishes the fit.
+        #[arg(long, value_name = "I/N|slurm", value_parser = parse_shard)]
+        shard: Option<ShardArg>,
     },
     /// Eigenvalues of d(σ) = D0 (I + D1 σ + D2 σσ) for principal stresses (s1, s2), the
     /// ellipticity verdict and the predicted planar-front ratio CV_x / CV_y = √(d_xx / d_yy).
@@ -308,9 +333,12 @@ pub fn dispatch(cli: Cli) -> std::process::ExitCode {
             sweep,
             out,
             shard,
+            point,
+            list,
             jobs,
             merge,
-        } => commands::sweep(&sweep, out, shard, jobs, merge),
+        } => commands::SweepMode::of(shard, point, list, merge)
+            .and_then(|mode| commands::sweep(&sweep, out, mode, jobs)),
         Command::Fit {
             fit,
             out,

@@ -19,6 +19,9 @@
 //! * [`render_trajectories`]: polylines on equal-aspect axes over a domain box, a legend, and
 //!   an optional inset zooming into a rectangle that is marked (dashed) on the main axes.
 //! * [`render_line_plot`]: x–y series with axes, ticks, axis labels and a legend.
+//! * [`render_grid_map`]: a scalar over a tensor grid of two parameters (a sweep, a misfit
+//!   landscape) as a colour map, the second parameter scaled by a power of ten so that the
+//!   map is roughly square; grid cells split into two triangles each.
 //! * [`symmetric_eigen`]: eigenvalues and unit eigenvectors of a symmetric 2×2 tensor.
 //!
 //! Pure drawing: nothing is read from files; save a figure with [`Canvas::save`].
@@ -311,6 +314,92 @@ pub fn render_tensor_glyphs(fig: &GlyphFigure) -> Result<Canvas, PngError> {
     );
     canvas.text(lx + 3 * g + g / 2, y2, &text, INK, s);
     Ok(canvas)
+}
+
+/// A scalar over the tensor grid `x × y` of two parameters, drawn by [`render_grid_map`].
+#[derive(Debug, Clone, Copy)]
+pub struct GridMap<'a> {
+    /// What the colour shows (the title's start).
+    pub quantity: &'a str,
+    /// Name of the first parameter (the x axis).
+    pub x_name: &'a str,
+    /// Its values, increasing or decreasing (at least two).
+    pub x: &'a [f64],
+    /// Name of the second parameter (the y axis).
+    pub y_name: &'a str,
+    /// Its values (at least two).
+    pub y: &'a [f64],
+    /// One value per grid point, x varying fastest; not finite: drawn grey.
+    pub values: &'a [f64],
+    /// Labelled markers at parameter values `(x, y)`.
+    pub markers: &'a [([f64; 2], String)],
+    /// Width of the plot area in pixels.
+    pub width: u32,
+}
+
+/// Renders `map`: the values as a P1 field on the grid with y multiplied by 10^e, e the
+/// rounded log₁₀ of the ratio of the x span to the y span, so that the tick labels are the
+/// parameters' values (y's times 10^e, as the title states).
+///
+/// # Errors
+/// [`PngError::Input`] for fewer than two values along an axis or a value count that is not
+/// the grid's, otherwise as [`render_field`](super::png::render_field).
+pub fn render_grid_map(map: &GridMap) -> Result<Canvas, PngError> {
+    let (n1, n2) = (map.x.len(), map.y.len());
+    if n1 < 2 || n2 < 2 || map.values.len() != n1 * n2 {
+        return Err(PngError::Input(format!(
+            "a grid map needs at least 2 x 2 values and one value per point ({n1} x {n2} grid, {} values)",
+            map.values.len()
+        )));
+    }
+    let span = |v: &[f64]| {
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        (hi - lo).abs().max(f64::MIN_POSITIVE)
+    };
+    let exp = (span(map.x) / span(map.y)).log10().round() as i32;
+    let factor = 10f64.powi(exp);
+    let points: Vec<[f64; 2]> = map
+        .y
+        .iter()
+        .flat_map(|&b| map.x.iter().map(move |&a| [a, b * factor]))
+        .collect();
+    let mut triangles = Vec::with_capacity(2 * (n1 - 1) * (n2 - 1));
+    for j in 0..n2 - 1 {
+        for i in 0..n1 - 1 {
+            let a = j * n1 + i;
+            triangles.push([a, a + 1, a + n1 + 1]);
+            triangles.push([a, a + n1 + 1, a + n1]);
+        }
+    }
+    let y_axis = if exp == 0 {
+        map.y_name.to_string()
+    } else {
+        format!("{} x 1e{exp}", map.y_name)
+    };
+    let title = format!(
+        "{} (x: {}, y: {y_axis}; grey: none)",
+        map.quantity, map.x_name
+    );
+    let markers: Vec<([f64; 2], String)> = map
+        .markers
+        .iter()
+        .map(|([a, b], l)| ([*a, b * factor], l.clone()))
+        .collect();
+    let image = super::png::FieldImage {
+        points: &points,
+        triangles: &triangles,
+        values: map.values,
+        range: None,
+        colormap: Colormap::Viridis,
+        title: &title,
+        width: map.width,
+        draw_edges: false,
+    };
+    super::png::render_field_with_markers(&image, &markers)
 }
 
 /// Renders `plot`: title, framed axes with ticks and numeric labels, axis labels, the series

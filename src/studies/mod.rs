@@ -3,7 +3,8 @@
 //!
 //! * [`reproduce`]: every figure of the paper from one command, as PNG + CSV (+ report.md),
 //!   and [`mef_competition`], the stretch-activated current against stress-assisted diffusion.
-//! * [`sweep`]: a (D1, D2) parameter sweep of a scenario, resumable and shardable.
+//! * [`sweep`]: a sweep of a scenario over any numeric keys (grid, list or space-filling
+//!   design), resumable, shardable over job arrays and GNU parallel.
 //! * [`fit`]: scenario parameters fitted to an observed activation map (grid, Nelder–Mead,
 //!   linearised uncertainty).
 //! * [`bench`]: throughput of the EP step, the mechanics Newton solve, and each stage of a

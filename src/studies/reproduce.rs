@@ -377,11 +377,16 @@ fn fig2c(
         &sweep_file,
         &super::sweep::SweepOptions {
             out: out.to_path_buf(),
-            shard: (0, 1),
+            selection: super::sweep::Selection::Shard(0, 1),
             jobs: rayon::current_num_threads(),
             progress,
         },
     )?;
+    // The figure's name for the sweep's picture.
+    let (map, figure) = (out.join("sweep.png"), out.join("fig2c.png"));
+    if map.exists() {
+        std::fs::copy(&map, &figure).map_err(|e| io_err(&figure, e))?;
+    }
     lines.push(format!(
         "fig2c: CV_x / CV_y over the (D1, D2) grid of {} -> {}/fig2c.png, {}/sweep.csv (rerun the same command to resume an interrupted sweep)",
         sweep_file.display(),

@@ -4,7 +4,8 @@
 //! | module | what |
 //! |---|---|
 //! | `run` | the quick start's outputs, `check`, `config`, bad input (exit 2), Gmsh meshes, NaN (exit 3) |
-//! | `mechanics` | mechanics runs and their failures, `reproduce`, `sweep`, `bench` |
+//! | `mechanics` | mechanics runs and their failures, `reproduce`, fig2c sweep shards and merges, `bench` |
+//! | `sweep` | a sweep over other keys than (D1, D2), the GNU parallel recipe, `--shard slurm`, bad sweep input (exit 2) |
 //! | `fit` | the synthetic optical map fitted at CI size (recovery, coverage, shards, resume), a non-elliptic start, bad fit input (exit 2) |
 //! | `full_disk` | a full disk under each table: whole lines, exit 1, a failed summary |
 //! | `interop` | every VTU series read by VTK and by meshio, identically |
@@ -25,4 +26,5 @@ mod mechanics;
 mod regions;
 mod resume;
 mod run;
+mod sweep;
 mod tissue;

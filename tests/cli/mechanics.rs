@@ -770,7 +770,7 @@ fn concurrent_merges_all_succeed() {
         tmp.path(),
         "s.toml",
         &format!(
-            "scenario = \"{}/scenarios/target-pattern-stretched.toml\"\nd1 = {{ from = -0.1, to = 0.1, steps = 3 }}\nd2 = {{ from = 0.0, to = 0.01, steps = 2 }}\n",
+            "scenario = \"{}/scenarios/target-pattern-stretched.toml\"\n[[parameter]]\nkey = \"diffusion.d1\"\nvalues = [-0.1, 0.0, 0.1]\n[[parameter]]\nkey = \"diffusion.d2\"\nvalues = [0.0, 0.01]\n",
             env!("CARGO_MANIFEST_DIR")
         ),
     );
@@ -790,7 +790,7 @@ fn concurrent_merges_all_succeed() {
     for d2 in [0.0, 0.01] {
         for d1 in [-0.1, 0.0, 0.1] {
             let r = serde_json::json!({
-                "index": k, "d1": d1, "d2": d2, "status": "completed", "reason": null,
+                "index": k, "values": [d1, d2], "status": "completed", "reason": null,
                 "cv_x": 1.5 + 0.1 * d1, "cv_y": 1.4, "ratio": (1.5 + 0.1 * d1) / 1.4,
                 "wall_seconds": 1.0
             });

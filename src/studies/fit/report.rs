@@ -7,8 +7,8 @@ use super::uncertainty::Uncertainty;
 use super::FitFile;
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
-use crate::io::plot::{render_line_plot, LinePlot, Series};
-use crate::io::png::{render_field, render_field_with_markers, tile, Colormap, FieldImage};
+use crate::io::plot::{render_grid_map, render_line_plot, GridMap, LinePlot, Series};
+use crate::io::png::{render_field, tile, Colormap, FieldImage};
 use crate::sim::observers::progress::Progress;
 use crate::sim::scenario::{run_or_resume, RunOptions};
 use crate::studies::StudyError;
@@ -218,7 +218,7 @@ pub fn write_landscape(out: &Path, fit: &FitFile, grid: &[Evaluation]) -> Result
                 size: [640, 400],
             })
         }
-        [p, q] => landscape_2d(p, q, grid),
+        [p, q] if p.grid > 1 && q.grid > 1 => landscape_2d(p, q, grid),
         _ => return Ok(()),
     };
     canvas
@@ -226,55 +226,33 @@ pub fn write_landscape(out: &Path, fit: &FitFile, grid: &[Evaluation]) -> Result
         .map_err(|e| StudyError::output(&path, e))
 }
 
-/// The misfit over a two-parameter grid as a field on the grid scaled to [0, 1]², the best
-/// grid point marked.
+/// The misfit over a two-parameter grid as a colour map, the best grid point marked.
 fn landscape_2d(
     p: &super::FittedParameter,
     q: &super::FittedParameter,
     grid: &[Evaluation],
 ) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
-    let (n1, n2) = (p.grid.max(1), q.grid.max(1));
-    let scale = |v: f64, r: &super::FittedParameter| (v - r.from) / (r.to - r.from);
-    let points: Vec<[f64; 2]> = grid
-        .iter()
-        .map(|e| [scale(e.values[0], p), scale(e.values[1], q)])
-        .collect();
-    let values: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
-    let mut triangles = Vec::new();
-    for j in 0..n2.saturating_sub(1) {
-        for i in 0..n1.saturating_sub(1) {
-            let k = j * n1 + i;
-            triangles.push([k, k + 1, k + n1 + 1]);
-            triangles.push([k, k + n1 + 1, k + n1]);
-        }
-    }
-    let short = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
-    let title = format!(
-        "RMS misfit; x: {} {}..{}, y: {} {}..{} (scaled)",
-        short(&p.key),
-        p.from,
-        p.to,
-        short(&q.key),
-        q.from,
-        q.to
-    );
-    let image = FieldImage {
-        points: &points,
-        triangles: &triangles,
-        values: &values,
-        range: None,
-        colormap: Colormap::Viridis,
-        title: &title,
-        width: 600,
-        draw_edges: false,
+    let axis = |r: &super::FittedParameter| -> Vec<f64> {
+        let n = r.grid.max(2);
+        (0..n)
+            .map(|k| r.from + (r.to - r.from) * k as f64 / (n - 1) as f64)
+            .collect()
     };
-    let best = super::best_of(grid).map(|e| {
-        (
-            [scale(e.values[0], p), scale(e.values[1], q)],
-            "best".to_string(),
-        )
-    });
-    render_field_with_markers(&image, best.as_slice())
+    let values: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
+    let best: Vec<([f64; 2], String)> = super::best_of(grid)
+        .map(|e| ([e.values[0], e.values[1]], "best".to_string()))
+        .into_iter()
+        .collect();
+    render_grid_map(&GridMap {
+        quantity: "RMS misfit",
+        x_name: &p.key,
+        x: &axis(p),
+        y_name: &q.key,
+        y: &axis(q),
+        values: &values,
+        markers: &best,
+        width: 600,
+    })
 }
 
 /// The fitted run with its maps, into `OUT/best/`; returns its folder.
