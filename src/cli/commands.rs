@@ -377,7 +377,11 @@ pub fn fit(
             quick,
             jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
             shard: shard.unwrap_or((0, 1)),
-            progress: Progress::Hidden,
+            progress: if std::io::stderr().is_terminal() {
+                Progress::Bar
+            } else {
+                Progress::Log
+            },
             log: true,
         },
     )?;

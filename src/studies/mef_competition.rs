@@ -23,6 +23,7 @@ use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::io::plot::{render_line_plot, LinePlot, Series};
 use crate::io::png::tile;
+use crate::sim::observers::progress::Progress;
 use crate::sim::observers::CvSummary;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -103,6 +104,7 @@ fn run_one(
     stretch: f64,
     quick: bool,
     set: &[String],
+    progress: Progress,
 ) -> Result<Row, StudyError> {
     let mut o = vec![
         format!("mechanics.boundary.1.value={}", (stretch - 1.0) * LENGTH),
@@ -121,7 +123,7 @@ fn run_one(
         "{}_stretch_{stretch:.2}",
         mechanism.replace(['+', ' '], "_")
     ));
-    let cv = super::conduction_velocity_of_run(&s, dir)?;
+    let cv = super::conduction_velocity_of_run(&s, dir, progress)?;
     Ok(Row {
         mechanism,
         stretch,
@@ -234,7 +236,12 @@ fn report(rows: &[Row], quick: bool) -> String {
 ///
 /// # Errors
 /// Output failures; a run that fails (an ectopic excitation is a result, not a failure).
-pub fn mef_competition(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+pub fn mef_competition(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let mut rows: Vec<Row> = Vec::new();
     for mechanism in MECHANISMS {
         for &stretch in &stretches(quick) {
@@ -247,7 +254,7 @@ pub fn mef_competition(out: &Path, quick: bool, set: &[String]) -> Result<Vec<St
                     stretch,
                     cv: u.cv.clone(),
                 },
-                _ => run_one(out, mechanism, stretch, quick, set)?,
+                _ => run_one(out, mechanism, stretch, quick, set, progress)?,
             };
             rows.push(row);
         }

@@ -21,27 +21,46 @@ pub mod reproduce;
 pub mod sweep;
 
 use crate::io::config::Scenario;
+use crate::sim::observers::progress::Progress;
 use crate::sim::observers::CvSummary;
 use crate::sim::scenario::{run_or_resume, RunOptions};
 use crate::sim::{ErrorCategory, OutputError, SimError};
 use std::path::PathBuf;
 
-/// Runs (or resumes) `s` quietly into `dir` and returns its conduction velocities (empty
-/// where the run measured none).
+/// Runs (or resumes) `s` into `dir`. Unless `progress` is hidden, a line naming the run's
+/// folder comes first, then the run's own progress (a bar, or log lines in a batch job).
+///
+/// # Errors
+/// The run's failure.
+pub(crate) fn run_reported(
+    s: &Scenario,
+    dir: PathBuf,
+    progress: Progress,
+) -> Result<crate::sim::Summary, SimError> {
+    if progress != Progress::Hidden {
+        eprintln!("mefsim: running {}", dir.display());
+    }
+    run_or_resume(
+        s,
+        &RunOptions {
+            out_dir: dir,
+            progress,
+            ..RunOptions::default()
+        },
+    )
+}
+
+/// Runs (or resumes) `s` into `dir`, reporting as `progress` says, and returns its conduction
+/// velocities (empty where the run measured none).
 ///
 /// # Errors
 /// The run's failure.
 pub(crate) fn conduction_velocity_of_run(
     s: &Scenario,
     dir: PathBuf,
+    progress: Progress,
 ) -> Result<CvSummary, StudyError> {
-    let summary = run_or_resume(
-        s,
-        &RunOptions {
-            out_dir: dir,
-            ..RunOptions::default()
-        },
-    )?;
+    let summary = run_reported(s, dir, progress)?;
     Ok(summary
         .get::<CvSummary>("conduction_velocity")
         .cloned()

@@ -41,7 +41,7 @@ use crate::physics::diffusion::symmetric_eigenvalues;
 use crate::sim::driver::{MeshSummary, TimeSummary};
 use crate::sim::observers::progress::Progress;
 use crate::sim::observers::TipsSummary;
-use crate::sim::scenario::{run_or_resume, RunOptions};
+use crate::sim::scenario::RunOptions;
 use crate::sim::{ErrorCategory, Summary};
 use nalgebra::Matrix2;
 use std::fmt::Write as _;
@@ -150,8 +150,9 @@ fn save(c: &Canvas, p: &Path) -> Result<(), StudyError> {
     c.save(p).map_err(|e| io_err(p, e))
 }
 
-/// Runs one figure into `out`; returns the lines to print. `progress` says how the Figure 2c
-/// sweep reports its points (the other figures run quietly). `set` holds `section.key=value`
+/// Runs one figure into `out`; returns the lines to print. `progress` says how the runs
+/// report: the Figure 2c sweep a line per point, the other figures each run's folder and its
+/// own progress (a bar, or log lines in a batch job). `set` holds `section.key=value`
 /// overrides applied to every run behind the figure after its own (e.g.
 /// `mechanics.formulation=mixed-primal`); fig2a, a pure ellipticity map, has no runs.
 ///
@@ -167,13 +168,15 @@ pub fn reproduce(
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     match fig {
         Figure::Fig2a => fig2a(out, quick, set),
-        Figure::Fig2b => fig2b(out, quick, set),
+        Figure::Fig2b => fig2b(out, quick, set, progress),
         Figure::Fig2c => fig2c(out, quick, set, progress),
-        Figure::Fig3 => fig3(out, quick, set),
-        Figure::Fig4 => fig4(out, quick, set),
-        Figure::Fig5 => fig5(out, quick, set),
-        Figure::Fig6 => fig6(out, quick, set),
-        Figure::MefCompetition => super::mef_competition::mef_competition(out, quick, set),
+        Figure::Fig3 => fig3(out, quick, set, progress),
+        Figure::Fig4 => fig4(out, quick, set, progress),
+        Figure::Fig5 => fig5(out, quick, set, progress),
+        Figure::Fig6 => fig6(out, quick, set, progress),
+        Figure::MefCompetition => {
+            super::mef_competition::mef_competition(out, quick, set, progress)
+        }
     }
 }
 
@@ -216,17 +219,25 @@ fn fig2a(out: &Path, quick: bool, _set: &[String]) -> Result<Vec<String>, StudyE
     )])
 }
 
-fn fig2b(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+fn fig2b(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let h = if quick { "mesh.h=5" } else { "mesh.h=2.5" };
     let mut o = vec![h.to_string()];
     o.extend(set.iter().cloned());
     let s = Scenario::parse(UNIAXIAL, "uniaxial-stretch.toml", &o)?;
     let dir = out.join("uniaxial-stretch");
+    if progress != Progress::Hidden {
+        eprintln!("mefsim: running {}", dir.display());
+    }
     let summary = crate::sim::scenario::run(
         &s,
         &RunOptions {
             out_dir: dir,
-            progress: Default::default(),
+            progress,
             ..RunOptions::default()
         },
     )?;
@@ -396,7 +407,12 @@ fn fig2c(
     Ok(lines)
 }
 
-fn fig3(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+fn fig3(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let cases = [
         (0.0, 0.0, "1 (no anisotropy)"),
         (-0.01, 0.01, "mild"),
@@ -428,7 +444,7 @@ fn fig3(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
         o.extend(set.iter().cloned());
         let s = Scenario::parse(STRETCHED, "target-pattern-stretched.toml", &o)?;
         let dir = out.join(format!("d1_{d1}_d2_{d2}"));
-        let cv = super::conduction_velocity_of_run(&s, dir.clone())?;
+        let cv = super::conduction_velocity_of_run(&s, dir.clone(), progress)?;
         let predicted = predicted_cv_ratio(d1, d2, [stress, 0.0]);
         let f = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.4}"));
         writeln!(
@@ -487,20 +503,14 @@ fn run_case(
     d2: f64,
     extra: &[String],
     out: &Path,
+    progress: Progress,
 ) -> Result<SpiralCase, StudyError> {
     let mut o = vec![format!("diffusion.d1={d1}"), format!("diffusion.d2={d2}")];
     o.extend(extra.iter().cloned());
     let s = Scenario::parse(text, name, &o)?;
     let dir = out.join(format!("d1_{d1}_d2_{d2}"));
     let start = std::time::Instant::now();
-    let result = run_or_resume(
-        &s,
-        &RunOptions {
-            out_dir: dir.clone(),
-            progress: Default::default(),
-            ..RunOptions::default()
-        },
-    );
+    let result = super::run_reported(&s, dir.clone(), progress);
     let wall = start.elapsed().as_secs_f64();
     Ok(match result {
         Ok(summary) => SpiralCase {
@@ -660,7 +670,12 @@ fn animate(dir: &Path, out: &Path) -> Result<Option<std::path::PathBuf>, StudyEr
     Ok(Some(out.to_path_buf()))
 }
 
-fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+fn fig4(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let cases = [(0.0, 0.0), (-0.015, 0.015), (0.15, 0.015)];
     let mut extra: Vec<String> = vec!["output.png_every=10".into()];
     if quick {
@@ -673,7 +688,15 @@ fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
     for (d1, d2) in cases {
         let mut extra = extra.clone();
         extra.extend(set.iter().cloned());
-        let c = run_case(SPIRAL, "spiral-stretched.toml", d1, d2, &extra, out)?;
+        let c = run_case(
+            SPIRAL,
+            "spiral-stretched.toml",
+            d1,
+            d2,
+            &extra,
+            out,
+            progress,
+        )?;
         let v = last_picture(&c.dir, "V")
             .map(|p| read_png(&p))
             .transpose()?;
@@ -710,7 +733,12 @@ fn fig4(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
     Ok(lines)
 }
 
-fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+fn fig5(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let (d1, d2) = (-0.015, 0.015);
     let mut common: Vec<String> = vec![
         "output.png_every=0".into(),
@@ -732,7 +760,7 @@ fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
         o.push(format!("time.t_end={t_end}"));
         let mut o = o.clone();
         o.extend(set.iter().cloned());
-        let c = run_case(text, name, d1, d2, &o, &out.join(label))?;
+        let c = run_case(text, name, d1, d2, &o, &out.join(label), progress)?;
         for panel in ["pullback", "diffusion", "pk2"] {
             let p = c.dir.join(format!("png/glyphs_{panel}.png"));
             tiles.push(if p.exists() {
@@ -766,7 +794,12 @@ fn fig5(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
     Ok(lines)
 }
 
-fn fig6(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyError> {
+fn fig6(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
     let cases = [(-0.015, 0.015), (0.275, -0.275), (-0.5, 0.5)];
     let mut extra: Vec<String> = vec!["output.png_every=50".into()];
     if quick {
@@ -789,7 +822,7 @@ fn fig6(out: &Path, quick: bool, set: &[String]) -> Result<Vec<String>, StudyErr
     for (d1, d2) in cases {
         let mut extra = extra.clone();
         extra.extend(set.iter().cloned());
-        let c = run_case(PACING, "spiral-pacing.toml", d1, d2, &extra, out)?;
+        let c = run_case(PACING, "spiral-pacing.toml", d1, d2, &extra, out, progress)?;
         let p = c.dir.join("png/tips.png");
         tiles.push(if p.exists() {
             read_png(&p)?

@@ -435,7 +435,7 @@ fn electromechanics_refuses_non_elliptic_parameters() {
 /// analytic admissible count (1 + D1 + D2 > 0 on the 41 × 41 grid of [−1, 1]²: every point
 /// with i + j > 19, i.e. 1681 − 210 − 11 = 1460), fig2b's stresses are the homogeneous
 /// uniaxial ones, fig3's CSV has the three ratios (all measured) and the picture is a 3 × 2
-/// panel.
+/// panel; in a batch job, each of fig3's runs is named and logs its progress.
 #[test]
 fn reproduce_quick_writes_figures() {
     let tmp = tempfile::tempdir().unwrap();
@@ -454,6 +454,10 @@ fn reproduce_quick_writes_figures() {
     }
     let o = mefsim(&["reproduce", "fig3", "--out", o_str, "--quick"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // A batch job (stderr not a terminal) names each run and logs its progress to 100 %.
+    let err = stderr(&o);
+    assert_eq!(err.matches("mefsim: running ").count(), 3, "{err}");
+    assert_eq!(err.matches("(100.0 %)").count(), 3, "{err}");
     let csv = std::fs::read_to_string(out.join("fig3.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "{csv}");
     assert!(!csv.contains("null"), "{csv}");
