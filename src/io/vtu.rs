@@ -17,6 +17,13 @@
 //! node count (5 of 11 meshes between 224 and 1870 nodes failed). Appended
 //! base64 it reads as written. The price is a third more bytes per file.
 //!
+//! With [`VtuCompression::Zlib`] the file declares `compressor="vtkZLibDataCompressor"`
+//! and each array is cut into blocks of 32 KiB (the last one partial), each compressed
+//! with zlib. An array is then its compression header — UInt64 words: the number of
+//! blocks, the block size, the size of a partial last block (0 when it is full), and the
+//! compressed size of each block — as one base64 block, followed by the compressed blocks
+//! as another (VTK's own layout for encoded appended data, which meshio also reads).
+//!
 //! Both kinds of file are written atomically: the content goes to a
 //! temporary file in the destination directory, which is flushed, synced and
 //! then renamed over the destination, so readers (and a killed run) only ever
@@ -28,6 +35,20 @@ use std::path::{Path, PathBuf};
 
 /// VTK cell type code of a linear triangle.
 const VTK_TRIANGLE: u8 = 5;
+
+/// Uncompressed bytes per zlib block (VTK's default).
+const ZLIB_BLOCK: usize = 32 * 1024;
+
+/// How the arrays of a .vtu file are stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VtuCompression {
+    /// Raw little-endian values, base64 encoded.
+    #[default]
+    None,
+    /// zlib-compressed blocks of 32 KiB, base64 encoded.
+    Zlib,
+}
 
 /// The values of one field, one entry per point or per cell.
 #[derive(Debug, Clone, Copy)]
@@ -142,7 +163,7 @@ pub enum VtuError {
 }
 
 /// Writes one .vtu file: points (x, y, 0), triangle cells (VTK type 5),
-/// point data and cell data.
+/// point data and cell data, stored as `compression` says.
 ///
 /// Every point field must have `points.len()` entries and every cell field
 /// `triangles.len()` entries, otherwise [`VtuError::Length`] is returned and
@@ -158,24 +179,112 @@ pub fn write_vtu(
     triangles: &[[usize; 3]],
     point_data: &[Field],
     cell_data: &[Field],
+    compression: VtuCompression,
 ) -> Result<(), VtuError> {
     check_lengths(point_data, points.len())?;
     check_lengths(cell_data, triangles.len())?;
     let blocks = collect_blocks(points, triangles, point_data, cell_data);
-    let header = vtu_header(points.len(), triangles.len(), &blocks);
+    let io_err = |source| VtuError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let compressed = match compression {
+        VtuCompression::None => None,
+        VtuCompression::Zlib => Some(
+            blocks
+                .iter()
+                .map(|b| compress(&b.data))
+                .collect::<std::io::Result<Vec<_>>>()
+                .map_err(io_err)?,
+        ),
+    };
+    let sizes: Vec<usize> = match &compressed {
+        None => blocks
+            .iter()
+            .map(|b| 4 * (8 + b.data.byte_len()).div_ceil(3))
+            .collect(),
+        Some(c) => c.iter().map(ZlibArray::encoded_len).collect(),
+    };
+    let header = vtu_header(points.len(), triangles.len(), &blocks, &sizes, compression);
     write_atomically(path, |w| {
         w.write_all(header.as_bytes())?;
         w.write_all(b"_")?;
-        for block in &blocks {
-            let mut encoder = base64::write::EncoderWriter::new(
-                &mut *w,
-                &base64::engine::general_purpose::STANDARD,
-            );
-            write_block(&mut encoder, &block.data)?;
-            encoder.finish()?;
+        match &compressed {
+            None => {
+                for block in &blocks {
+                    base64_block(&mut *w, |e| write_block(e, &block.data))?;
+                }
+            }
+            Some(arrays) => {
+                for a in arrays {
+                    base64_block(&mut *w, |e| {
+                        a.header().try_for_each(|x| e.write_all(&x.to_le_bytes()))
+                    })?;
+                    base64_block(&mut *w, |e| e.write_all(&a.data))?;
+                }
+            }
         }
         w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
     })
+}
+
+/// Writes what `body` writes as one base64 block (padded at its end).
+fn base64_block<W: Write>(
+    w: &mut W,
+    body: impl FnOnce(
+        &mut base64::write::EncoderWriter<'_, base64::engine::GeneralPurpose, &mut W>,
+    ) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let mut encoder =
+        base64::write::EncoderWriter::new(w, &base64::engine::general_purpose::STANDARD);
+    body(&mut encoder)?;
+    encoder.finish()?;
+    Ok(())
+}
+
+/// One array compressed: the uncompressed and compressed size of each block, the blocks.
+struct ZlibArray {
+    raw_len: usize,
+    block_sizes: Vec<u64>,
+    data: Vec<u8>,
+}
+
+impl ZlibArray {
+    /// The compression header's UInt64 words.
+    fn header(&self) -> impl Iterator<Item = u64> + '_ {
+        let partial = self.raw_len % ZLIB_BLOCK;
+        [
+            self.block_sizes.len() as u64,
+            ZLIB_BLOCK as u64,
+            partial as u64,
+        ]
+        .into_iter()
+        .chain(self.block_sizes.iter().copied())
+    }
+
+    /// Characters of its two base64 blocks.
+    fn encoded_len(&self) -> usize {
+        4 * (8 * (3 + self.block_sizes.len())).div_ceil(3) + 4 * self.data.len().div_ceil(3)
+    }
+}
+
+/// The payload of `data` in zlib blocks of [`ZLIB_BLOCK`] bytes.
+fn compress(data: &BlockData) -> std::io::Result<ZlibArray> {
+    let mut raw = Vec::with_capacity(data.byte_len());
+    write_payload(&mut raw, data)?;
+    let mut out = ZlibArray {
+        raw_len: raw.len(),
+        block_sizes: Vec::with_capacity(raw.len().div_ceil(ZLIB_BLOCK)),
+        data: Vec::new(),
+    };
+    for chunk in raw.chunks(ZLIB_BLOCK) {
+        let before = out.data.len();
+        let mut z = flate2::write::ZlibEncoder::new(&mut out.data, flate2::Compression::default());
+        z.write_all(chunk)?;
+        z.finish()?;
+        out.block_sizes.push((out.data.len() - before) as u64);
+    }
+    Ok(out)
 }
 
 /// Returns the first field whose length differs from `expected` as an error.
@@ -276,13 +385,18 @@ fn collect_blocks<'a>(
 
 /// The XML part of the file, up to and including `<AppendedData ...>` and
 /// the whitespace before the `_` marker.
-fn vtu_header(n_points: usize, n_cells: usize, blocks: &[Block]) -> String {
+fn vtu_header(
+    n_points: usize,
+    n_cells: usize,
+    blocks: &[Block],
+    encoded_sizes: &[usize],
+    compression: VtuCompression,
+) -> String {
     let mut offsets = Vec::with_capacity(blocks.len());
     let mut offset = 0usize;
-    for b in blocks {
+    for size in encoded_sizes {
         offsets.push(offset);
-        // Base64 of the byte count and the values: 4 characters per 3 bytes, padded.
-        offset += 4 * (8 + b.data.byte_len()).div_ceil(3);
+        offset += size;
     }
     let arrays = |section: Section| -> String {
         blocks
@@ -296,8 +410,12 @@ fn vtu_header(n_points: usize, n_cells: usize, blocks: &[Block]) -> String {
     s.push_str("<?xml version=\"1.0\"?>\n");
     s.push_str(
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" \
-         byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+         byte_order=\"LittleEndian\" header_type=\"UInt64\"",
     );
+    if compression == VtuCompression::Zlib {
+        s.push_str(" compressor=\"vtkZLibDataCompressor\"");
+    }
+    s.push_str(">\n");
     s.push_str("  <UnstructuredGrid>\n");
     s.push_str(&format!(
         "    <Piece NumberOfPoints=\"{n_points}\" NumberOfCells=\"{n_cells}\">\n"
@@ -346,6 +464,11 @@ fn xml_escape(s: &str) -> String {
 /// Writes one appended block: UInt64 byte count, then the payload.
 fn write_block<W: Write>(w: &mut W, data: &BlockData) -> std::io::Result<()> {
     w.write_all(&(data.byte_len() as u64).to_le_bytes())?;
+    write_payload(w, data)
+}
+
+/// Writes the values of a block, little endian.
+fn write_payload<W: Write>(w: &mut W, data: &BlockData) -> std::io::Result<()> {
     match data {
         BlockData::Field(FieldData::Scalar(v)) => write_f64s(w, v.iter().copied()),
         BlockData::Field(FieldData::Vector2(v)) => {
@@ -597,7 +720,7 @@ mod tests {
                 },
             },
         ];
-        write_vtu(&path, &p, &t, &pd, &cd).unwrap();
+        write_vtu(&path, &p, &t, &pd, &cd, VtuCompression::None).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let (xml, raw) = split(&bytes);
         assert!(xml.contains("header_type=\"UInt64\""));
@@ -638,6 +761,81 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
+    /// Decodes a compressed array at character `offset`: the header block, then the blocks.
+    fn zlib_array(text: &[u8], offset: usize) -> Vec<u8> {
+        use base64::Engine;
+        use std::io::Read;
+        let engine = base64::engine::general_purpose::STANDARD;
+        let first = engine.decode(&text[offset..offset + 12]).unwrap();
+        let n = u64::from_le_bytes(first[..8].try_into().unwrap()) as usize;
+        let head_chars = 4 * (8 * (3 + n)).div_ceil(3);
+        let head = engine.decode(&text[offset..offset + head_chars]).unwrap();
+        let words: Vec<usize> = head
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap()) as usize)
+            .collect();
+        assert_eq!(words[1], ZLIB_BLOCK);
+        let total: usize = words[3..].iter().sum();
+        let start = offset + head_chars;
+        let data = engine
+            .decode(&text[start..start + 4 * total.div_ceil(3)])
+            .unwrap();
+        let (mut out, mut at) = (Vec::new(), 0);
+        for (k, &size) in words[3..].iter().enumerate() {
+            let mut block = Vec::new();
+            flate2::read::ZlibDecoder::new(&data[at..at + size])
+                .read_to_end(&mut block)
+                .unwrap();
+            let expected = if k + 1 == n && words[2] != 0 {
+                words[2]
+            } else {
+                ZLIB_BLOCK
+            };
+            assert_eq!(block.len(), expected);
+            out.extend(block);
+            at += size;
+        }
+        out
+    }
+
+    /// Goal: a zlib-compressed file holds the same array bytes as the uncompressed one, in
+    /// VTK's layout (header block, then the compressed blocks, 32 KiB each but the last), and
+    /// is smaller for smooth data. 10 000 points make the arrays span several blocks.
+    #[test]
+    fn zlib_arrays_decompress_to_the_uncompressed_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let n = 10_000;
+        let p: Vec<[f64; 2]> = (0..n)
+            .map(|i| [(i % 100) as f64, (i / 100) as f64])
+            .collect();
+        let t: Vec<[usize; 3]> = (0..n - 101)
+            .filter(|i| i % 100 != 99)
+            .map(|i| [i, i + 1, i + 100])
+            .collect();
+        let v: Vec<f64> = (0..n).map(|i| (i as f64 * 1e-3).sin()).collect();
+        let pd = [Field::scalar("V", &v)];
+        let plain = dir.path().join("plain.vtu");
+        let packed = dir.path().join("zlib.vtu");
+        write_vtu(&plain, &p, &t, &pd, &[], VtuCompression::None).unwrap();
+        write_vtu(&packed, &p, &t, &pd, &[], VtuCompression::Zlib).unwrap();
+        let (a, b) = (
+            std::fs::read(&plain).unwrap(),
+            std::fs::read(&packed).unwrap(),
+        );
+        let ((xa, ra), (xb, rb)) = (split(&a), split(&b));
+        assert!(xb.contains("compressor=\"vtkZLibDataCompressor\""));
+        assert!(!xa.contains("compressor"));
+        for name in ["V", "Points", "connectivity", "offsets", "types"] {
+            let raw = block(ra, offset_of(&xa, name));
+            assert_eq!(zlib_array(rb, offset_of(&xb, name)), raw, "{name}");
+        }
+        assert!(b.len() * 2 < a.len(), "{} vs {} bytes", b.len(), a.len());
+        write_vtu(&packed, &[], &[], &[], &[], VtuCompression::Zlib).unwrap();
+        let b = std::fs::read(&packed).unwrap();
+        let (xb, rb) = split(&b);
+        assert!(zlib_array(rb, offset_of(&xb, "Points")).is_empty());
+    }
+
     #[test]
     fn rejects_wrong_lengths() {
         let dir = tempfile::tempdir().unwrap();
@@ -648,7 +846,7 @@ mod tests {
             name: "V",
             data: FieldData::Scalar(&short),
         }];
-        let err = write_vtu(&path, &p, &t, &pd, &[]).unwrap_err();
+        let err = write_vtu(&path, &p, &t, &pd, &[], VtuCompression::None).unwrap_err();
         assert!(matches!(
             err,
             VtuError::Length { ref name, got: 3, expected: 4 } if name == "V"
@@ -657,7 +855,7 @@ mod tests {
             name: "c",
             data: FieldData::Scalar(&short),
         }];
-        let err = write_vtu(&path, &p, &t, &[], &cd).unwrap_err();
+        let err = write_vtu(&path, &p, &t, &[], &cd, VtuCompression::None).unwrap_err();
         assert_eq!(err.to_string(), "field c has 3 values, expected 2");
         assert!(!path.exists());
     }
@@ -667,7 +865,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("missing").join("c.vtu");
         let (p, t) = mesh();
-        let err = write_vtu(&path, &p, &t, &[], &[]).unwrap_err();
+        let err = write_vtu(&path, &p, &t, &[], &[], VtuCompression::None).unwrap_err();
         assert!(matches!(err, VtuError::Io { .. }));
         assert!(err.to_string().contains("c.vtu"));
     }
@@ -676,7 +874,7 @@ mod tests {
     fn empty_mesh_is_valid() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("e.vtu");
-        write_vtu(&path, &[], &[], &[], &[]).unwrap();
+        write_vtu(&path, &[], &[], &[], &[], VtuCompression::None).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let (xml, _) = split(&bytes);
         assert!(xml.contains("NumberOfPoints=\"0\" NumberOfCells=\"0\""));

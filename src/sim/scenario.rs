@@ -572,12 +572,10 @@ pub fn scenario_observers(
         obs.push(TipsObserver::new(&s.tips, dt, dir, out.png_width));
     }
     if s.maps.enabled {
-        obs.push(MapsObserver::new(
-            &s.maps,
-            s.analysis.activation_threshold,
-            dir,
-            out.png_width,
-        ));
+        obs.push(
+            MapsObserver::new(&s.maps, s.analysis.activation_threshold, dir, out.png_width)
+                .compressed(out.vtu_compression),
+        );
     }
     let probe_cadence = match Cadence::from_interval(out.probe_every, dt) {
         c if c.is_set() => c,
@@ -587,11 +585,14 @@ pub fn scenario_observers(
     if s.scenario.model == ModelKind::Electromechanics {
         obs.push(CouplingTable::new(dir));
     }
-    obs.push(VtuObserver::new(
-        dir.to_path_buf(),
-        Cadence::from_interval(out.vtu_every, dt),
-        Some(nodal),
-    ));
+    obs.push(
+        VtuObserver::new(
+            dir.to_path_buf(),
+            Cadence::from_interval(out.vtu_every, dt),
+            Some(nodal),
+        )
+        .compressed(out.vtu_compression),
+    );
     obs.push(PicturesObserver::new(
         dir.to_path_buf(),
         out.png_every,
@@ -792,10 +793,13 @@ fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError
     prepare_output_dir(dir, opts.refuse_previous_run)?;
     let out = &s.output;
     let mut observers: Observers<QuasiStatic> = Observers::new();
-    observers.push(MechanicsVtu::new(
-        dir.to_path_buf(),
-        Cadence::from_interval(out.vtu_every, s.time.dt),
-    ));
+    observers.push(
+        MechanicsVtu::new(
+            dir.to_path_buf(),
+            Cadence::from_interval(out.vtu_every, s.time.dt),
+        )
+        .compressed(out.vtu_compression),
+    );
     observers.push(MechanicsPictures::new(
         dir.to_path_buf(),
         Cadence::from_interval(out.png_every, s.time.dt),

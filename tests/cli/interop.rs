@@ -48,7 +48,9 @@ fn check_both(python: &str, pvd: &std::path::Path) {
 
 /// An EP series with 224 nodes (a node count at which meshio 5.3.5 misread raw appended data),
 /// a coupled series with displacement and 3 × 3 cell tensors (and its maps, NaN where not
-/// measured), and a mechanics-only series.
+/// measured), and a mechanics-only series; the coupled and mechanics runs again with
+/// zlib-compressed arrays, which both readers read as the uncompressed files, value for
+/// value, from files at most half as large.
 #[test]
 fn vtk_and_meshio_read_every_series_identically() {
     let (python, required) = python();
@@ -61,7 +63,7 @@ fn vtk_and_meshio_read_every_series_identically() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let runs: [(&str, &str, &[&str]); 5] = [
+    let runs: [(&str, &str, &[&str]); 7] = [
         (
             "ep",
             "target-pattern-rest.toml",
@@ -83,6 +85,22 @@ fn vtk_and_meshio_read_every_series_identically() {
             ],
         ),
         ("mechanics", "uniaxial-stretch.toml", &["mesh.h=5"]),
+        (
+            "coupled-zlib",
+            "target-pattern-stretched.toml",
+            &[
+                "mesh.h=10",
+                "mechanics.mesh_h=50",
+                "time.t_end=4",
+                "maps.enabled=true",
+                "output.vtu_compression=\"zlib\"",
+            ],
+        ),
+        (
+            "mechanics-zlib",
+            "uniaxial-stretch.toml",
+            &["mesh.h=5", "output.vtu_compression=\"zlib\""],
+        ),
         (
             "fibres",
             "fibre-rotation.toml",
@@ -114,11 +132,58 @@ fn vtk_and_meshio_read_every_series_identically() {
         let o = mefsim(&refs);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         check_both(&python, &out_dir.join("state.pvd"));
-        if name == "coupled" {
+        if name.starts_with("coupled") {
             check_both(&python, &out_dir.join("maps.pvd"));
         }
     }
     determinant_of_f_is_j(&python, &dir.path().join("mechanics"));
+    for name in ["coupled", "mechanics"] {
+        same_values(
+            &python,
+            &dir.path().join(name),
+            &dir.path().join(format!("{name}-zlib")),
+        );
+    }
+}
+
+/// meshio reads every VTU of run `b` (compressed) with the points, cells and arrays of the
+/// same file of run `a`, bit for bit, and `b`'s files take at most half of `a`'s bytes.
+fn same_values(python: &str, a: &std::path::Path, b: &std::path::Path) {
+    let script = r#"
+import glob, os, sys, meshio, numpy as np
+a, b = sys.argv[1], sys.argv[2]
+files = sorted(glob.glob(a + "/vtu/*.vtu") + glob.glob(a + "/maps/*.vtu"))
+assert files, "no VTU files"
+size_a = size_b = 0
+for fa in files:
+    fb = b + fa[len(a):]
+    ma, mb = meshio.read(fa), meshio.read(fb)
+    assert open(fb, "rb").read().find(b'compressor="vtkZLibDataCompressor"') > 0, fb
+    assert np.array_equal(ma.points, mb.points), fb
+    for x, y in zip(ma.cells, mb.cells):
+        assert x.type == y.type and np.array_equal(x.data, y.data), fb
+    for k, v in ma.point_data.items():
+        assert np.array_equal(v, mb.point_data[k], equal_nan=True), (fb, k)
+    for k, v in ma.cell_data.items():
+        for x, y in zip(v, mb.cell_data[k]):
+            assert np.array_equal(x, y, equal_nan=True), (fb, k)
+    size_a += os.path.getsize(fa)
+    size_b += os.path.getsize(fb)
+print(len(files), size_a, size_b)
+assert 2 * size_b <= size_a, (size_a, size_b)
+"#;
+    let out = Command::new(python)
+        .args(["-c", script])
+        .arg(a)
+        .arg(b)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// numpy's 3 × 3 determinant of the written `deformation_gradient` (F₃₃ = 1) equals the written

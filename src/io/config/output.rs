@@ -3,6 +3,7 @@
 
 use super::checks::{interval, invalid};
 use super::ConfigError;
+use crate::io::vtu::VtuCompression;
 use serde::{Deserialize, Serialize};
 
 /// `[output]`.
@@ -11,6 +12,8 @@ use serde::{Deserialize, Serialize};
 pub struct OutputConfig {
     /// Interval of VTU snapshots (time units); 0 = only the first and last.
     pub vtu_every: f64,
+    /// How the VTU files store their arrays: `none` (raw, base64) or `zlib` (compressed).
+    pub vtu_compression: VtuCompression,
     /// Interval of PNG snapshots of V and r; 0 = only the last.
     pub png_every: f64,
     /// Interval of probe samples in probes.csv; 0 = every step.
@@ -26,6 +29,7 @@ impl Default for OutputConfig {
     fn default() -> Self {
         Self {
             vtu_every: 10.0,
+            vtu_compression: VtuCompression::None,
             png_every: 25.0,
             probe_every: 0.5,
             png_width: 600,

@@ -25,7 +25,7 @@ use crate::analysis::Probe;
 use crate::io::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::io::config::MapsConfig;
 use crate::io::png::{render_field_with_overlay, Colormap, FieldImage, Overlay};
-use crate::io::vtu::{write_vtu, Field, PvdWriter};
+use crate::io::vtu::{write_vtu, Field, PvdWriter, VtuCompression};
 use crate::mesh::{Mesh, PointLocator};
 use crate::sim::error::{ResumeError, SimError};
 use crate::sim::observer::{Observer, RunEnd};
@@ -132,6 +132,7 @@ pub struct MapsObserver {
     tracker: Option<BeatTracker>,
     /// Node positions after the last completed step (deformed in a coupled run).
     body: Vec<[f64; 2]>,
+    compression: VtuCompression,
 }
 
 impl MapsObserver {
@@ -145,6 +146,15 @@ impl MapsObserver {
             width,
             tracker: None,
             body: Vec::new(),
+            compression: VtuCompression::None,
+        }
+    }
+
+    /// The same maps with the arrays of their VTU files stored as `compression` says.
+    pub fn compressed(self, compression: VtuCompression) -> Self {
+        Self {
+            compression,
+            ..self
         }
     }
 
@@ -198,8 +208,15 @@ impl MapsObserver {
             Field::vector2("cv_vector", &f.cell_cv),
             Field::scalar("cv_speed", &f.cell_speed),
         ];
-        write_vtu(&path, &mesh.points, &mesh.triangles, &points, &cells)
-            .map_err(|e| SimError::output(&path, e))?;
+        write_vtu(
+            &path,
+            &mesh.points,
+            &mesh.triangles,
+            &points,
+            &cells,
+            self.compression,
+        )
+        .map_err(|e| SimError::output(&path, e))?;
         Ok(format!("maps/{name}"))
     }
 

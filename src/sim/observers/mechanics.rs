@@ -12,7 +12,7 @@
 //!   (and every `output.png_every` for time-dependent loads).
 
 use crate::io::png::{write_field_png, Colormap, FieldImage};
-use crate::io::vtu::{write_vtu, Field, PvdWriter};
+use crate::io::vtu::{write_vtu, Field, PvdWriter, VtuCompression};
 use crate::mesh::Mesh;
 use crate::sim::error::SimError;
 use crate::sim::observer::{Cadence, Observer, RunEnd};
@@ -48,9 +48,9 @@ fn write_state(
     dir: &Path,
     sim: &QuasiStatic,
     pvd: &mut PvdWriter,
-    index: usize,
-    time: f64,
+    (index, time): (usize, f64),
     r: &Recovered,
+    compression: VtuCompression,
 ) -> Result<(), SimError> {
     let mesh = sim.mesh();
     let name = format!("vtu/state_{index:06}.vtu");
@@ -94,8 +94,15 @@ fn write_state(
     if let Some(f) = &fibres {
         cells.push(Field::vector2("fibre", f));
     }
-    write_vtu(&path, &mesh.points, &mesh.triangles, &points, &cells)
-        .map_err(|e| SimError::output(&path, e))?;
+    write_vtu(
+        &path,
+        &mesh.points,
+        &mesh.triangles,
+        &points,
+        &cells,
+        compression,
+    )
+    .map_err(|e| SimError::output(&path, e))?;
     pvd.push(time, &name)
         .map_err(|e| SimError::output(dir.join("state.pvd"), e))
 }
@@ -150,6 +157,7 @@ pub struct MechanicsVtu {
     pvd: PvdWriter,
     written: usize,
     any_written: bool,
+    compression: VtuCompression,
 }
 
 impl MechanicsVtu {
@@ -161,12 +169,28 @@ impl MechanicsVtu {
             cadence,
             written: 0,
             any_written: false,
+            compression: VtuCompression::None,
+        }
+    }
+
+    /// The same series with its arrays stored as `compression` says.
+    pub fn compressed(self, compression: VtuCompression) -> Self {
+        Self {
+            compression,
+            ..self
         }
     }
 
     fn write(&mut self, sim: &QuasiStatic, index: usize, time: f64) -> Result<(), SimError> {
         let r = sim.recovered()?;
-        write_state(&self.dir, sim, &mut self.pvd, index, time, r)?;
+        write_state(
+            &self.dir,
+            sim,
+            &mut self.pvd,
+            (index, time),
+            r,
+            self.compression,
+        )?;
         self.written = index;
         self.any_written = true;
         Ok(())

@@ -11,7 +11,7 @@
 use super::activation::{lock, SharedActivation};
 use crate::coupling::ElementTensors;
 use crate::io::checkpoint::{Decoder, Encoder};
-use crate::io::vtu::{write_vtu, Field, PvdWriter};
+use crate::io::vtu::{write_vtu, Field, PvdWriter, VtuCompression};
 use crate::sim::error::{ResumeError, SimError};
 use crate::sim::observer::{Cadence, Observer};
 use crate::sim::Simulation;
@@ -24,6 +24,7 @@ pub struct VtuObserver {
     cadence: Cadence,
     pvd: PvdWriter,
     activation: Option<SharedActivation>,
+    compression: VtuCompression,
 }
 
 fn flat(m: &Matrix2<f64>) -> [f64; 4] {
@@ -38,6 +39,15 @@ impl VtuObserver {
             dir,
             cadence,
             activation,
+            compression: VtuCompression::None,
+        }
+    }
+
+    /// The same series with its arrays stored as `compression` says.
+    pub fn compressed(self, compression: VtuCompression) -> Self {
+        Self {
+            compression,
+            ..self
         }
     }
 
@@ -112,6 +122,7 @@ impl VtuObserver {
             &mesh.triangles,
             &point_fields,
             &cell_fields,
+            self.compression,
         )
         .map_err(|e| SimError::output(&path, e))?;
         self.pvd
