@@ -60,9 +60,10 @@ def read_with_vtk(path, vtk):
                 ranges = [arr.GetRange(c) for c in range(ncomp)]
                 lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
             arrays.append((kind, arr.GetName(), ncomp, lo, hi))
-    for c in range(grid.GetNumberOfCells()):
-        if grid.GetCellType(c) != 5:
-            raise CheckError(f"{path}: cell {c} has VTK type {grid.GetCellType(c)}, expected 5")
+    # Triangles (VTK type 5) or quadratic triangles (22), one kind per file.
+    types = {grid.GetCellType(c) for c in range(grid.GetNumberOfCells())}
+    if not (types <= {5} or types <= {22}):
+        raise CheckError(f"{path}: VTK cell types {sorted(types)}, expected only 5 or only 22")
     return grid.GetNumberOfPoints(), grid.GetNumberOfCells(), arrays
 
 
@@ -99,10 +100,16 @@ def compare_readers(path, vtk, meshio):
         raise CheckError(f"{path}: meshio failed: {exc}") from exc
     if not np.array_equal(vtk_to_numpy(grid.GetPoints().GetData()), mesh.points):
         raise CheckError(f"{path}: vtk and meshio read different points")
-    triangles = [b.data for b in mesh.cells if b.type == "triangle"]
-    if len(triangles) != len(mesh.cells):
-        raise CheckError(f"{path}: meshio found non-triangle cells")
-    conn = vtk_to_numpy(grid.GetCells().GetConnectivityArray()).reshape(-1, 3)
+    # Linear (VTK type 5) or quadratic (type 22, six nodes) triangles, one kind per file.
+    kinds = {b.type for b in mesh.cells}
+    if not kinds <= {"triangle", "triangle6"} or len(kinds) > 1:
+        raise CheckError(f"{path}: meshio found cells other than one kind of triangle: {kinds}")
+    nodes = 6 if kinds == {"triangle6"} else 3
+    triangles = [b.data for b in mesh.cells]
+    vtk_types = {grid.GetCellType(c) for c in range(grid.GetNumberOfCells())}
+    if not vtk_types <= {5 if nodes == 3 else 22}:
+        raise CheckError(f"{path}: vtk cell types {vtk_types} differ from meshio's {kinds}")
+    conn = vtk_to_numpy(grid.GetCells().GetConnectivityArray()).reshape(-1, nodes)
     if not np.array_equal(conn, np.concatenate(triangles) if triangles else conn[:0]):
         raise CheckError(f"{path}: vtk and meshio read different connectivity")
     pairs = (

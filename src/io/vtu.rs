@@ -35,6 +35,54 @@ use std::path::{Path, PathBuf};
 
 /// VTK cell type code of a linear triangle.
 const VTK_TRIANGLE: u8 = 5;
+/// VTK cell type code of a quadratic (six-node) triangle.
+const VTK_QUADRATIC_TRIANGLE: u8 = 22;
+
+/// The cells of a .vtu file.
+#[derive(Debug, Clone, Copy)]
+pub enum Cells<'a> {
+    /// Linear triangles (VTK type 5).
+    Triangles(&'a [[usize; 3]]),
+    /// Quadratic triangles (VTK type 22): the three vertices, then the midpoints of the
+    /// edges (0, 1), (1, 2) and (2, 0), the order of `fem::p2`.
+    QuadraticTriangles(&'a [[usize; 6]]),
+}
+
+impl<'a> Cells<'a> {
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        match self {
+            Cells::Triangles(t) => t.len(),
+            Cells::QuadraticTriangles(t) => t.len(),
+        }
+    }
+
+    /// Whether there are no cells.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn nodes_per_cell(&self) -> usize {
+        match self {
+            Cells::Triangles(_) => 3,
+            Cells::QuadraticTriangles(_) => 6,
+        }
+    }
+
+    fn vtk_type(&self) -> u8 {
+        match self {
+            Cells::Triangles(_) => VTK_TRIANGLE,
+            Cells::QuadraticTriangles(_) => VTK_QUADRATIC_TRIANGLE,
+        }
+    }
+
+    fn connectivity(self) -> &'a [usize] {
+        match self {
+            Cells::Triangles(t) => t.as_flattened(),
+            Cells::QuadraticTriangles(t) => t.as_flattened(),
+        }
+    }
+}
 
 /// Uncompressed bytes per zlib block (VTK's default).
 const ZLIB_BLOCK: usize = 32 * 1024;
@@ -181,9 +229,31 @@ pub fn write_vtu(
     cell_data: &[Field],
     compression: VtuCompression,
 ) -> Result<(), VtuError> {
+    write_vtu_cells(
+        path,
+        points,
+        Cells::Triangles(triangles),
+        point_data,
+        cell_data,
+        compression,
+    )
+}
+
+/// As [`write_vtu`], for linear or quadratic triangles.
+///
+/// # Errors
+/// As [`write_vtu`].
+pub fn write_vtu_cells(
+    path: &Path,
+    points: &[[f64; 2]],
+    cells: Cells,
+    point_data: &[Field],
+    cell_data: &[Field],
+    compression: VtuCompression,
+) -> Result<(), VtuError> {
     check_lengths(point_data, points.len())?;
-    check_lengths(cell_data, triangles.len())?;
-    let blocks = collect_blocks(points, triangles, point_data, cell_data);
+    check_lengths(cell_data, cells.len())?;
+    let blocks = collect_blocks(points, cells, point_data, cell_data);
     let io_err = |source| VtuError::Io {
         path: path.display().to_string(),
         source,
@@ -205,7 +275,7 @@ pub fn write_vtu(
             .collect(),
         Some(c) => c.iter().map(ZlibArray::encoded_len).collect(),
     };
-    let header = vtu_header(points.len(), triangles.len(), &blocks, &sizes, compression);
+    let header = vtu_header(points.len(), cells.len(), &blocks, &sizes, compression);
     write_atomically(path, |w| {
         w.write_all(header.as_bytes())?;
         w.write_all(b"_")?;
@@ -312,9 +382,18 @@ enum Section {
 enum BlockData<'a> {
     Field(FieldData<'a>),
     Points(&'a [[f64; 2]]),
-    Connectivity(&'a [[usize; 3]]),
-    Offsets(usize),
-    Types(usize),
+    /// All cells' node indices, `per` of them per cell.
+    Connectivity(&'a [usize]),
+    /// `n` cells of `per` nodes each.
+    Offsets {
+        n: usize,
+        per: usize,
+    },
+    /// `n` cells of VTK type `code`.
+    Types {
+        n: usize,
+        code: u8,
+    },
 }
 
 impl BlockData<'_> {
@@ -323,9 +402,9 @@ impl BlockData<'_> {
         match self {
             BlockData::Field(d) => 8 * d.components() * d.len(),
             BlockData::Points(p) => 8 * 3 * p.len(),
-            BlockData::Connectivity(t) => 8 * 3 * t.len(),
-            BlockData::Offsets(n) => 8 * n,
-            BlockData::Types(n) => *n,
+            BlockData::Connectivity(c) => 8 * c.len(),
+            BlockData::Offsets { n, .. } => 8 * n,
+            BlockData::Types { n, .. } => *n,
         }
     }
 }
@@ -342,7 +421,7 @@ struct Block<'a> {
 /// Lists the data arrays in file order.
 fn collect_blocks<'a>(
     points: &'a [[f64; 2]],
-    triangles: &'a [[usize; 3]],
+    cells: Cells<'a>,
     point_data: &[Field<'a>],
     cell_data: &[Field<'a>],
 ) -> Vec<Block<'a>> {
@@ -367,13 +446,17 @@ fn collect_blocks<'a>(
         components: 3,
         data: BlockData::Points(points),
     });
-    let n = triangles.len();
-    let cells = [
-        ("connectivity", "Int64", BlockData::Connectivity(triangles)),
-        ("offsets", "Int64", BlockData::Offsets(n)),
-        ("types", "UInt8", BlockData::Types(n)),
+    let (n, per, code) = (cells.len(), cells.nodes_per_cell(), cells.vtk_type());
+    let arrays = [
+        (
+            "connectivity",
+            "Int64",
+            BlockData::Connectivity(cells.connectivity()),
+        ),
+        ("offsets", "Int64", BlockData::Offsets { n, per }),
+        ("types", "UInt8", BlockData::Types { n, code }),
     ];
-    blocks.extend(cells.into_iter().map(|(name, vtk_type, data)| Block {
+    blocks.extend(arrays.into_iter().map(|(name, vtk_type, data)| Block {
         section: Section::Cells,
         name,
         vtk_type,
@@ -481,10 +564,10 @@ fn write_payload<W: Write>(w: &mut W, data: &BlockData) -> std::io::Result<()> {
                 .flat_map(|&[xx, xy, yx, yy]| [xx, xy, 0.0, yx, yy, 0.0, 0.0, 0.0, *zz]),
         ),
         BlockData::Points(p) => write_f64s(w, p.iter().flat_map(|&[x, y]| [x, y, 0.0])),
-        BlockData::Connectivity(t) => write_i64s(w, t.iter().flatten().map(|&i| i as i64)),
-        BlockData::Offsets(n) => write_i64s(w, (1..=*n).map(|i| 3 * i as i64)),
-        BlockData::Types(n) => {
-            let chunk = [VTK_TRIANGLE; 4096];
+        BlockData::Connectivity(c) => write_i64s(w, c.iter().map(|&i| i as i64)),
+        BlockData::Offsets { n, per } => write_i64s(w, (1..=*n).map(|i| (per * i) as i64)),
+        BlockData::Types { n, code } => {
+            let chunk = [*code; 4096];
             let mut left = *n;
             while left > 0 {
                 let k = left.min(chunk.len());

@@ -133,6 +133,7 @@ pub fn prepare_output_dir(dir: &Path, refuse_previous_run: bool) -> Result<(), S
         "maps.csv",
         "cv_histogram.csv",
         "maps.pvd",
+        "state_quadratic.pvd",
     ] {
         let stale = dir.join(name);
         if stale.exists() {

@@ -798,7 +798,8 @@ fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError
             dir.to_path_buf(),
             Cadence::from_interval(out.vtu_every, s.time.dt),
         )
-        .compressed(out.vtu_compression),
+        .compressed(out.vtu_compression)
+        .with_quadratic(out.vtu_quadratic),
     );
     observers.push(MechanicsPictures::new(
         dir.to_path_buf(),

@@ -50,7 +50,8 @@ fn check_both(python: &str, pvd: &std::path::Path) {
 /// a coupled series with displacement and 3 × 3 cell tensors (and its maps, NaN where not
 /// measured), and a mechanics-only series; the coupled and mechanics runs again with
 /// zlib-compressed arrays, which both readers read as the uncompressed files, value for
-/// value, from files at most half as large.
+/// value, from files at most half as large; and the mechanics run's P2 displacement on
+/// quadratic triangles.
 #[test]
 fn vtk_and_meshio_read_every_series_identically() {
     let (python, required) = python();
@@ -63,7 +64,7 @@ fn vtk_and_meshio_read_every_series_identically() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let runs: [(&str, &str, &[&str]); 7] = [
+    let runs: [(&str, &str, &[&str]); 8] = [
         (
             "ep",
             "target-pattern-rest.toml",
@@ -95,6 +96,11 @@ fn vtk_and_meshio_read_every_series_identically() {
                 "maps.enabled=true",
                 "output.vtu_compression=\"zlib\"",
             ],
+        ),
+        (
+            "mechanics-quadratic",
+            "uniaxial-stretch.toml",
+            &["mesh.h=5", "output.vtu_quadratic=true"],
         ),
         (
             "mechanics-zlib",
@@ -135,6 +141,10 @@ fn vtk_and_meshio_read_every_series_identically() {
         if name.starts_with("coupled") {
             check_both(&python, &out_dir.join("maps.pvd"));
         }
+        if name == "mechanics-quadratic" {
+            check_both(&python, &out_dir.join("state_quadratic.pvd"));
+            quadratic_displacement_is_the_exact_one(&python, &out_dir);
+        }
     }
     determinant_of_f_is_j(&python, &dir.path().join("mechanics"));
     for name in ["coupled", "mechanics"] {
@@ -144,6 +154,36 @@ fn vtk_and_meshio_read_every_series_identically() {
             &dir.path().join(format!("{name}-zlib")),
         );
     }
+}
+
+/// The P2 displacement on quadratic triangles (meshio's `triangle6`) of the homogeneous
+/// uniaxial stretch is the exact solution u = (0.2 X, (1/1.2 − 1)(Y − 125)) at every P2 node,
+/// mid-edge nodes included, to 1e-10 (Newton's tolerance on a displacement of size 50; seen:
+/// 3e-14).
+fn quadratic_displacement_is_the_exact_one(python: &str, run: &std::path::Path) {
+    let script = r#"
+import glob, sys, meshio, numpy as np
+files = sorted(glob.glob(sys.argv[1] + "/vtu/quadratic_*.vtu"))
+assert len(files) == 2, files
+m = meshio.read(files[-1])
+assert [c.type for c in m.cells] == ["triangle6"], [c.type for c in m.cells]
+X, u = m.points[:, :2], m.point_data["displacement"][:, :2]
+exact = np.c_[0.2 * X[:, 0], (1 / 1.2 - 1) * (X[:, 1] - 125.0)]
+err = float(np.abs(u - exact).max())
+print(len(X), err)
+assert err < 1e-10, err
+"#;
+    let out = Command::new(python)
+        .args(["-c", script])
+        .arg(run)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// meshio reads every VTU of run `b` (compressed) with the points, cells and arrays of the

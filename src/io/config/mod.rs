@@ -286,6 +286,10 @@ impl Scenario {
         self.output.validate_cadences(dt)?;
         self.checkpoint.validate(dt)?;
         self.output.validate_pictures()?;
+        self.output.validate_quadratic(
+            self.scenario.model,
+            self.mechanics.formulation == mechanics::Formulation::TaylorHood,
+        )?;
         self.mechanics.validate(self.mesh.file.is_some())?;
         self.sac.validate(self.scenario.model)?;
         if self.scenario.model == ModelKind::Electromechanics {
@@ -466,6 +470,12 @@ mod tests {
                 "output.probe_every=1e-9",
                 "output.probe_every",
                 "shorter than one step",
+            ),
+            (
+                em,
+                "output.vtu_quadratic=true",
+                "output.vtu_quadratic",
+                "P2 displacement of a scenario.model = \"mechanics\" run",
             ),
             (
                 "",

@@ -14,6 +14,9 @@ pub struct OutputConfig {
     pub vtu_every: f64,
     /// How the VTU files store their arrays: `none` (raw, base64) or `zlib` (compressed).
     pub vtu_compression: VtuCompression,
+    /// Mechanics runs with Taylor–Hood: also write the P2 displacement on quadratic triangles
+    /// (`state_quadratic.pvd`, VTK type 22).
+    pub vtu_quadratic: bool,
     /// Interval of PNG snapshots of V and r; 0 = only the last.
     pub png_every: f64,
     /// Interval of probe samples in probes.csv; 0 = every step.
@@ -30,6 +33,7 @@ impl Default for OutputConfig {
         Self {
             vtu_every: 10.0,
             vtu_compression: VtuCompression::None,
+            vtu_quadratic: false,
             png_every: 25.0,
             probe_every: 0.5,
             png_width: 600,
@@ -72,6 +76,25 @@ impl OutputConfig {
         )?;
         interval("output.png_every", self.png_every, dt, "only the last")?;
         interval("output.probe_every", self.probe_every, dt, "every step")
+    }
+
+    /// `vtu_quadratic` only where there is a nodal P2 displacement: a `model = "mechanics"`
+    /// run with Taylor–Hood.
+    ///
+    /// # Errors
+    /// `output.vtu_quadratic = true` in another run.
+    pub fn validate_quadratic(
+        &self,
+        model: super::ModelKind,
+        taylor_hood: bool,
+    ) -> Result<(), ConfigError> {
+        if self.vtu_quadratic && (model != super::ModelKind::Mechanics || !taylor_hood) {
+            return Err(invalid(
+                "output.vtu_quadratic",
+                "output.vtu_quadratic = true: the quadratic series is the P2 displacement of a scenario.model = \"mechanics\" run with mechanics.formulation = \"taylor-hood\" (a coupled run writes the displacement on the EP mesh; mixed-primal's BDM1 displacement is not nodal)".into(),
+            ));
+        }
+        Ok(())
     }
 
     /// Glyphs per side in 0..=60 and a picture width in 64..=4096 pixels.

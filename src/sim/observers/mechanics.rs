@@ -12,7 +12,7 @@
 //!   (and every `output.png_every` for time-dependent loads).
 
 use crate::io::png::{write_field_png, Colormap, FieldImage};
-use crate::io::vtu::{write_vtu, Field, PvdWriter, VtuCompression};
+use crate::io::vtu::{write_vtu, write_vtu_cells, Cells, Field, PvdWriter, VtuCompression};
 use crate::mesh::Mesh;
 use crate::sim::error::SimError;
 use crate::sim::observer::{Cadence, Observer, RunEnd};
@@ -55,10 +55,7 @@ fn write_state(
     let mesh = sim.mesh();
     let name = format!("vtu/state_{index:06}.vtu");
     let path = dir.join(&name);
-    let cell_sig: Vec<[f64; 4]> = r.cells.iter().map(|c| flat(&c.cauchy)).collect();
-    let cell_pk2: Vec<[f64; 4]> = r.cells.iter().map(|c| flat(&c.pk2)).collect();
-    let cell_j: Vec<f64> = r.cells.iter().map(|c| c.j).collect();
-    let cell_p: Vec<f64> = r.cells.iter().map(|c| c.p).collect();
+    let c = CellArrays::of(r);
     // The stresses are those of the 2D law (hyperelastic.rs): it has no out-of-plane
     // component, written as zz = 0.
     let points = [
@@ -85,12 +82,7 @@ fn write_state(
                 .collect()
         })
     });
-    let mut cells = vec![
-        Field::tensor2("cauchy_stress", &cell_sig),
-        Field::tensor2("pk2_stress", &cell_pk2),
-        Field::scalar("J", &cell_j),
-        Field::scalar("pressure", &cell_p),
-    ];
+    let mut cells = c.fields();
     if let Some(f) = &fibres {
         cells.push(Field::vector2("fibre", f));
     }
@@ -150,6 +142,75 @@ fn write_png(
     write_field_png(&path, &image).map_err(|e| SimError::output(&path, e))
 }
 
+/// The per-element stresses, J and pressure of a recovered state.
+struct CellArrays {
+    cauchy: Vec<[f64; 4]>,
+    pk2: Vec<[f64; 4]>,
+    j: Vec<f64>,
+    p: Vec<f64>,
+}
+
+impl CellArrays {
+    fn of(r: &Recovered) -> Self {
+        Self {
+            cauchy: r.cells.iter().map(|c| flat(&c.cauchy)).collect(),
+            pk2: r.cells.iter().map(|c| flat(&c.pk2)).collect(),
+            j: r.cells.iter().map(|c| c.j).collect(),
+            p: r.cells.iter().map(|c| c.p).collect(),
+        }
+    }
+
+    fn fields(&self) -> Vec<Field<'_>> {
+        vec![
+            Field::tensor2("cauchy_stress", &self.cauchy),
+            Field::tensor2("pk2_stress", &self.pk2),
+            Field::scalar("J", &self.j),
+            Field::scalar("pressure", &self.p),
+        ]
+    }
+}
+
+/// The Taylor–Hood state on quadratic triangles: the P2 displacement at every P2 node, the
+/// P1 pressure interpolated at the edge midpoints (exact for P1), the cell stresses. Nothing
+/// for mixed-primal, whose displacement is not nodal.
+fn write_quadratic_state(
+    dir: &Path,
+    sim: &QuasiStatic,
+    pvd: &mut PvdWriter,
+    (index, time): (usize, f64),
+    r: &Recovered,
+    compression: VtuCompression,
+) -> Result<(), SimError> {
+    let Some((space, displacement)) = sim.solver().p2_displacement(sim.state()) else {
+        return Ok(());
+    };
+    let mut pressure = vec![0.0; space.n_nodes()];
+    pressure[..space.n_vertices].copy_from_slice(&r.pressure);
+    for e in &space.elements {
+        for (k, [a, b]) in crate::fem::p2::EDGE_VERTICES.iter().enumerate() {
+            pressure[e[3 + k]] = 0.5 * (r.pressure[e[*a]] + r.pressure[e[*b]]);
+        }
+    }
+    let name = format!("vtu/quadratic_{index:06}.vtu");
+    let path = dir.join(&name);
+    let points = [
+        Field::vector2("displacement", &displacement),
+        Field::scalar("pressure", &pressure),
+    ];
+    let cells = CellArrays::of(r);
+    write_vtu_cells(
+        &path,
+        &space.points,
+        Cells::QuadraticTriangles(&space.elements),
+        &points,
+        &cells.fields(),
+        compression,
+    )
+    .map_err(|e| SimError::output(&path, e))?;
+    pvd.push(time, &name)
+        .map_err(|e| SimError::output(dir.join("state_quadratic.pvd"), e))
+}
+
 /// The VTU/PVD series of a mechanics run.
 pub struct MechanicsVtu {
     dir: PathBuf,
@@ -158,6 +219,7 @@ pub struct MechanicsVtu {
     written: usize,
     any_written: bool,
     compression: VtuCompression,
+    quadratic: Option<PvdWriter>,
 }
 
 impl MechanicsVtu {
@@ -170,6 +232,16 @@ impl MechanicsVtu {
             written: 0,
             any_written: false,
             compression: VtuCompression::None,
+            quadratic: None,
+        }
+    }
+
+    /// The same series, and with `quadratic` a second one of the Taylor–Hood state on
+    /// quadratic triangles (`state_quadratic.pvd`, `vtu/quadratic_*.vtu`).
+    pub fn with_quadratic(self, quadratic: bool) -> Self {
+        Self {
+            quadratic: quadratic.then(|| PvdWriter::new(&self.dir.join("state_quadratic.pvd"))),
+            ..self
         }
     }
 
@@ -191,6 +263,9 @@ impl MechanicsVtu {
             r,
             self.compression,
         )?;
+        if let Some(pvd) = &mut self.quadratic {
+            write_quadratic_state(&self.dir, sim, pvd, (index, time), r, self.compression)?;
+        }
         self.written = index;
         self.any_written = true;
         Ok(())

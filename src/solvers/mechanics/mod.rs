@@ -653,6 +653,21 @@ impl Mechanics {
         }
     }
 
+    /// The P2 space of a Taylor–Hood solver and the displacement at each of its nodes in state
+    /// `x`; `None` for mixed-primal (its displacement is BDM1 per triangle, not nodal).
+    pub fn p2_displacement(&self, x: &[f64]) -> Option<(&crate::fem::p2::P2Space, Vec<[f64; 2]>)> {
+        match self {
+            Self::TaylorHood(m) => {
+                let space = &m.problem.space;
+                let u = (0..space.n_nodes())
+                    .map(|nd| [x[2 * nd], x[2 * nd + 1]])
+                    .collect();
+                Some((space, u))
+            }
+            Self::MixedPrimal(_) => None,
+        }
+    }
+
     /// Displacement at barycentric point `l` of triangle `e` (P2, or BDM1 in that triangle).
     pub fn displacement_at(&self, x: &[f64], e: usize, l: [f64; 3]) -> [f64; 2] {
         match self {
