@@ -337,6 +337,20 @@ pub struct GridMap<'a> {
     pub width: u32,
 }
 
+/// Two triangles per cell of an `n1 × n2` grid of points numbered with the first index
+/// fastest (point (i, j) is `j n1 + i`).
+pub fn grid_triangles(n1: usize, n2: usize) -> Vec<[usize; 3]> {
+    let mut triangles = Vec::with_capacity(2 * n1.saturating_sub(1) * n2.saturating_sub(1));
+    for j in 0..n2.saturating_sub(1) {
+        for i in 0..n1.saturating_sub(1) {
+            let a = j * n1 + i;
+            triangles.push([a, a + 1, a + n1 + 1]);
+            triangles.push([a, a + n1 + 1, a + n1]);
+        }
+    }
+    triangles
+}
+
 /// Renders `map`: the values as a P1 field on the grid with y multiplied by 10^e, e the
 /// rounded log₁₀ of the ratio of the x span to the y span, so that the tick labels are the
 /// parameters' values (y's times 10^e, as the title states).
@@ -367,14 +381,7 @@ pub fn render_grid_map(map: &GridMap) -> Result<Canvas, PngError> {
         .iter()
         .flat_map(|&b| map.x.iter().map(move |&a| [a, b * factor]))
         .collect();
-    let mut triangles = Vec::with_capacity(2 * (n1 - 1) * (n2 - 1));
-    for j in 0..n2 - 1 {
-        for i in 0..n1 - 1 {
-            let a = j * n1 + i;
-            triangles.push([a, a + 1, a + n1 + 1]);
-            triangles.push([a, a + n1 + 1, a + n1]);
-        }
-    }
+    let triangles = grid_triangles(n1, n2);
     let y_axis = if exp == 0 {
         map.y_name.to_string()
     } else {

@@ -112,15 +112,7 @@ fn grid(n: usize, lo: f64, hi: f64) -> (Vec<[f64; 2]>, Vec<[usize; 3]>) {
             pts.push([lo + i as f64 * step, lo + j as f64 * step]);
         }
     }
-    let mut tris = Vec::with_capacity(2 * (n - 1) * (n - 1));
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let a = j * n + i;
-            tris.push([a, a + 1, a + n + 1]);
-            tris.push([a, a + n + 1, a + n]);
-        }
-    }
-    (pts, tris)
+    (pts, crate::io::plot::grid_triangles(n, n))
 }
 
 fn grid_png(

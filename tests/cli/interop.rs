@@ -27,6 +27,21 @@ fn readers_available(python: &str) -> bool {
         .unwrap_or(false)
 }
 
+/// Runs the Python `script` with `args` and requires it to succeed (its output in the message).
+fn run_script(python: &str, script: &str, args: &[&std::path::Path]) {
+    let out = Command::new(python)
+        .args(["-c", script])
+        .args(args)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn check_both(python: &str, pvd: &std::path::Path) {
     let out = Command::new(python)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/check_vtu.py"))
@@ -173,17 +188,7 @@ err = float(np.abs(u - exact).max())
 print(len(X), err)
 assert err < 1e-10, err
 "#;
-    let out = Command::new(python)
-        .args(["-c", script])
-        .arg(run)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_script(python, script, &[run]);
 }
 
 /// meshio reads every VTU of run `b` (compressed) with the points, cells and arrays of the
@@ -212,18 +217,7 @@ for fa in files:
 print(len(files), size_a, size_b)
 assert 2 * size_b <= size_a, (size_a, size_b)
 "#;
-    let out = Command::new(python)
-        .args(["-c", script])
-        .arg(a)
-        .arg(b)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_script(python, script, &[a, b]);
 }
 
 /// numpy's 3 × 3 determinant of the written `deformation_gradient` (F₃₃ = 1) equals the written
@@ -245,15 +239,5 @@ for f in files:
 print(len(files), worst)
 assert worst < 1e-12, worst
 "#;
-    let out = Command::new(python)
-        .args(["-c", script])
-        .arg(run)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_script(python, script, &[run]);
 }

@@ -296,18 +296,7 @@ pub fn grid_points(params: &[FittedParameter]) -> Vec<Vec<f64>> {
                 .collect()
         })
         .collect();
-    let total: usize = axes.iter().map(Vec::len).product();
-    (0..total)
-        .map(|mut index| {
-            axes.iter()
-                .map(|a| {
-                    let v = a[index % a.len()];
-                    index /= a.len();
-                    v
-                })
-                .collect()
-        })
-        .collect()
+    crate::studies::sweep::design::product(&axes)
 }
 
 /// The Nelder–Mead objective in the scaled parameters u ∈ [0, 1]ᵖ, logging every evaluation.

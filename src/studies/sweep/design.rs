@@ -156,7 +156,7 @@ pub fn grid_axes(design: Design, params: &[SweepParameter]) -> Option<Vec<Vec<f6
 }
 
 /// Every combination of `axes`, the first varying fastest.
-fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
+pub(crate) fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let total: usize = axes.iter().map(Vec::len).product();
     (0..total)
         .map(|mut k| {
