@@ -229,7 +229,8 @@ enum Command {
         /// Print every point's index and values as CSV, and run nothing.
         #[arg(long, conflicts_with = "merge")]
         list: bool,
-        /// Parallel points [default: number of cores].
+        /// Parallel points [default: number of cores]; with --point, the threads of that point's
+        /// run.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         jobs: Option<u64>,
         /// Only merge the results found (e.g. after all shards finished).
