@@ -15,6 +15,29 @@ use mefsim::studies::{reproduce, sweep as sweeps};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+/// A progress bar on a terminal, log lines otherwise (Slurm, nohup, CI).
+fn terminal_progress() -> Progress {
+    if std::io::stderr().is_terminal() {
+        Progress::Bar
+    } else {
+        Progress::Log
+    }
+}
+
+/// `out/<stem of file>` (`fallback` for a file without a stem).
+fn default_out(file: &Path, fallback: &str) -> PathBuf {
+    PathBuf::from("out").join(
+        file.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| fallback.into()),
+    )
+}
+
+/// `--jobs`, or the number of cores.
+fn jobs_or_cores(jobs: Option<u64>) -> usize {
+    jobs.map_or_else(rayon::current_num_threads, |j| j as usize)
+}
+
 fn fmt_opt(x: Option<f64>) -> String {
     x.map_or("n/a".into(), |v| format!("{v:.4}"))
 }
@@ -210,12 +233,7 @@ pub fn reproduce(
         FigureArg::MefCompetition => (Figure::MefCompetition, "mef-competition"),
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(name));
-    let progress = if std::io::stderr().is_terminal() {
-        Progress::Bar
-    } else {
-        Progress::Log
-    };
-    for l in reproduce::reproduce(fig, &out, quick, set, progress)? {
+    for l in reproduce::reproduce(fig, &out, quick, set, terminal_progress())? {
         println!("{l}");
     }
     Ok(())
@@ -224,10 +242,8 @@ pub fn reproduce(
 /// What `mefsim sweep` does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SweepMode {
-    /// Run the points of shard `(i, n)`, then merge.
-    Shard(usize, usize),
-    /// Run one point.
-    Point(usize),
+    /// Run the selected points (a shard, then a merge, or one point).
+    Run(sweeps::Selection),
     /// Print the points.
     List,
     /// Merge the results found.
@@ -253,12 +269,12 @@ impl SweepMode {
         Ok(match (shard, point) {
             _ if list => Self::List,
             _ if merge => Self::Merge,
-            (_, Some(k)) => Self::Point(k),
+            (_, Some(k)) => Self::Run(sweeps::Selection::Point(k)),
             (Some(s), None) => {
                 let (i, n) = resolve_shard(s)?;
-                Self::Shard(i, n)
+                Self::Run(sweeps::Selection::Shard(i, n))
             }
-            (None, None) => Self::Shard(0, 1),
+            (None, None) => Self::Run(sweeps::Selection::Shard(0, 1)),
         })
     }
 }
@@ -309,13 +325,7 @@ pub fn sweep(
     mode: SweepMode,
     jobs: Option<u64>,
 ) -> Result<(), CommandError> {
-    let out = out.unwrap_or_else(|| {
-        PathBuf::from("out").join(
-            file.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "sweep".into()),
-        )
-    });
+    let out = out.unwrap_or_else(|| default_out(file, "sweep"));
     let selection = match mode {
         SweepMode::List => {
             for l in sweeps::list(file)? {
@@ -329,20 +339,15 @@ pub fn sweep(
             }
             return Ok(());
         }
-        SweepMode::Point(k) => sweeps::Selection::Point(k),
-        SweepMode::Shard(i, n) => sweeps::Selection::Shard(i, n),
+        SweepMode::Run(selection) => selection,
     };
     let lines = sweeps::sweep(
         file,
         &sweeps::SweepOptions {
             out: out.clone(),
             selection,
-            jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
-            progress: if std::io::stderr().is_terminal() {
-                Progress::Bar
-            } else {
-                Progress::Log
-            },
+            jobs: jobs_or_cores(jobs),
+            progress: terminal_progress(),
         },
     )?;
     for l in lines {
@@ -363,25 +368,15 @@ pub fn fit(
     shard: Option<ShardArg>,
 ) -> Result<(), CommandError> {
     let shard = shard.map(resolve_shard).transpose()?;
-    let out = out.unwrap_or_else(|| {
-        PathBuf::from("out").join(
-            file.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "fit".into()),
-        )
-    });
+    let out = out.unwrap_or_else(|| default_out(file, "fit"));
     let lines = mefsim::studies::fit::fit(
         file,
         &mefsim::studies::fit::FitOptions {
             out,
             quick,
-            jobs: jobs.map_or_else(rayon::current_num_threads, |j| j as usize),
+            jobs: jobs_or_cores(jobs),
             shard: shard.unwrap_or((0, 1)),
-            progress: if std::io::stderr().is_terminal() {
-                Progress::Bar
-            } else {
-                Progress::Log
-            },
+            progress: terminal_progress(),
             log: true,
         },
     )?;

@@ -100,6 +100,19 @@ impl P2Space {
         self.points.len()
     }
 
+    /// A P1 field (one value per vertex) at every P2 node: the vertex values, then the mean
+    /// of its edge's two vertices at every midpoint (exact for a P1 field).
+    pub fn interpolate_p1(&self, vertex_values: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.n_nodes()];
+        out[..self.n_vertices].copy_from_slice(&vertex_values[..self.n_vertices]);
+        for e in &self.elements {
+            for (k, [a, b]) in EDGE_VERTICES.iter().enumerate() {
+                out[e[3 + k]] = 0.5 * (vertex_values[e[*a]] + vertex_values[e[*b]]);
+            }
+        }
+        out
+    }
+
     /// P2 nodes on boundary edges tagged `tag`, sorted and unique.
     pub fn boundary_nodes(&self, tag: i32) -> Vec<usize> {
         let mut nodes: Vec<usize> = self

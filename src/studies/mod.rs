@@ -27,6 +27,13 @@ use crate::sim::scenario::{run_or_resume, RunOptions};
 use crate::sim::{ErrorCategory, OutputError, SimError};
 use std::path::PathBuf;
 
+/// A line naming the run's folder `dir` on stderr, unless `progress` is hidden.
+pub(crate) fn announce_run(dir: &std::path::Path, progress: Progress) {
+    if progress != Progress::Hidden {
+        eprintln!("mefsim: running {}", dir.display());
+    }
+}
+
 /// Runs (or resumes) `s` into `dir`. Unless `progress` is hidden, a line naming the run's
 /// folder comes first, then the run's own progress (a bar, or log lines in a batch job).
 ///
@@ -37,9 +44,7 @@ pub(crate) fn run_reported(
     dir: PathBuf,
     progress: Progress,
 ) -> Result<crate::sim::Summary, SimError> {
-    if progress != Progress::Hidden {
-        eprintln!("mefsim: running {}", dir.display());
-    }
+    announce_run(&dir, progress);
     run_or_resume(
         s,
         &RunOptions {

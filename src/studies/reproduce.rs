@@ -222,9 +222,7 @@ fn fig2b(
     o.extend(set.iter().cloned());
     let s = Scenario::parse(UNIAXIAL, "uniaxial-stretch.toml", &o)?;
     let dir = out.join("uniaxial-stretch");
-    if progress != Progress::Hidden {
-        eprintln!("mefsim: running {}", dir.display());
-    }
+    super::announce_run(&dir, progress);
     let summary = crate::sim::scenario::run(
         &s,
         &RunOptions {

@@ -49,13 +49,12 @@ fn write_state(
     sim: &QuasiStatic,
     pvd: &mut PvdWriter,
     (index, time): (usize, f64),
-    r: &Recovered,
+    (r, c): (&Recovered, &CellArrays),
     compression: VtuCompression,
 ) -> Result<(), SimError> {
     let mesh = sim.mesh();
     let name = format!("vtu/state_{index:06}.vtu");
     let path = dir.join(&name);
-    let c = CellArrays::of(r);
     // The stresses are those of the 2D law (hyperelastic.rs): it has no out-of-plane
     // component, written as zz = 0.
     let points = [
@@ -178,26 +177,19 @@ fn write_quadratic_state(
     sim: &QuasiStatic,
     pvd: &mut PvdWriter,
     (index, time): (usize, f64),
-    r: &Recovered,
+    (r, cells): (&Recovered, &CellArrays),
     compression: VtuCompression,
 ) -> Result<(), SimError> {
     let Some((space, displacement)) = sim.solver().p2_displacement(sim.state()) else {
         return Ok(());
     };
-    let mut pressure = vec![0.0; space.n_nodes()];
-    pressure[..space.n_vertices].copy_from_slice(&r.pressure);
-    for e in &space.elements {
-        for (k, [a, b]) in crate::fem::p2::EDGE_VERTICES.iter().enumerate() {
-            pressure[e[3 + k]] = 0.5 * (r.pressure[e[*a]] + r.pressure[e[*b]]);
-        }
-    }
+    let pressure = space.interpolate_p1(&r.pressure);
     let name = format!("vtu/quadratic_{index:06}.vtu");
     let path = dir.join(&name);
     let points = [
         Field::vector2("displacement", &displacement),
         Field::scalar("pressure", &pressure),
     ];
-    let cells = CellArrays::of(r);
     write_vtu_cells(
         &path,
         &space.points,
@@ -255,16 +247,18 @@ impl MechanicsVtu {
 
     fn write(&mut self, sim: &QuasiStatic, index: usize, time: f64) -> Result<(), SimError> {
         let r = sim.recovered()?;
+        let cells = CellArrays::of(r);
+        let at = (index, time);
         write_state(
             &self.dir,
             sim,
             &mut self.pvd,
-            (index, time),
-            r,
+            at,
+            (r, &cells),
             self.compression,
         )?;
         if let Some(pvd) = &mut self.quadratic {
-            write_quadratic_state(&self.dir, sim, pvd, (index, time), r, self.compression)?;
+            write_quadratic_state(&self.dir, sim, pvd, at, (r, &cells), self.compression)?;
         }
         self.written = index;
         self.any_written = true;

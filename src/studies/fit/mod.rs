@@ -74,6 +74,19 @@ pub struct FittedParameter {
     pub start: Option<f64>,
 }
 
+impl FittedParameter {
+    /// The coarse grid's values: `grid` equally spaced from `from` to `to`, or the centre for
+    /// a grid of one.
+    pub fn grid_values(&self) -> Vec<f64> {
+        if self.grid == 1 {
+            return vec![0.5 * (self.from + self.to)];
+        }
+        (0..self.grid)
+            .map(|k| self.from + (self.to - self.from) * k as f64 / (self.grid - 1) as f64)
+            .collect()
+    }
+}
+
 fn default_grid() -> usize {
     5
 }
@@ -285,17 +298,7 @@ fn check_fit_file(fit: &FitFile, path: &Path) -> Result<(), StudyError> {
 
 /// The grid points, the first parameter varying fastest.
 pub fn grid_points(params: &[FittedParameter]) -> Vec<Vec<f64>> {
-    let axes: Vec<Vec<f64>> = params
-        .iter()
-        .map(|p| {
-            if p.grid == 1 {
-                return vec![0.5 * (p.from + p.to)];
-            }
-            (0..p.grid)
-                .map(|k| p.from + (p.to - p.from) * k as f64 / (p.grid - 1) as f64)
-                .collect()
-        })
-        .collect();
+    let axes: Vec<Vec<f64>> = params.iter().map(FittedParameter::grid_values).collect();
     crate::studies::sweep::design::product(&axes)
 }
 

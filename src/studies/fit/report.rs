@@ -232,12 +232,6 @@ fn landscape_2d(
     q: &super::FittedParameter,
     grid: &[Evaluation],
 ) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
-    let axis = |r: &super::FittedParameter| -> Vec<f64> {
-        let n = r.grid.max(2);
-        (0..n)
-            .map(|k| r.from + (r.to - r.from) * k as f64 / (n - 1) as f64)
-            .collect()
-    };
     let values: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
     let best: Vec<([f64; 2], String)> = super::best_of(grid)
         .map(|e| ([e.values[0], e.values[1]], "best".to_string()))
@@ -246,9 +240,9 @@ fn landscape_2d(
     render_grid_map(&GridMap {
         quantity: "RMS misfit",
         x_name: &p.key,
-        x: &axis(p),
+        x: &p.grid_values(),
         y_name: &q.key,
-        y: &axis(q),
+        y: &q.grid_values(),
         values: &values,
         markers: &best,
         width: 600,

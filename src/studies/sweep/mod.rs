@@ -38,7 +38,6 @@ use crate::io::config::Scenario;
 use crate::sim::observers::progress::{clock, Progress};
 use crate::sim::observers::CvSummary;
 use crate::sim::scenario::{run_or_resume, RunOptions};
-use crate::sim::summary::Summary;
 use crate::sim::{InputError, SimError};
 use design::{Design, SweepParameter};
 use rayon::prelude::*;
@@ -282,6 +281,9 @@ pub fn load(path: &Path) -> Result<LoadedSweep, StudyError> {
     Ok(sweep)
 }
 
+/// The values every point measures, beside its records.
+const MEASURED: [&str; 3] = ["cv_x", "cv_y", "ratio"];
+
 fn check_records(file: &SweepFile) -> Result<(), String> {
     for (k, r) in file.record.iter().enumerate() {
         if r.is_empty() || r.split('.').any(str::is_empty) {
@@ -289,12 +291,11 @@ fn check_records(file: &SweepFile) -> Result<(), String> {
                 "record `{r}` is not a dotted summary.json path such as probes.X1.activation_time"
             ));
         }
-        if ["cv_x", "cv_y", "ratio"].contains(&r.as_str()) || file.record[..k].contains(r) {
+        if MEASURED.contains(&r.as_str()) || file.record[..k].contains(r) {
             return Err(format!("record `{r}` is tabulated twice"));
         }
     }
-    if !["cv_x", "cv_y", "ratio"].contains(&file.plot.as_str()) && !file.record.contains(&file.plot)
-    {
+    if !MEASURED.contains(&file.plot.as_str()) && !file.record.contains(&file.plot) {
         return Err(format!(
             "plot = \"{}\" is neither cv_x, cv_y, ratio nor one of record",
             file.plot
@@ -303,21 +304,11 @@ fn check_records(file: &SweepFile) -> Result<(), String> {
     Ok(())
 }
 
-/// The number at dotted `path` of a run's summary (array entries by index).
-fn summary_number(summary: &Summary, path: &str) -> Option<f64> {
-    let mut parts = path.split('.');
-    let mut v = summary.json(parts.next()?)?;
-    for p in parts {
-        v = match v {
-            serde_json::Value::Object(mut m) => m.remove(p)?,
-            serde_json::Value::Array(mut a) => {
-                let k: usize = p.parse().ok()?;
-                (k < a.len()).then(|| a.swap_remove(k))?
-            }
-            _ => return None,
-        };
-    }
-    v.as_f64()
+/// The number at dotted `path` of a run's summary as JSON (array entries by index).
+fn summary_number(summary: &serde_json::Value, path: &str) -> Option<f64> {
+    summary
+        .pointer(&format!("/{}", path.replace('.', "/")))?
+        .as_f64()
 }
 
 fn run_point(sweep: &LoadedSweep, index: usize, out: &Path, progress: Progress) -> PointResult {
@@ -353,8 +344,11 @@ fn run_point(sweep: &LoadedSweep, index: usize, out: &Path, progress: Progress) 
                     result.cv_x = cv.and_then(|c| c.x);
                     result.cv_y = cv.and_then(|c| c.y);
                     result.ratio = cv.and_then(|c| c.ratio);
-                    for (slot, r) in result.recorded.iter_mut().zip(&sweep.file.record) {
-                        *slot = summary_number(&summary, r);
+                    if !sweep.file.record.is_empty() {
+                        let json = summary.to_value();
+                        for (slot, r) in result.recorded.iter_mut().zip(&sweep.file.record) {
+                            *slot = summary_number(&json, r);
+                        }
                     }
                 }
                 Err(e @ SimError::Input(InputError::NotAdmissible(_))) => {
