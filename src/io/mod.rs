@@ -21,6 +21,7 @@ pub mod config;
 pub mod plot;
 pub mod png;
 pub mod samples;
+pub mod text;
 pub mod vtu;
 
 use std::io::Write;
@@ -28,7 +29,8 @@ use std::path::Path;
 
 /// Writes `path` atomically: `body` writes into a buffered temporary file of a unique name
 /// (`.<name>.<random>.tmp`) in the same folder, which is fsynced and renamed over `path`, and
-/// the folder is fsynced. A process killed at any instant leaves either the old file or the
+/// the folder is fsynced; the file's permissions are those of a newly created file (the
+/// umask's). A process killed at any instant leaves either the old file or the
 /// new one, never a mixture; a failure removes the temporary file and leaves `path` as it was.
 /// Concurrent writers of the same path each write their own temporary file (the last rename
 /// wins).
@@ -47,10 +49,15 @@ pub fn write_atomically(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "file".into());
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".tmp")
-        .tempfile_in(dir)?;
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    // An output file gets the permissions of any file the user creates (0o666 less the
+    // umask), not a temporary file's private 0o600: results are shared with colleagues and
+    // read by other accounts on a cluster.
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut tmp = builder.tempfile_in(dir)?;
     {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
         body(&mut w)?;
@@ -206,6 +213,22 @@ impl Write for LineLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Output files are created like any file of the user (0o666 less the umask), not with
+    /// a temporary file's 0o600: the same mode as `File::create` gives in the same folder.
+    #[cfg(unix)]
+    #[test]
+    fn atomic_writes_get_the_umask_permissions() {
+        use std::os::unix::fs::PermissionsExt;
+        let tmp = tempfile::tempdir().unwrap();
+        let plain = tmp.path().join("plain");
+        std::fs::File::create(&plain).unwrap();
+        let atomic = tmp.path().join("atomic");
+        atomic_write(&atomic, b"x").unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&atomic), mode(&plain));
+        assert_eq!(mode(&atomic) & 0o600, 0o600);
+    }
 
     /// Goal: atomic writes of one path from several threads at once never fail and never
     /// leave a mixture or a temporary file (each writer has its own temporary name); the
