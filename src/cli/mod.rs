@@ -190,7 +190,8 @@ enum Command {
     /// glyphs of D0 C⁻¹, D, S), fig6 (tip trajectories under mechanical pacing); and beyond the
     /// paper mef-competition (CV along and across the stretch against the stretch for the
     /// stretch-activated current, stress-assisted diffusion and both, with which runs stay
-    /// excitable). fig4–fig6 and mef-competition also write report.md.
+    /// excitable). Each writes FIGURE.png, its CSV and FIGURE.md, a report that embeds the
+    /// picture with what it shows and the measured numbers.
     Reproduce {
         /// The figure.
         #[arg(value_enum)]

@@ -119,14 +119,16 @@ pub struct GlyphFigure<'a> {
     pub glyph_colormap: Colormap,
     /// Colour range of [`Glyph::colour_value`]; `None`: min/max of the finite values.
     pub glyph_range: Option<(f64, f64)>,
-    /// Drawn above the glyph colour bar and in the legend, e.g. `"p"`.
+    /// Drawn above the glyph colour bar and in the legend, e.g. `"p"`; empty: no glyph
+    /// colour bar (outlines of one colour).
     pub glyph_label: &'a str,
     /// Physical length of the longest semi-axis over all glyphs; `None`: 0.45 times the
     /// smallest distance between two glyph centres (0.1 of the larger side of the bounding
     /// box with fewer than two distinct centres).
     pub glyph_size: Option<f64>,
     /// What a negative eigenvalue means, for the legend: `"loss of ellipticity"` for a
-    /// diffusion tensor, `"compression"` for a stress.
+    /// diffusion tensor, `"compression"` for a stress; empty: no such legend line (tensors
+    /// that are positive by construction).
     pub negative_label: &'a str,
     /// Drawn above the plot.
     pub title: &'a str,
@@ -289,7 +291,12 @@ pub fn render_tensor_glyphs(fig: &GlyphFigure) -> Result<Canvas, PngError> {
     draw_ticks(&mut canvas, ax, &plan.x_ticks, &plan.y_ticks, plan.scale);
     let s = plan.scale;
     let g = 8 * s as i32;
-    for bar in [&plan.bg_bar, &plan.glyph_bar] {
+    let bars = if fig.glyph_label.is_empty() {
+        vec![&plan.bg_bar]
+    } else {
+        vec![&plan.bg_bar, &plan.glyph_bar]
+    };
+    for bar in bars {
         draw_colour_bar(&mut canvas, bar, s);
         canvas.text(bar.x, bar.y - g - g / 2, bar.label, INK, s);
     }
@@ -297,6 +304,9 @@ pub fn render_tensor_glyphs(fig: &GlyphFigure) -> Result<Canvas, PngError> {
     // Legend: the scale, then the meaning of a red dashed axis.
     let (lx, ly) = (plan.legend_x, plan.legend_y);
     canvas.text(lx, ly, &plan.legend_scale_text(fig), INK, s);
+    if fig.negative_label.is_empty() {
+        return Ok(canvas);
+    }
     let y2 = ly + g + g / 2;
     let sample_w = f64::from(3 * g);
     let mid = f64::from(y2) + f64::from(g) / 2.0;
@@ -930,7 +940,11 @@ impl<'a> GlyphPlan<'a> {
         };
         let bar1_x = left + plot_w + 1 + 2 * g;
         let bar2_x = bar1_x + column(&bg_ticks, fig.background_label) + 2 * g;
-        let content_w = bar2_x + column(&gl_ticks, fig.glyph_label) + pad;
+        let content_w = if fig.glyph_label.is_empty() {
+            bar2_x - 2 * g + pad
+        } else {
+            bar2_x + column(&gl_ticks, fig.glyph_label) + pad
+        };
         let below_plot = 1 + tick_len + lg + g + g;
         let legend_y = plot_y + plot_h.max(bar_h) + below_plot;
         let height = legend_y + 2 * g + lg + pad;

@@ -3,7 +3,7 @@
 //!
 //! The layers are exposed so other figures can reuse them:
 //! [`Colormap`] maps `[0, 1]` to colours, [`Canvas`] is an RGB image with
-//! triangle filling, anti-aliased lines, bitmap text (font8x8 glyphs) and
+//! triangle filling, anti-aliased lines, anti-aliased text ([`super::text`]) and
 //! PNG saving, and [`render_field`] / [`write_field_png`] compose a complete
 //! figure from a [`FieldImage`].
 //!
@@ -13,8 +13,6 @@
 //! physical y is at the top.
 
 use std::path::Path;
-
-use font8x8::{UnicodeFonts, BASIC_FONTS, GREEK_FONTS, LATIN_FONTS};
 
 /// Colour painted where a value is NaN.
 const NAN_GREY: [u8; 3] = [150, 150, 150];
@@ -32,17 +30,34 @@ const SUB: i64 = 1 << SUB_BITS;
 /// fixed-point edge functions cannot overflow `i64`.
 const MAX_COORD: f64 = (1u64 << 21) as f64;
 
-/// Perceptually ordered colour maps, sampled at 33 evenly spaced control
-/// points and interpolated linearly in between.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Colour maps, sampled at 33 evenly spaced control points and interpolated
+/// linearly in between. The sequential maps a scenario chooses for its fields
+/// (`output.colormap`) are [`Viridis`](Self::Viridis), [`Cividis`](Self::Cividis)
+/// and [`Turbo`](Self::Turbo).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Colormap {
-    /// Sequential, perceptually uniform, colour-blind friendly (dark purple
-    /// to yellow).
+    /// Sequential, perceptually uniform (monotone lightness, uniform steps in
+    /// CAM02-UCS), readable with colour-vision deficiency and in grey scale:
+    /// dark purple to yellow (van der Walt and Smith, matplotlib 2015).
     Viridis,
-    /// Rainbow-like with a smooth lightness profile (dark blue to dark red).
+    /// Sequential, perceptually uniform, optimised for deuteranopia and
+    /// protanopia: blue to yellow only, nearly identical as seen with normal and
+    /// deficient colour vision (Nuñez, Anderton and Renslow, PLoS ONE 13, 2018).
+    Cividis,
+    /// Rainbow-like with a smooth lightness profile (dark blue to dark red; Mikhailov,
+    /// Google 2019): close to the jet map of the paper's figures, not perceptually
+    /// uniform (its lightness rises and falls) nor colour-blind safe.
     Turbo,
-    /// Diverging blue - grey - red, for signed quantities around zero.
+    /// Diverging blue - grey - red with matched lightness on both sides (Moreland
+    /// 2009), for signed quantities around zero (not a field map: no scenario key).
+    #[serde(skip)]
     Coolwarm,
+    /// Cyclic, perceptually uniform, equal colours at both ends (matplotlib's
+    /// twilight), for angles such as the fibre angle in (−90°, 90°] (not a field map: no
+    /// scenario key).
+    #[serde(skip)]
+    Twilight,
 }
 
 impl Colormap {
@@ -63,8 +78,10 @@ impl Colormap {
     fn table(&self) -> &'static [[u8; 3]; 33] {
         match self {
             Colormap::Viridis => &VIRIDIS,
+            Colormap::Cividis => &CIVIDIS,
             Colormap::Turbo => &TURBO,
             Colormap::Coolwarm => &COOLWARM,
+            Colormap::Twilight => &TWILIGHT,
         }
     }
 }
@@ -116,6 +133,34 @@ const COOLWARM: [[u8; 3]; 33] = [
     [244, 154, 123], [241, 141, 111], [236, 127, 99], [229, 112, 88],
     [222, 96, 77], [213, 80, 66], [203, 62, 56], [192, 40, 47],
     [180, 4, 38],
+];
+
+/// Cividis (Nuñez, Anderton and Renslow 2018), 33 samples of matplotlib 3.11's table.
+#[rustfmt::skip]
+const CIVIDIS: [[u8; 3]; 33] = [
+    [0, 34, 78], [0, 40, 91], [0, 46, 106], [5, 51, 113],
+    [26, 56, 111], [39, 62, 110], [50, 67, 109], [59, 73, 108],
+    [67, 78, 108], [75, 84, 108], [83, 90, 109], [90, 95, 110],
+    [97, 101, 111], [104, 106, 113], [111, 112, 115], [118, 118, 118],
+    [125, 124, 120], [132, 130, 121], [140, 136, 120], [147, 142, 120],
+    [155, 148, 118], [163, 154, 116], [171, 160, 114], [180, 167, 111],
+    [188, 174, 108], [196, 180, 104], [205, 187, 99], [213, 194, 94],
+    [222, 201, 88], [231, 209, 80], [240, 216, 70], [249, 224, 58],
+    [254, 232, 56],
+];
+
+/// Twilight (cyclic; Smith, matplotlib 3.0), 33 samples of matplotlib 3.11's table.
+#[rustfmt::skip]
+const TWILIGHT: [[u8; 3]; 33] = [
+    [226, 217, 226], [215, 215, 221], [196, 206, 212], [172, 194, 204],
+    [149, 181, 199], [129, 166, 195], [114, 151, 193], [104, 135, 190],
+    [98, 118, 186], [95, 100, 181], [94, 81, 173], [93, 61, 161],
+    [89, 42, 143], [81, 27, 119], [69, 19, 92], [56, 17, 69],
+    [47, 20, 54], [58, 17, 58], [74, 19, 66], [95, 23, 74],
+    [116, 30, 79], [135, 39, 80], [152, 53, 80], [166, 69, 80],
+    [178, 86, 82], [187, 105, 88], [194, 124, 99], [200, 144, 115],
+    [204, 163, 137], [209, 182, 163], [216, 199, 190], [223, 212, 214],
+    [226, 217, 226],
 ];
 
 /// Errors of picture writing.
@@ -327,34 +372,19 @@ impl Canvas {
         }
     }
 
-    /// Draws `s` with its top-left corner at `(x, y)` using 8x8 bitmap
-    /// glyphs magnified by `scale` (at least 1); characters without a glyph
-    /// are drawn as `?`.
+    /// Draws `s` with the top-left corner of its line box at `(x, y)`: anti-aliased
+    /// glyphs of the bundled font, capitals `7 * scale` pixels high on a line `8 * scale`
+    /// pixels high (descenders reach below it), 8x8 bitmap glyphs for characters the font
+    /// lacks ([`super::text`]).
     pub fn text(&mut self, x: i32, y: i32, s: &str, c: [u8; 3], scale: u32) {
-        let scale = scale.max(1);
-        let advance = 8 * i64::from(scale);
-        for (k, ch) in s.chars().enumerate() {
-            let gx = i64::from(x) + k as i64 * advance;
-            if gx >= i64::from(self.width) {
-                break;
-            }
-            for (row, bits) in glyph(ch).iter().enumerate() {
-                for col in 0..8 {
-                    if (bits >> col) & 1 == 1 {
-                        let px = gx + col * i64::from(scale);
-                        let py = i64::from(y) + row as i64 * i64::from(scale);
-                        self.fill_rect(clamp_i32(px), clamp_i32(py), scale, scale, c);
-                    }
-                }
-            }
-        }
+        super::text::rasterise(s, x, y, scale, |px, py, coverage| {
+            self.blend(px, py, c, f64::from(coverage));
+        });
     }
 
     /// Width in pixels of `s` drawn by [`text`](Self::text) at `scale`.
     pub fn text_width(s: &str, scale: u32) -> u32 {
-        (s.chars().count() as u32)
-            .saturating_mul(8)
-            .saturating_mul(scale.max(1))
+        super::text::width(s, scale)
     }
 
     /// Encodes the canvas as an 8-bit RGB PNG in memory.
@@ -400,21 +430,6 @@ impl Canvas {
             source,
         })
     }
-}
-
-/// Saturating conversion to `i32`.
-fn clamp_i32(v: i64) -> i32 {
-    v.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
-}
-
-/// The bitmap of `ch`: basic Latin, then Latin-1 and Greek, else `?`.
-fn glyph(ch: char) -> [u8; 8] {
-    BASIC_FONTS
-        .get(ch)
-        .or_else(|| LATIN_FONTS.get(ch))
-        .or_else(|| GREEK_FONTS.get(ch))
-        .or_else(|| BASIC_FONTS.get('?'))
-        .unwrap_or([0; 8])
 }
 
 /// A triangle snapped to the rasteriser's fixed-point grid, positively
@@ -1055,7 +1070,8 @@ struct Layout {
 }
 
 impl Layout {
-    /// Left to right: margin, y labels, ticks, plot, gap, colour bar, ticks,
+    /// Left to right: margin, y labels, ticks, plot, gap (at least half the widest x
+    /// label plus a glyph), colour bar, ticks,
     /// bar labels, margin. Top to bottom: margin, title, gap, plot, ticks,
     /// x labels, margin.
     fn new(i: &LayoutInput) -> Self {
@@ -1066,7 +1082,9 @@ impl Layout {
         let left = (pad + i.y_label_w + label_gap + tick_len + 1).max(pad + i.x_label_w / 2);
         let plot_x = left;
         let plot_y = pad + g + g + 1;
-        let bar_x = plot_x + i.plot_w + 1 + 2 * g;
+        // The last x label is centred on the plot's right edge: the gap keeps it clear of
+        // the colour bar.
+        let bar_x = plot_x + i.plot_w + 1 + (2 * g).max(i.x_label_w / 2 + g);
         let bar_w = 2 * g;
         let content_w = bar_x + bar_w + 1 + tick_len + label_gap + i.bar_label_w + pad;
         // A very long title is clipped rather than widening the canvas without bound.
@@ -1170,6 +1188,54 @@ mod tests {
         assert_eq!(Colormap::Viridis.rgb(0.5 / 32.0), [70, 7, 90]);
     }
 
+    /// CIELAB lightness L* of an sRGB colour (D65).
+    fn lightness(c: [u8; 3]) -> f64 {
+        let lin = |v: u8| {
+            let v = f64::from(v) / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        let y = 0.2126 * lin(c[0]) + 0.7152 * lin(c[1]) + 0.0722 * lin(c[2]);
+        let f = if y > (6.0f64 / 29.0).powi(3) {
+            y.cbrt()
+        } else {
+            y / (3.0 * (6.0f64 / 29.0).powi(2)) + 4.0 / 29.0
+        };
+        116.0 * f - 16.0
+    }
+
+    /// The sequential maps offered for fields are perceptually ordered: L* rises at every
+    /// one of the 32 steps, by 1.96..2.89 (Viridis) and 2.03..3.16 (Cividis) in CIELAB. The
+    /// bounds [1.5, 3.5] allow for CIELAB not being the CAM02-UCS space the maps were made
+    /// uniform in; a rainbow fails them (Turbo's L* falls by up to 5.9 per step, which is
+    /// why it is documented as not uniform). Twilight is cyclic (equal ends); Coolwarm has
+    /// matched lightness either side of its centre.
+    #[test]
+    fn colour_maps_are_perceptually_ordered() {
+        let samples = |m: Colormap| -> Vec<f64> {
+            (0..=32)
+                .map(|k| lightness(m.rgb(f64::from(k) / 32.0)))
+                .collect()
+        };
+        for map in [Colormap::Viridis, Colormap::Cividis] {
+            let l = samples(map);
+            for w in l.windows(2) {
+                let step = w[1] - w[0];
+                assert!((1.5..=3.5).contains(&step), "{map:?}: L* step {step}");
+            }
+        }
+        let turbo = samples(Colormap::Turbo);
+        assert!(turbo.windows(2).any(|w| w[1] - w[0] < -3.0));
+        assert_eq!(Colormap::Twilight.rgb(0.0), Colormap::Twilight.rgb(1.0));
+        let cw = samples(Colormap::Coolwarm);
+        for k in 0..=16 {
+            assert!((cw[k] - cw[32 - k]).abs() < 3.0, "Coolwarm L* at {k}");
+        }
+    }
+
     #[test]
     fn viridis_lightness_increases() {
         let luma =
@@ -1256,6 +1322,26 @@ mod tests {
         assert_eq!(count(&flat, WHITE), 100 - count(&flat, [0, 0, 0]));
     }
 
+    /// The last x tick label, centred on the plot's right edge, ends at least a glyph
+    /// (8 * scale pixels) left of the colour bar, however wide the labels.
+    #[test]
+    fn the_colour_bar_clears_the_last_x_label() {
+        for x_label_w in [0, 40, 120, 400] {
+            let l = Layout::new(&LayoutInput {
+                plot_w: 300,
+                plot_h: 200,
+                bar_h: 200,
+                scale: 2,
+                title_w: 100,
+                y_label_w: 30,
+                x_label_w,
+                bar_label_w: 30,
+            });
+            let label_end = l.plot_x + l.plot_w as i32 + (x_label_w / 2) as i32;
+            assert!(l.bar_x - label_end >= 16, "label width {x_label_w}");
+        }
+    }
+
     #[test]
     fn lines_and_text_stay_inside_canvas() {
         let mut canvas = Canvas::new(20, 10);
@@ -1266,7 +1352,10 @@ mod tests {
         canvas.text(-5, -3, "Hello σ", [0, 0, 255], 2);
         canvas.text(15, 8, "x", [0, 0, 255], 3);
         assert_eq!(canvas.rgb.len(), 20 * 10 * 3);
-        assert_eq!(Canvas::text_width("abc", 2), 48);
+        let blue = canvas.rgb.chunks(3).filter(|p| p[2] > p[0]).count();
+        assert!(blue > 0, "the text left no ink");
+        // Proportional glyphs: narrower than the three 16-pixel cells of the bitmap font.
+        assert!((24..48).contains(&Canvas::text_width("abc", 2)));
     }
 
     fn labels(lo: f64, hi: f64) -> Vec<String> {

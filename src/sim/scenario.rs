@@ -561,7 +561,8 @@ pub fn scenario_observers(
     let activation = ActivationObserver::new(
         s.analysis.activation_threshold,
         Some((dir.to_path_buf(), out.png_width)),
-    );
+    )
+    .coloured(out.colormap);
     let nodal = activation.nodal_times();
     obs.push(activation);
     obs.push(ConductionObserver::new(
@@ -574,7 +575,8 @@ pub fn scenario_observers(
     if s.maps.enabled {
         obs.push(
             MapsObserver::new(&s.maps, s.analysis.activation_threshold, dir, out.png_width)
-                .compressed(out.vtu_compression),
+                .compressed(out.vtu_compression)
+                .coloured(out.colormap),
         );
     }
     let probe_cadence = match Cadence::from_interval(out.probe_every, dt) {
@@ -593,18 +595,15 @@ pub fn scenario_observers(
         )
         .compressed(out.vtu_compression),
     );
-    obs.push(PicturesObserver::new(
-        dir.to_path_buf(),
-        out.png_every,
-        dt,
-        out.png_width,
-    ));
+    obs.push(
+        PicturesObserver::new(dir.to_path_buf(), out.png_every, dt, out.png_width)
+            .coloured(out.colormap),
+    );
     if s.scenario.model == ModelKind::Electromechanics && out.glyphs > 0 {
-        obs.push(GlyphsObserver::new(
-            dir.to_path_buf(),
-            out.glyphs,
-            out.png_width,
-        ));
+        obs.push(
+            GlyphsObserver::new(dir.to_path_buf(), out.glyphs, out.png_width)
+                .coloured(out.colormap),
+        );
     }
     obs.push(ProgressObserver::new(final_step, progress));
     obs
@@ -801,11 +800,14 @@ fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError
         .compressed(out.vtu_compression)
         .with_quadratic(out.vtu_quadratic),
     );
-    observers.push(MechanicsPictures::new(
-        dir.to_path_buf(),
-        Cadence::from_interval(out.png_every, s.time.dt),
-        out.png_width,
-    ));
+    observers.push(
+        MechanicsPictures::new(
+            dir.to_path_buf(),
+            Cadence::from_interval(out.png_every, s.time.dt),
+            out.png_width,
+        )
+        .coloured(out.colormap),
+    );
     let end = sim.run(&mut observers);
     let mut summary = Summary::new();
     let end = finish_observers(&sim, &mut observers, end, &mut summary);

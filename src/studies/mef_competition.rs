@@ -15,7 +15,7 @@
 //! step stretch, tests/verification/sac.rs).
 //!
 //! Outputs: `mef-competition.csv` (one row per run), `mef-competition.png` (CV along and
-//! across the stretch against λ, one series per mechanism), `report.md`, and every run's folder
+//! across the stretch against λ, one series per mechanism), `mef-competition.md` (the report), and every run's folder
 //! (resumable: a rerun continues or skips finished runs).
 
 use super::StudyError;
@@ -205,6 +205,7 @@ fn panel(rows: &[Row], along: bool, width: u32) -> Result<crate::io::png::Canvas
 fn report(rows: &[Row], quick: bool) -> String {
     let mut text = String::from(
         "# SAC against SAD on the stretched slab\n\n\
+         ![CV ratio against the stretch](mef-competition.png)\n\n\
          Target pattern of `scenarios/target-pattern-stretched.toml` on the slab stretched by λ along x; \
          SAD: D1 = 0.02, D2 = 0; SAC: G_s = 0.1 (strong: 0.4), E_s = 1, λ_f = √C₁₁; at λ = 1 the \
          mechanisms coincide (no stretch, no stress) and the unloaded run stands for all. \
@@ -264,7 +265,7 @@ pub fn mef_competition(
         atomic_write(&p, text.as_bytes()).map_err(|e| io_err(&p, e))
     };
     write("mef-competition.csv", &csv(&rows))?;
-    write("report.md", &report(&rows, quick))?;
+    write("mef-competition.md", &report(&rows, quick))?;
     let width = if quick { 360 } else { 560 };
     let figure = tile(
         &[panel(&rows, true, width)?, panel(&rows, false, width)?],
@@ -288,7 +289,7 @@ pub fn mef_competition(
         })
         .collect();
     lines.push(format!(
-        "mef-competition -> {}/mef-competition.png, mef-competition.csv, report.md",
+        "mef-competition -> {}/mef-competition.png, mef-competition.csv, mef-competition.md",
         out.display()
     ));
     Ok(lines)

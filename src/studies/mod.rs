@@ -1,7 +1,7 @@
 //! Studies: programs of many runs over the library, behind `mefsim reproduce`, `mefsim sweep`,
 //! `mefsim fit` and `mefsim bench`.
 //!
-//! * [`reproduce`]: every figure of the paper from one command, as PNG + CSV (+ report.md),
+//! * [`reproduce`]: every figure of the paper from one command, as PNG + CSV + a Markdown report embedding them,
 //!   and [`mef_competition`], the stretch-activated current against stress-assisted diffusion.
 //! * [`sweep`]: a sweep of a scenario over any numeric keys (grid, list or space-filling
 //!   design), resumable, shardable over job arrays and GNU parallel.

@@ -29,7 +29,9 @@
 //! * `mef-competition`: the stretch-activated current against stress-assisted diffusion
 //!   ([`super::mef_competition`]).
 //!
-//! fig4–fig6 also write `report.md` (parameters, mesh, Δt, wall time, measured numbers).
+//! Every figure also writes its report `FIGURE.md` beside `FIGURE.png` (fig2a.md, …; distinct
+//! names, so that figures can share a folder): the figure embedded, what it shows and the
+//! measured numbers (fig4–fig6 with a table of their runs: mesh, Δt, wall time, tips).
 //! Grey grid cells are not admissible. `--quick` uses coarser grids and meshes (for CI).
 
 use super::StudyError;
@@ -158,11 +160,30 @@ pub fn reproduce(
     progress: Progress,
 ) -> Result<Vec<String>, StudyError> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    let with_report = |lines: Vec<String>, title: (&str, &str), notes: &str| {
+        result_report(out, title, notes, &lines).map(|()| lines)
+    };
     match fig {
-        Figure::Fig2a => fig2a(out, quick, set),
-        Figure::Fig2b => fig2b(out, quick, set, progress),
-        Figure::Fig2c => fig2c(out, quick, set, progress),
-        Figure::Fig3 => fig3(out, quick, set, progress),
+        Figure::Fig2a => with_report(
+            fig2a(out, quick, set)?,
+            ("Figure 2a: ellipticity for unit stress", "fig2a.png"),
+            "Left: the paper's f(D1, D2) = 1 + D1/D2 + 1/D2 (clipped to [−10, 10]); right: the eigenvalue 1 + D1 + D2 of d/D0 for σ₁ = σ₂ = 1 where it is positive (grey: not elliptic). Values in fig2a.csv.",
+        ),
+        Figure::Fig2b => with_report(
+            fig2b(out, quick, set, progress)?,
+            ("Figure 2b: admissible (D1, D2) under the 20 % uniaxial stretch", "fig2b.png"),
+            "The smallest eigenvalue of d/D0 over the Cauchy stresses at X0, X1, Y0, Y1 of scenarios/uniaxial-stretch.toml (grey: not elliptic at one of them). Stresses in fig2b_stresses.csv, the grid in fig2b.csv, the run in uniaxial-stretch/.",
+        ),
+        Figure::Fig2c => with_report(
+            fig2c(out, quick, set, progress)?,
+            ("Figure 2c: CV_x / CV_y of target patterns over (D1, D2)", "fig2c.png"),
+            "The bundled sweep (inputs/sweeps/) on the 20 % stretched slab: the ratio of the conduction velocities along and across the stretch per grid point (grey: no ratio: not elliptic, or no propagation). Every point in sweep.csv, its run in points/.",
+        ),
+        Figure::Fig3 => with_report(
+            fig3(out, quick, set, progress)?,
+            ("Figure 3: target patterns on the stretched slab", "fig3.png"),
+            "V (top) and r (bottom) at t = 30 on the deformed body, probes marked, for (D1, D2) = (0, 0), (−0.01, 0.01), (−0.25, 0.25); the CV ratios against the planar-front prediction and the paper's in fig3.csv.",
+        ),
         Figure::Fig4 => fig4(out, quick, set, progress),
         Figure::Fig5 => fig5(out, quick, set, progress),
         Figure::Fig6 => fig6(out, quick, set, progress),
@@ -578,8 +599,37 @@ fn tip_line(c: &SpiralCase) -> String {
     parts.join("; ")
 }
 
-fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<(), StudyError> {
-    let mut md = format!("# {title}\n\n{notes}\n\n| (D1, D2) | status | EP mesh | dt | t reached | wall (s) | tips (deformed configuration) |\n|---|---|---|---|---|---|---|\n");
+/// `fig4.md` for `fig4.png`.
+fn report_name(image: &str) -> String {
+    let stem = image.strip_suffix(".png").unwrap_or(image);
+    format!("{stem}.md")
+}
+
+/// The report of a figure without a table, `<image stem>.md`: the title, the figure `image`
+/// beside it, what it shows, and the measured lines with paths relative to `out`.
+fn result_report(
+    out: &Path,
+    (title, image): (&str, &str),
+    notes: &str,
+    lines: &[String],
+) -> Result<(), StudyError> {
+    let root = out.display().to_string();
+    let mut md = format!("# {title}\n\n![{title}]({image})\n\n{notes}\n\n");
+    for line in lines {
+        writeln!(md, "- {}", line.replace(&root, ".")).ok();
+    }
+    write_text(&out.join(report_name(image)), &md)
+}
+
+/// The report of a spiral figure, `<image stem>.md`: the title, the figure `image` beside it,
+/// the notes and a table of the runs.
+fn report(
+    out: &Path,
+    (title, image): (&str, &str),
+    cases: &[SpiralCase],
+    notes: &str,
+) -> Result<(), StudyError> {
+    let mut md = format!("# {title}\n\n![{title}]({image})\n\n{notes}\n\n| (D1, D2) | status | EP mesh | dt | t reached | wall (s) | tips (deformed configuration) |\n|---|---|---|---|---|---|---|\n");
     for c in cases {
         let (status, mesh, dt, t) = match &c.summary {
             Some(s) => {
@@ -608,7 +658,7 @@ fn report(out: &Path, title: &str, cases: &[SpiralCase], notes: &str) -> Result<
             writeln!(md, "|  | **{e}** | | | | | |").ok();
         }
     }
-    write_text(&out.join("report.md"), &md)
+    write_text(&out.join(report_name(image)), &md)
 }
 
 /// The newest PNG `prefix_t*.png` of a run folder, or a grey placeholder of the given size.
@@ -708,7 +758,7 @@ fn fig4(
     save(&tile(&top, 3), &out.join("fig4.png"))?;
     report(
         out,
-        "Figure 4: spirals in the 20 % stretched slab",
+        ("Figure 4: spirals in the 20 % stretched slab", "fig4.png"),
         &runs,
         &format!(
             "scenarios/spiral-stretched.toml{}; panels: V (top) and r (bottom) at the final time on the deformed body (fig4.png); V animations d1_*_d2_*/V.gif; tips d1_*_d2_*/tips.csv and png/tips.png.",
@@ -716,7 +766,7 @@ fn fig4(
         ),
     )?;
     lines.push(format!(
-        "fig4: V (top) and r (bottom) -> {}/fig4.png, report {}/report.md",
+        "fig4: V (top) and r (bottom) -> {}/fig4.png, report {}/fig4.md",
         out.display(),
         out.display()
     ));
@@ -772,12 +822,12 @@ fn fig5(
     save(&tile(&tiles, 3), &out.join("fig5.png"))?;
     report(
         out,
-        "Figure 5: tensor glyphs of D0 C^-1, D and S",
+        ("Figure 5: tensor glyphs of D0 C⁻¹, D and S", "fig5.png"),
         &runs,
         "Row 1: scenarios/spiral-stretched.toml at t = 150 (homogeneous 20 % stretch: every glyph is the same, the outline colour - the pressure - follows T_a of the spiral). Row 2: scenarios/spiral-pacing.toml at t = 125, the peak of the first loading cycle (clamped left edge: inhomogeneous stress). Columns: D0 C^-1, D, S; background: Frobenius norm. The same tensors are cell data of the VTU files (ParaView: Cell Centers, then Tensor Glyph).",
     )?;
     lines.push(format!(
-        "fig5: -> {}/fig5.png, report {}/report.md",
+        "fig5: -> {}/fig5.png, report {}/fig5.md",
         out.display(),
         out.display()
     ));
@@ -819,7 +869,7 @@ fn fig6(
         } else {
             placeholder(
                 tiles.first(),
-                &format!("({d1}, {d2}): no tip trajectory (see report.md)"),
+                &format!("({d1}, {d2}): no tip trajectory (see fig6.md)"),
             )
         });
         lines.push(format!(
@@ -831,7 +881,7 @@ fn fig6(
     save(&tile(&tiles, 3), &out.join("fig6.png"))?;
     report(
         out,
-        "Figure 6: spiral tips under mechanical pacing",
+        ("Figure 6: spiral tips under mechanical pacing", "fig6.png"),
         &runs,
         &format!(
             "scenarios/spiral-pacing.toml{}: left edge clamped, right edge u = [50 sin^2(pi (t - 100)/50), 0], tips from t = {} (reference configuration in the pictures, statistics in the deformed one). A case that loses ellipticity stops with the time, element, position, sigma and eigenvalues (below); its outputs up to the stop are in its folder.",
@@ -840,7 +890,7 @@ fn fig6(
         ),
     )?;
     lines.push(format!(
-        "fig6: tip trajectories -> {}/fig6.png, report {}/report.md",
+        "fig6: tip trajectories -> {}/fig6.png, report {}/fig6.md",
         out.display(),
         out.display()
     ));

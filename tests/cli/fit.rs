@@ -77,8 +77,13 @@ fn the_documented_fit_recovers_the_hidden_parameters() {
         "comparison.csv",
         "png/comparison.png",
         "best/maps.pvd",
+        "report.md",
     ] {
         assert!(out.join(f).is_file(), "{f}");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for embedded in ["](landscape.png)", "](png/comparison.png)", "| `diffusion."] {
+        assert!(report.contains(embedded), "{embedded}: {report}");
     }
     // Every evaluation is cached: a second call redoes nothing and gives the same estimates.
     let r = fit(&[FIT, "--quick", "--out", o]);

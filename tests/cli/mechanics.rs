@@ -435,7 +435,8 @@ fn electromechanics_refuses_non_elliptic_parameters() {
 /// analytic admissible count (1 + D1 + D2 > 0 on the 41 × 41 grid of [−1, 1]²: every point
 /// with i + j > 19, i.e. 1681 − 210 − 11 = 1460), fig2b's stresses are the homogeneous
 /// uniaxial ones, fig3's CSV has the three ratios (all measured) and the picture is a 3 × 2
-/// panel; in a batch job, each of fig3's runs is named and logs its progress.
+/// panel; each figure writes its report FIGURE.md embedding the picture; in a batch job,
+/// each of fig3's runs is named and logs its progress.
 #[test]
 fn reproduce_quick_writes_figures() {
     let tmp = tempfile::tempdir().unwrap();
@@ -470,6 +471,16 @@ fn reproduce_quick_writes_figures() {
     ] {
         assert!(out.join(f).exists(), "missing {f}");
     }
+    // Each figure's report, side by side in the shared folder, embeds its picture and lists
+    // the measured lines with paths relative to the folder.
+    for fig in ["fig2a", "fig2b", "fig3"] {
+        let report = std::fs::read_to_string(out.join(format!("{fig}.md"))).unwrap();
+        assert!(report.contains(&format!("]({fig}.png)")), "{report}");
+        assert!(report.contains(&format!("-> ./{fig}.png")), "{report}");
+        assert!(!report.contains(o_str), "{report}");
+    }
+    let fig3 = std::fs::read_to_string(out.join("fig3.md")).unwrap();
+    assert_eq!(fig3.matches("- fig3: (D1, D2) = ").count(), 3, "{fig3}");
     let o = mefsim(&["reproduce", "fig9", "--out", o_str]);
     assert_eq!(o.status.code(), Some(2));
 }
@@ -640,7 +651,12 @@ fn reproduce_spiral_figures_quick() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(out.join("fig4.png").exists() && out.join("report.md").exists());
+    assert!(out.join("fig4.png").exists());
+    let report = std::fs::read_to_string(out.join("fig4.md")).unwrap();
+    assert!(
+        report.contains("](fig4.png)"),
+        "the report embeds the figure: {report}"
+    );
     for case in ["d1_0_d2_0", "d1_-0.015_d2_0.015", "d1_0.15_d2_0.015"] {
         let dir = out.join(case);
         assert!(dir.join("V.gif").exists(), "{case}: no animation");
@@ -695,7 +711,7 @@ fn reproduce_spiral_figures_quick() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let report = std::fs::read_to_string(out.join("fig6.md")).unwrap();
     assert!(report.contains("loss of ellipticity at t = "), "{report}");
     assert!(
         report.contains("eigenvalues") && report.contains("reference position"),
@@ -928,7 +944,11 @@ fn reproduce_mef_competition_quick() {
         "--quick",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["mef-competition.png", "mef-competition.csv", "report.md"] {
+    for f in [
+        "mef-competition.png",
+        "mef-competition.csv",
+        "mef-competition.md",
+    ] {
         assert!(out.join(f).exists(), "missing {f}");
     }
     let csv = std::fs::read_to_string(out.join("mef-competition.csv")).unwrap();
@@ -954,7 +974,8 @@ fn reproduce_mef_competition_quick() {
     assert!(cv("SAC", "1.25", 5) < 0.97 * cv("none", "1.25", 5), "{csv}");
     assert_eq!(cell("SAC", "1.25", 8), "true");
     assert_eq!(cell("strong SAC", "1.25", 8), "false", "{csv}");
-    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let report = std::fs::read_to_string(out.join("mef-competition.md")).unwrap();
+    assert!(report.contains("](mef-competition.png)"), "{report}");
     assert!(
         report.contains("| strong SAC | 1.25 | – | – | – | ectopic"),
         "{report}"

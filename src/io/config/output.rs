@@ -3,6 +3,7 @@
 
 use super::checks::{interval, invalid};
 use super::ConfigError;
+use crate::io::png::Colormap;
 use crate::io::vtu::VtuCompression;
 use serde::{Deserialize, Serialize};
 
@@ -23,6 +24,9 @@ pub struct OutputConfig {
     pub probe_every: f64,
     /// Width of PNG pictures in pixels, 64..=4096.
     pub png_width: u32,
+    /// Colour map of the field pictures (V, r, activation and APD maps, stresses, glyph
+    /// backgrounds): `viridis`, `cividis` (colour-blind safe) or `turbo`.
+    pub colormap: Colormap,
     /// Electromechanics: glyphs per side of the tensor-glyph pictures of the final state
     /// (png/glyphs_*.png: D0 C⁻¹, D and S); 0 = none.
     pub glyphs: usize,
@@ -37,6 +41,7 @@ impl Default for OutputConfig {
             png_every: 25.0,
             probe_every: 0.5,
             png_width: 600,
+            colormap: Colormap::Viridis,
             glyphs: 0,
         }
     }

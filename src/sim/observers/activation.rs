@@ -47,6 +47,7 @@ pub struct ActivationObserver {
     probes: ActivationTimes,
     probe_values: Vec<f64>,
     picture: Option<(PathBuf, u32)>,
+    colormap: Colormap,
     /// Deformed node positions after the last completed step (coupled runs).
     body: Option<Vec<[f64; 2]>>,
 }
@@ -61,8 +62,16 @@ impl ActivationObserver {
             probes: ActivationTimes::new(threshold, 0.0, &[]),
             probe_values: Vec::new(),
             picture,
+            colormap: Colormap::Viridis,
             body: None,
         }
+    }
+
+    /// The picture in `colormap` (default: Viridis).
+    #[must_use]
+    pub fn coloured(mut self, colormap: Colormap) -> Self {
+        self.colormap = colormap;
+        self
     }
 
     /// The nodal activation times, for other observers.
@@ -85,7 +94,7 @@ impl ActivationObserver {
             triangles: &sim.mesh().triangles,
             values: &nodes.times,
             range: None,
-            colormap: Colormap::Viridis,
+            colormap: self.colormap,
             title: "activation time (grey: not activated)",
             width,
             draw_edges: false,

@@ -23,6 +23,7 @@ pub struct GlyphsObserver {
     dir: PathBuf,
     per_side: usize,
     width: u32,
+    colormap: Colormap,
 }
 
 impl GlyphsObserver {
@@ -32,7 +33,15 @@ impl GlyphsObserver {
             dir,
             per_side,
             width,
+            colormap: Colormap::Viridis,
         }
+    }
+
+    /// The backgrounds in `colormap` (default: Viridis).
+    #[must_use]
+    pub fn coloured(mut self, colormap: Colormap) -> Self {
+        self.colormap = colormap;
+        self
     }
 }
 
@@ -48,7 +57,7 @@ impl Observer for GlyphsObserver {
         _summary: &mut Summary,
     ) -> Result<(), SimError> {
         if sim.coupling().is_some() {
-            write_glyph_pictures(&self.dir, sim, self.per_side, self.width)?;
+            write_glyph_pictures(&self.dir, sim, self.per_side, (self.width, self.colormap))?;
         }
         Ok(())
     }
@@ -68,7 +77,7 @@ pub fn write_glyph_pictures(
     dir: &Path,
     sim: &Simulation,
     per_side: usize,
-    width: u32,
+    (width, colormap): (u32, Colormap),
 ) -> Result<Vec<PathBuf>, SimError> {
     let Some(c) = sim.coupling() else {
         return Ok(Vec::new());
@@ -141,10 +150,10 @@ pub fn write_glyph_pictures(
             triangles: &mesh.triangles,
             background: Background::Cellwise(&norm),
             background_range: Some(range(finite(&norm))),
-            background_colormap: Colormap::Viridis,
+            background_colormap: colormap,
             background_label: label,
             glyphs: &glyphs,
-            glyph_colormap: Colormap::Turbo,
+            glyph_colormap: Colormap::Coolwarm,
             glyph_range: Some(prange),
             glyph_label: "p",
             glyph_size: None,

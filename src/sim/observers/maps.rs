@@ -129,6 +129,7 @@ pub struct MapsObserver {
     threshold: f64,
     dir: PathBuf,
     width: u32,
+    colormap: Colormap,
     tracker: Option<BeatTracker>,
     /// Node positions after the last completed step (deformed in a coupled run).
     body: Vec<[f64; 2]>,
@@ -144,10 +145,18 @@ impl MapsObserver {
             threshold,
             dir: dir.to_path_buf(),
             width,
+            colormap: Colormap::Viridis,
             tracker: None,
             body: Vec::new(),
             compression: VtuCompression::None,
         }
+    }
+
+    /// The pictures in `colormap` (default: Viridis).
+    #[must_use]
+    pub fn coloured(mut self, colormap: Colormap) -> Self {
+        self.colormap = colormap;
+        self
     }
 
     /// The same maps with the arrays of their VTU files stored as `compression` says.
@@ -272,7 +281,7 @@ impl MapsObserver {
             triangles: &mesh.triangles,
             values,
             range: None,
-            colormap: Colormap::Viridis,
+            colormap: self.colormap,
             title,
             width: self.width,
             draw_edges: false,

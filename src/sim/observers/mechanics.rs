@@ -104,7 +104,7 @@ fn write_png(
     r: &Recovered,
     label: &str,
     title: &str,
-    width: u32,
+    (width, colormap): (u32, Colormap),
 ) -> Result<(), SimError> {
     let deformed: Vec<[f64; 2]> = mesh
         .points
@@ -133,7 +133,7 @@ fn write_png(
         triangles: &mesh.triangles,
         values: &s11,
         range: Some(range),
-        colormap: Colormap::Turbo,
+        colormap,
         title,
         width,
         draw_edges: mesh.n_triangles() <= 20_000,
@@ -317,6 +317,7 @@ pub struct MechanicsPictures {
     dir: PathBuf,
     cadence: Cadence,
     width: u32,
+    colormap: Colormap,
 }
 
 impl MechanicsPictures {
@@ -327,7 +328,15 @@ impl MechanicsPictures {
             dir,
             cadence,
             width,
+            colormap: Colormap::Viridis,
         }
+    }
+
+    /// The pictures in `colormap` (default: Viridis).
+    #[must_use]
+    pub fn coloured(mut self, colormap: Colormap) -> Self {
+        self.colormap = colormap;
+        self
     }
 }
 
@@ -347,12 +356,12 @@ impl Observer<QuasiStatic> for MechanicsPictures {
         let (label, title) = if time_dependent {
             (
                 format!("t{:09.3}", inc.t),
-                format!("sigma11 (Cauchy), deformed, t = {:.2}", inc.t),
+                format!("σ₁₁ (Cauchy), deformed, t = {:.2}", inc.t),
             )
         } else {
             (
                 format!("load{:.3}", inc.s),
-                format!("sigma11 (Cauchy), deformed, load {:.3}", inc.s),
+                format!("σ₁₁ (Cauchy), deformed, load {:.3}", inc.s),
             )
         };
         write_png(
@@ -361,7 +370,7 @@ impl Observer<QuasiStatic> for MechanicsPictures {
             sim.recovered()?,
             &label,
             &title,
-            self.width,
+            (self.width, self.colormap),
         )
     }
 }

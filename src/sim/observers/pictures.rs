@@ -3,7 +3,7 @@
 //! with the probes marked. The colour range is [0, 1] for V and [0, 2.5] for r, widened to the
 //! field's extremes; t in the file names has enough decimals to tell two pictures apart. On
 //! fibred tissue `png/fibres.png`, drawn at the start, shows the reference fibre field: the
-//! fibre angle in degrees (−90, 90] per element and a 24 × 24 sample of the fibres as thin
+//! fibre angle in degrees (−90, 90] per element (a cyclic colour map: ±90° look alike) and a 24 × 24 sample of the fibres as thin
 //! glyphs (ellipses of f₀⊗f₀ + 0.04 I, i.e. line-like along f₀).
 
 use crate::io::plot::{render_tensor_glyphs, sample_glyph_points, Background, Glyph, GlyphFigure};
@@ -21,6 +21,7 @@ pub struct PicturesObserver {
     dir: PathBuf,
     cadence: Cadence,
     width: u32,
+    colormap: Colormap,
     time_decimals: usize,
 }
 
@@ -32,8 +33,16 @@ impl PicturesObserver {
             dir,
             cadence: Cadence::from_interval(every, dt),
             width,
+            colormap: Colormap::Viridis,
             time_decimals: ((-(every.max(dt)).log10()).ceil().max(0.0) as usize).max(2),
         }
+    }
+
+    /// The pictures in `colormap` (default: Viridis).
+    #[must_use]
+    pub fn coloured(mut self, colormap: Colormap) -> Self {
+        self.colormap = colormap;
+        self
     }
 
     fn draw(&self, sim: &Simulation) -> Result<(), SimError> {
@@ -51,9 +60,9 @@ impl PicturesObserver {
         let state = sim.state();
         let kinetics = &sim.stepper().params().kinetics;
         let (v_range, recovery) = picture_ranges(kinetics);
-        for (name, values, range, map) in [
-            ("V", &state.v[..], v_range, Colormap::Turbo),
-            (recovery.0, state.recovery(), recovery.1, Colormap::Viridis),
+        for (name, values, range) in [
+            ("V", &state.v[..], v_range),
+            (recovery.0, state.recovery(), recovery.1),
         ] {
             let d = self.time_decimals;
             let path = self
@@ -66,7 +75,7 @@ impl PicturesObserver {
                 triangles: &sim.mesh().triangles,
                 values,
                 range: Some((lo, hi)),
-                colormap: map,
+                colormap: self.colormap,
                 title: &title,
                 width: self.width,
                 draw_edges: false,
@@ -137,13 +146,13 @@ pub fn write_fibre_picture(
         triangles: &mesh.triangles,
         background: Background::Cellwise(&angle),
         background_range: Some((-90.0, 90.0)),
-        background_colormap: Colormap::Turbo,
+        background_colormap: Colormap::Twilight,
         background_label: "fibre angle (deg)",
         glyphs: &glyphs,
         // Value 0 in the middle of the diverging map: grey outlines.
         glyph_colormap: Colormap::Coolwarm,
         glyph_range: Some((-1.0, 1.0)),
-        glyph_label: "fibre",
+        glyph_label: "",
         glyph_size: None,
         negative_label: "",
         title: "reference fibre field f0",

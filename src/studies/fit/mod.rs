@@ -35,7 +35,8 @@
 //! C = s² (JᵀWJ)⁻¹ with s² = Σ w r² / (n − p − 1) (the offset is a parameter too). J holds the
 //! central-difference derivatives of the residuals (steps of `optimiser.step` × the range). It
 //! assumes independent errors and a misfit that is locally quadratic.
-//! **Outputs** ([`report`]): `summary.json`, `evaluations.csv`, `landscape.csv` (and
+//! **Outputs** ([`report`]): `summary.json`, `report.md` (the estimates and the pictures on one
+//! page), `evaluations.csv`, `landscape.csv` (and
 //! `landscape.png` for two parameters), `comparison.csv` and `png/comparison.png` (observed,
 //! fitted and residual maps), and the fitted run with its maps in `OUT/best/`.
 

@@ -337,7 +337,7 @@ fn comparison_picture(
             "residual observed - fitted",
             residuals,
             (-r, r),
-            Colormap::Turbo,
+            Colormap::Coolwarm,
         ),
     ];
     let mut canvases = Vec::new();
@@ -359,7 +359,7 @@ fn comparison_picture(
         .map_err(|e| StudyError::output(path, e))
 }
 
-/// summary.json, evaluations.csv, comparison.csv and png/comparison.png.
+/// summary.json, report.md, evaluations.csv, comparison.csv and png/comparison.png.
 ///
 /// # Errors
 /// Outputs that cannot be written.
@@ -408,7 +408,59 @@ pub fn write_outputs(
         &fitted,
         &best.residuals,
     )?;
+    write_text(&out.join("report.md"), &markdown_report(out, summary))?;
     let text = serde_json::to_string_pretty(summary)
         .map_err(|e| StudyError::output(out.join("summary.json"), e.to_string()))?;
     write_text(&out.join("summary.json"), &(text + "\n"))
+}
+
+/// `report.md`: the estimates with their uncertainty, the misfit, and the landscape (where
+/// drawn) and comparison pictures embedded.
+fn markdown_report(out: &Path, summary: &FitSummary) -> String {
+    let mut md = String::from(
+        "# Fit to the observed activation map\n\n| parameter | estimate | standard error | 95 % interval | bounds |\n|---|---:|---:|---|---|\n",
+    );
+    let g = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.6}"));
+    for p in &summary.parameters {
+        let ci = p
+            .ci95
+            .map_or("–".to_string(), |[a, b]| format!("[{a:.6}, {b:.6}]"));
+        let _ = writeln!(
+            md,
+            "| `{}` | {:.6} | {} | {ci} | [{}, {}] |",
+            p.key,
+            p.value,
+            g(p.standard_error),
+            p.bounds[0],
+            p.bounds[1]
+        );
+    }
+    let e = &summary.evaluations;
+    let _ = write!(
+        md,
+        "\nRMS misfit {:.4} time units over {} observed points ({} missing), offset {:.4} (observed = model + offset). Uncertainty: {}{}. Evaluations: {} grid, {} local, {} for the uncertainty; {} infeasible. Wall time {:.1} s.\n\n",
+        summary.rms,
+        summary.observed_points,
+        summary.missing_points,
+        summary.offset,
+        summary.uncertainty.method,
+        summary
+            .uncertainty
+            .note
+            .as_ref()
+            .map_or(String::new(), |n| format!(" ({n})")),
+        e.grid,
+        e.local,
+        e.uncertainty,
+        e.infeasible,
+        summary.wall_seconds
+    );
+    for n in &summary.notes {
+        let _ = writeln!(md, "- {n}");
+    }
+    if out.join("landscape.png").exists() {
+        md.push_str("\n![misfit landscape of the coarse grid](landscape.png)\n");
+    }
+    md.push_str("\n![observed, fitted and residual activation times](png/comparison.png)\n");
+    md
 }
