@@ -161,6 +161,11 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
         (base.clone(), vec!["--set", "solver.linear=lu"], "unknown"),
         (
             base.clone(),
+            vec!["--set", "output.colormap=\"coolwarm\""],
+            "unknown value `coolwarm`, expected one of `viridis`, `cividis`, `turbo`",
+        ),
+        (
+            base.clone(),
             vec![
                 "--set",
                 "mesh.align_to_diffusion=true",
