@@ -214,6 +214,17 @@ pub fn cell(
     Ok(())
 }
 
+/// `mefsim reproduce all`.
+fn reproduce_all(out: Option<PathBuf>, quick: bool, set: &[String]) -> Result<(), CommandError> {
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join("all"));
+    let lines =
+        mefsim::studies::reproduce_all::reproduce_all(&out, quick, set, terminal_progress())?;
+    for l in lines {
+        println!("{l}");
+    }
+    Ok(())
+}
+
 /// `mefsim reproduce`.
 pub fn reproduce(
     figure: FigureArg,
@@ -223,6 +234,7 @@ pub fn reproduce(
 ) -> Result<(), CommandError> {
     use reproduce::Figure;
     let (fig, name) = match figure {
+        FigureArg::All => return reproduce_all(out, quick, set),
         FigureArg::Fig2a => (Figure::Fig2a, "fig2a"),
         FigureArg::Fig2b => (Figure::Fig2b, "fig2b"),
         FigureArg::Fig2c => (Figure::Fig2c, "fig2c"),

@@ -37,6 +37,9 @@ pub enum FigureArg {
     /// CV against the stretch with the stretch-activated current (SAC), stress-assisted
     /// diffusion (SAD) and both, and which leave the tissue excitable.
     MefCompetition,
+    /// Every figure of the paper, fig2a to fig6, as one resumable job, with one page
+    /// (README.md) of their resolutions, accuracies, wall times and pictures.
+    All,
 }
 
 /// The saddle-point solver of the Taylor–Hood Newton systems.

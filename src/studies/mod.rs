@@ -18,6 +18,7 @@ pub mod cell;
 pub mod fit;
 pub mod mef_competition;
 pub mod reproduce;
+pub mod reproduce_all;
 pub mod sweep;
 
 use crate::io::config::Scenario;

@@ -8,6 +8,7 @@
 //! (`--set mesh.h=12.5`: the solution is homogeneous, so any mesh reproduces it exactly).
 
 use crate::common::{assert_refused, mefsim, run_text, stderr, write};
+use serde_json::{json, Value};
 use std::path::Path;
 
 fn scenario() -> String {
@@ -632,6 +633,59 @@ fn bench_modes_run_and_report() {
     assert!(o.status.success(), "{}", stderr(&o));
     let o = mefsim(&["bench", "--coupled", "--updates", "0"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// `mefsim reproduce all` resumes figure by figure: with fig2b–fig6 recorded as done in
+/// all.json, a rerun makes only fig2a, keeps the others, records fig2a and writes the page
+/// with every figure's row and fig2a embedded; the same folder with other options is refused
+/// (exit 2), so that one page never mixes resolutions.
+#[test]
+fn reproduce_all_resumes_figure_by_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("all");
+    std::fs::create_dir_all(&out).unwrap();
+    let done: serde_json::Map<String, Value> = ["fig2b", "fig2c", "fig3", "fig4", "fig5", "fig6"]
+        .iter()
+        .map(|f| {
+            (
+                f.to_string(),
+                json!({"wall_seconds": 12.0, "lines": [format!("{f}: earlier")]}),
+            )
+        })
+        .collect();
+    let record = json!({"quick": true, "set": [], "figures": done});
+    std::fs::write(out.join("all.json"), record.to_string()).unwrap();
+    let o_str = out.to_str().unwrap();
+    let o = mefsim(&["reproduce", "all", "--quick", "--out", o_str]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(
+        stdout.matches("done earlier (12 s), kept").count(),
+        6,
+        "{stdout}"
+    );
+    assert!(stdout.contains("at 1460 of 1681 points"), "{stdout}");
+    assert!(out.join("fig2a/fig2a.png").is_file() && out.join("fig2a/fig2a.md").is_file());
+    let record: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("all.json")).unwrap()).unwrap();
+    assert_eq!(record["figures"].as_object().unwrap().len(), 7, "{record}");
+    let page = std::fs::read_to_string(out.join("README.md")).unwrap();
+    for f in ["fig2a", "fig2b", "fig2c", "fig3", "fig4", "fig5", "fig6"] {
+        assert!(page.contains(&format!("| {f}: ")), "{f}: {page}");
+        assert!(page.contains(&format!("]({f}/{f}.md)")), "{f}: {page}");
+    }
+    assert!(page.contains("![fig2a](fig2a/fig2a.png)"), "{page}");
+    assert!(
+        page.contains("| fig2a: ellipticity for unit stress | no runs"),
+        "{page}"
+    );
+    let o = mefsim(&["reproduce", "all", "--out", o_str]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds `reproduce all` with --quick, not full resolution"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// `mefsim reproduce fig4|fig5|fig6 --quick` (coarse, seconds per run) writes each figure and

@@ -1,0 +1,302 @@
+//! `mefsim reproduce all --out DIR [--quick]`: every figure of the paper (Figures 2a–6) as one
+//! resumable job, each into `DIR/<figure>/` by [`super::reproduce::reproduce`], and one page,
+//! `DIR/README.md`, that states each figure's resolution (read from its runs' summary.json),
+//! its accuracy against the refinement studies of docs/coupling.md and docs/spirals.md, its
+//! wall time, and embeds it.
+//!
+//! Resume: `DIR/all.json` records every finished figure (its printed lines and wall time)
+//! and the options of the job; a rerun of the same command skips the finished figures and
+//! resumes the interrupted one from what it left (fig2c point by point, the spiral runs from
+//! their checkpoints). A folder holding a job of other options (`--quick`, `--set`) is
+//! refused, so that one page never mixes resolutions.
+
+use super::reproduce::{reproduce, Figure};
+use super::StudyError;
+use crate::io::atomic_write;
+use crate::sim::observers::progress::Progress;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The paper's figures in the order they are made, with their titles.
+const FIGURES: [(Figure, &str, &str); 7] = [
+    (Figure::Fig2a, "fig2a", "ellipticity for unit stress"),
+    (
+        Figure::Fig2b,
+        "fig2b",
+        "admissible (D1, D2) under the 20 % stretch",
+    ),
+    (Figure::Fig2c, "fig2c", "CV_x / CV_y over (D1, D2)"),
+    (
+        Figure::Fig3,
+        "fig3",
+        "target patterns on the stretched slab",
+    ),
+    (Figure::Fig4, "fig4", "spirals in the stretched slab"),
+    (Figure::Fig5, "fig5", "tensor glyphs of D0 C⁻¹, D and S"),
+    (Figure::Fig6, "fig6", "spiral tips under mechanical pacing"),
+];
+
+/// `all.json`: the job's options and its finished figures.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+struct JobRecord {
+    quick: bool,
+    set: Vec<String>,
+    figures: BTreeMap<String, FigureRecord>,
+}
+
+/// A finished figure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct FigureRecord {
+    wall_seconds: f64,
+    lines: Vec<String>,
+}
+
+/// The accuracy of a figure at the bundled resolution, from the refinement studies in docs/.
+fn accuracy(name: &str, quick: bool) -> &'static str {
+    if quick && !matches!(name, "fig2a") {
+        return "`--quick`: coarse meshes and steps for CI, not converged";
+    }
+    match name {
+        "fig2a" => "closed form on a grid (spacing 0.01, `--quick` 0.05): exact at every grid point",
+        "fig2b" => "the homogeneous stretch: stresses exact to rounding (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
+        "fig2c" => "h = 2: the ratio 0.3 % low for (−0.01, 0.01), 8 % low for (−0.25, 0.25) against h = 1 (docs/coupling.md)",
+        "fig3" => "h = 1: ratio converged to 0.1 % for (−0.01, 0.01); for (−0.25, 0.25) the slow CV_y is 5 % above its Richardson limit (docs/coupling.md)",
+        "fig4" => "h = 1, Δt = 0.01: period 0.4 % above its Richardson limit 25.60 (docs/spirals.md)",
+        "fig5" => "glyphs of the fig4 and fig6 states: their resolution (docs/spirals.md)",
+        "fig6" => "Δt = 0.01 against 0.001: activation at P1 within 0.4 %, tips within about one element after 400 time units (docs/spirals.md)",
+        _ => "",
+    }
+}
+
+/// Runs (or resumes) every figure into `out`; returns the lines to print.
+///
+/// # Errors
+/// A folder holding a job of other options; the first figure that fails (the figures before
+/// it stay recorded, a rerun resumes there); output failures.
+pub fn reproduce_all(
+    out: &Path,
+    quick: bool,
+    set: &[String],
+    progress: Progress,
+) -> Result<Vec<String>, StudyError> {
+    std::fs::create_dir_all(out).map_err(|e| StudyError::output(out, e))?;
+    let record_path = out.join("all.json");
+    let mut job = read_record(&record_path, quick, set)?;
+    let mut lines = Vec::new();
+    for (figure, name, _) in FIGURES {
+        if let Some(done) = job.figures.get(name) {
+            lines.push(format!(
+                "{name}: done earlier ({:.0} s), kept",
+                done.wall_seconds
+            ));
+            continue;
+        }
+        if progress != Progress::Hidden {
+            eprintln!("mefsim: reproduce all: {name}");
+        }
+        let start = std::time::Instant::now();
+        let figure_lines = reproduce(figure, &out.join(name), quick, set, progress)?;
+        let wall_seconds = start.elapsed().as_secs_f64();
+        lines.extend(figure_lines.iter().cloned());
+        job.figures.insert(
+            name.to_string(),
+            FigureRecord {
+                wall_seconds,
+                lines: figure_lines,
+            },
+        );
+        write_record(&record_path, &job)?;
+        write_page(out, &job)?;
+    }
+    write_page(out, &job)?;
+    let total: f64 = job.figures.values().map(|f| f.wall_seconds).sum();
+    lines.push(format!(
+        "reproduce all: {} figures, {total:.0} s of figure time -> {}/README.md",
+        job.figures.len(),
+        out.display()
+    ));
+    Ok(lines)
+}
+
+/// The record of `path`, or a new one; refused when it holds other options.
+fn read_record(path: &Path, quick: bool, set: &[String]) -> Result<JobRecord, StudyError> {
+    let fresh = JobRecord {
+        quick,
+        set: set.to_vec(),
+        figures: BTreeMap::new(),
+    };
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(fresh),
+        Err(source) => {
+            return Err(StudyError::Unreadable {
+                path: path.to_path_buf(),
+                source,
+            })
+        }
+    };
+    let job: JobRecord = serde_json::from_str(&text).map_err(|e| StudyError::InputFile {
+        path: path.to_path_buf(),
+        message: format!("not a reproduce-all record ({e}); remove it or use another --out"),
+    })?;
+    if job.quick != quick || job.set != set {
+        let opts = |q: bool, s: &[String]| {
+            format!(
+                "{}{}",
+                if q { "--quick" } else { "full resolution" },
+                s.iter().map(|x| format!(" --set {x}")).collect::<String>()
+            )
+        };
+        return Err(StudyError::InputFile {
+            path: path.to_path_buf(),
+            message: format!(
+                "this folder holds `reproduce all` with {}, not {}: use another --out (one page never mixes resolutions)",
+                opts(job.quick, &job.set),
+                opts(quick, set)
+            ),
+        });
+    }
+    Ok(job)
+}
+
+fn write_record(path: &Path, job: &JobRecord) -> Result<(), StudyError> {
+    let text = serde_json::to_string_pretty(job)
+        .map_err(|e| StudyError::output(path, std::io::Error::other(e)))?;
+    atomic_write(path, (text + "\n").as_bytes()).map_err(|e| StudyError::output(path, e))
+}
+
+/// The distinct resolutions of the runs under `dir` (their summary.json: EP nodes and Δt),
+/// e.g. "113958 nodes, Δt 0.01"; "no runs" for a figure without any.
+fn resolution(dir: &Path) -> String {
+    let mut found: Vec<String> = Vec::new();
+    for summary in summaries(dir, 3) {
+        let Ok(text) = std::fs::read_to_string(&summary) else {
+            continue;
+        };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        let nodes = v["mesh"]["nodes"].as_u64();
+        let dt = v["time"]["dt"].as_f64();
+        let line = match (nodes, dt) {
+            (Some(n), Some(dt)) => format!("{n} nodes, Δt {dt}"),
+            (Some(n), None) => format!("{n} nodes (quasi-static)"),
+            _ => continue,
+        };
+        if !found.contains(&line) {
+            found.push(line);
+        }
+    }
+    if found.is_empty() {
+        "no runs (a grid of closed-form values)".into()
+    } else {
+        found.join("; ")
+    }
+}
+
+/// summary.json files under `dir`, at most `depth` folders down (checkpoints and inputs
+/// skipped).
+fn summaries(dir: &Path, depth: usize) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    let mut entries: Vec<_> = entries.flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() && depth > 0 {
+            let skip = p
+                .file_name()
+                .is_some_and(|n| n == "checkpoints" || n == "inputs" || n == "vtu");
+            if !skip {
+                out.extend(summaries(&p, depth - 1));
+            }
+        } else if p.file_name().is_some_and(|n| n == "summary.json") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// `DIR/README.md`: the table of figures and each figure embedded.
+fn write_page(out: &Path, job: &JobRecord) -> Result<(), StudyError> {
+    let mut md = String::from("# The paper's figures\n\n");
+    let _ = writeln!(
+        md,
+        "`mefsim reproduce all{}{}`: Cherubini, Filippi, Gizzi and Ruiz-Baier, stress-assisted diffusion in cardiac tissue, Figures 2a–6. Each figure's folder holds its runs and its report.\n",
+        if job.quick { " --quick" } else { "" },
+        job.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
+    );
+    md.push_str("| figure | resolution | accuracy | wall (s) | report |\n|---|---|---|---:|---|\n");
+    for (_, name, title) in FIGURES {
+        let wall = job
+            .figures
+            .get(name)
+            .map_or("not yet".to_string(), |f| format!("{:.0}", f.wall_seconds));
+        let _ = writeln!(
+            md,
+            "| {name}: {title} | {} | {} | {wall} | [{name}.md]({name}/{name}.md) |",
+            resolution(&out.join(name)),
+            accuracy(name, job.quick)
+        );
+    }
+    let total: f64 = job.figures.values().map(|f| f.wall_seconds).sum();
+    let _ = writeln!(md, "\nFigure time in all: {total:.0} s.\n");
+    for (_, name, title) in FIGURES {
+        if job.figures.contains_key(name) {
+            let _ = writeln!(md, "## {name}: {title}\n\n![{name}]({name}/{name}.png)\n");
+        }
+    }
+    let path = out.join("README.md");
+    atomic_write(&path, md.as_bytes()).map_err(|e| StudyError::output(&path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A folder's record is refused for other options and accepted for the same ones.
+    #[test]
+    fn a_record_of_other_options_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("all.json");
+        let job = JobRecord {
+            quick: true,
+            set: vec!["mesh.h=3".into()],
+            figures: BTreeMap::new(),
+        };
+        write_record(&path, &job).unwrap();
+        assert_eq!(read_record(&path, true, &["mesh.h=3".into()]).unwrap(), job);
+        let e = read_record(&path, false, &["mesh.h=3".into()]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("--quick --set mesh.h=3, not full resolution"),
+            "{e}"
+        );
+        assert!(read_record(&path, true, &[]).is_err());
+        std::fs::write(&path, "{").unwrap();
+        assert!(read_record(&path, true, &[])
+            .unwrap_err()
+            .to_string()
+            .contains("not a reproduce-all record"));
+    }
+
+    /// The resolution column lists the distinct (nodes, Δt) of the runs found.
+    #[test]
+    fn the_resolution_is_read_from_the_runs() {
+        let tmp = tempfile::tempdir().unwrap();
+        assert!(resolution(tmp.path()).starts_with("no runs"));
+        for (run, nodes, dt) in [("a", 10, 0.01), ("b", 10, 0.01), ("c", 20, 0.02)] {
+            let d = tmp.path().join(run);
+            std::fs::create_dir_all(&d).unwrap();
+            let v = serde_json::json!({"mesh": {"nodes": nodes}, "time": {"dt": dt}});
+            std::fs::write(d.join("summary.json"), v.to_string()).unwrap();
+        }
+        assert_eq!(
+            resolution(tmp.path()),
+            "10 nodes, Δt 0.01; 20 nodes, Δt 0.02"
+        );
+    }
+}
