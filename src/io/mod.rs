@@ -2,7 +2,8 @@
 //!
 //! * [`config`]: the typed, sectioned scenario (TOML), `--set` overrides, validation with the key,
 //!   unit, valid range and file line in every message, and the commented default scenario.
-//! * [`vtu`]: VTU/PVD time series for ParaView.
+//! * [`vtu`]: VTU/PVD time series for ParaView; [`vtu_read`]: points and point data of a VTU
+//!   file (mefsim's, VTK's, ParaView's, meshio's) read back.
 //! * [`png`]: pictures of nodal fields with a colour bar.
 //! * [`animation`]: animated GIFs from picture sequences.
 //! * [`plot`]: figures on top of [`png`]: tensor glyphs over a colour map, tip trajectories with
@@ -23,6 +24,7 @@ pub mod png;
 pub mod samples;
 pub mod text;
 pub mod vtu;
+pub mod vtu_read;
 
 use std::io::Write;
 use std::path::Path;

@@ -241,3 +241,83 @@ assert worst < 1e-12, worst
 "#;
     run_script(python, script, &[run]);
 }
+
+/// mefsim reads the VTU files the other writers make: meshio's ASCII, binary and
+/// zlib-compressed binary, VTK's appended raw (uncompressed and zlib) and inline binary with
+/// UInt32 and UInt64 headers, each with Float64 points and a Float32 and a Float64 point
+/// array (t = x + 2 y, and a 3-component vector). Every value equals the writer's, bit for bit
+/// after the conversion of Float32 to f64.
+#[test]
+fn foreign_vtu_files_are_read() {
+    let (python, required) = python();
+    if !readers_available(&python) {
+        assert!(
+            !required,
+            "MEFSIM_PYTHON={python} lacks the vtk, meshio or numpy module"
+        );
+        eprintln!("interop: {python} lacks vtk/meshio/numpy; foreign VTU files not read");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"
+import sys, os, numpy as np, meshio, vtk
+from vtk.util.numpy_support import numpy_to_vtk
+out = sys.argv[1]
+pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.3, 0]], float)
+tri = np.array([[0, 1, 4], [1, 3, 4], [3, 2, 4], [2, 0, 4]])
+t = (pts[:, 0] + 2 * pts[:, 1]).astype(np.float32)
+v = np.c_[pts[:, 0], -pts[:, 1], np.full(5, 7.0)]
+m = meshio.Mesh(pts, [("triangle", tri)], point_data={"t": t, "v": v})
+meshio.write(os.path.join(out, "meshio-ascii.vtu"), m, binary=False)
+meshio.write(os.path.join(out, "meshio-binary.vtu"), m, compression=None)
+meshio.write(os.path.join(out, "meshio-zlib.vtu"), m)
+grid = vtk.vtkUnstructuredGrid()
+p = vtk.vtkPoints(); p.SetData(numpy_to_vtk(pts, deep=True)); grid.SetPoints(p)
+for c in tri:
+    ids = vtk.vtkIdList()
+    for k in c: ids.InsertNextId(int(k))
+    grid.InsertNextCell(vtk.VTK_TRIANGLE, ids)
+for name, arr in (("t", t), ("v", v)):
+    a = numpy_to_vtk(arr, deep=True); a.SetName(name); grid.GetPointData().AddArray(a)
+for name, mode, zlib, header64 in (("vtk-raw", "appended", False, False), ("vtk-raw-zlib", "appended", True, True),
+                                   ("vtk-inline", "binary", False, True), ("vtk-inline-zlib", "binary", True, False)):
+    w = vtk.vtkXMLUnstructuredGridWriter()
+    w.SetFileName(os.path.join(out, name + ".vtu")); w.SetInputData(grid)
+    if mode == "appended":
+        w.SetDataModeToAppended(); w.EncodeAppendedDataOff()
+    else:
+        w.SetDataModeToBinary()
+    if zlib: w.SetCompressorTypeToZLib()
+    else: w.SetCompressorTypeToNone()
+    if header64: w.SetHeaderTypeToUInt64()
+    else: w.SetHeaderTypeToUInt32()
+    assert w.Write() == 1
+"#;
+    run_script(&python, script, &[dir.path()]);
+    let names = [
+        "meshio-ascii",
+        "meshio-binary",
+        "meshio-zlib",
+        "vtk-raw",
+        "vtk-raw-zlib",
+        "vtk-inline",
+        "vtk-inline-zlib",
+    ];
+    for name in names {
+        let path = dir.path().join(format!("{name}.vtu"));
+        let d =
+            mefsim::io::vtu_read::read_point_data(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(d.points.len(), 5, "{name}");
+        assert_eq!(d.points[4], [0.5, 0.3, 0.0], "{name}");
+        let t = &d
+            .array("t")
+            .unwrap_or_else(|| panic!("{name}: no t"))
+            .values;
+        for (p, &tv) in d.points.iter().zip(t) {
+            assert_eq!(tv, f64::from((p[0] + 2.0 * p[1]) as f32), "{name}");
+        }
+        let v = d.array("v").unwrap_or_else(|| panic!("{name}: no v"));
+        assert_eq!(v.components, 3, "{name}");
+        assert_eq!(v.values[12..15], [0.5, -0.3, 7.0], "{name}");
+    }
+}
