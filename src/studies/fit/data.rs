@@ -1,8 +1,12 @@
-//! Observed activation times for `mefsim fit`: a CSV with the header `x,y,t` or `x,y,t,weight`,
-//! then one point per line, positions in the reference configuration (the tissue's own
-//! coordinates, as an optical map registered to the tissue). An empty `t`, or `nan`, is a
-//! missing pixel; a weight is finite and > 0 (default 1). Lines starting with `#` and blank
-//! lines are skipped.
+//! Observed activation times for `mefsim fit`, positions in the reference configuration (the
+//! tissue's own coordinates, as an optical map registered to the tissue):
+//! * a CSV with the header `x,y,t` or `x,y,t,weight`, then one point per line. An empty `t`,
+//!   or `nan`, is a missing pixel; a weight is finite and > 0 (default 1). Lines starting
+//!   with `#` and blank lines are skipped.
+//! * a VTU file ([`crate::io::vtu_read`]: mefsim's, VTK's, ParaView's, meshio's): every point
+//!   of a planar mesh (z = 0) with the scalar point array `data_array` (weight 1). NaN, and
+//!   the value `data_missing` when given (mefsim's `activation_time` of a run writes −1 for
+//!   "not activated"), are missing pixels.
 
 use crate::studies::StudyError;
 use std::path::Path;
@@ -134,6 +138,75 @@ impl ObservedMap {
                     map.points.len()
                 ),
             });
+        }
+        Ok(map)
+    }
+
+    /// Reads the scalar point array `array` of the VTU file `path`; `missing` (besides NaN)
+    /// marks a pixel without a time.
+    ///
+    /// # Errors
+    /// [`StudyError`] for an unreadable or unsupported file, no array of that name (the
+    /// file's arrays are listed), an array with more than one component, a point off the
+    /// plane z = 0, an infinite value, or fewer than 3 observed points.
+    pub fn read_vtu(path: &Path, array: &str, missing: Option<f64>) -> Result<Self, StudyError> {
+        let bad = |message: String| StudyError::InputFile {
+            path: path.to_path_buf(),
+            message,
+        };
+        let vtu = crate::io::vtu_read::read_point_data(path).map_err(|e| match e {
+            crate::io::vtu_read::VtuReadError::Io { source, .. } => StudyError::Unreadable {
+                path: path.to_path_buf(),
+                source,
+            },
+            crate::io::vtu_read::VtuReadError::Format { message, .. } => bad(message),
+        })?;
+        let values = vtu.array(array).ok_or_else(|| {
+            let names: Vec<&str> = vtu.arrays.iter().map(|a| a.name.as_str()).collect();
+            bad(format!(
+                "no point array `{array}` (data_array); the file has: {}",
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ))
+        })?;
+        if values.components != 1 {
+            return Err(bad(format!(
+                "point array `{array}` has {} components: data_array names a scalar of activation times",
+                values.components
+            )));
+        }
+        let mut map = ObservedMap {
+            points: Vec::new(),
+            times: Vec::new(),
+            weights: Vec::new(),
+            missing: 0,
+        };
+        for (k, (p, &t)) in vtu.points.iter().zip(&values.values).enumerate() {
+            if p[2] != 0.0 {
+                return Err(bad(format!(
+                    "point {k} at z = {}: observed data lie on the plane z = 0 of the 2D tissue",
+                    p[2]
+                )));
+            }
+            if t.is_nan() || missing == Some(t) {
+                map.missing += 1;
+                continue;
+            }
+            if !t.is_finite() {
+                return Err(bad(format!("point {k}: `{array}` = {t} is not finite")));
+            }
+            map.points.push([p[0], p[1]]);
+            map.times.push(t);
+            map.weights.push(1.0);
+        }
+        if map.points.len() < 3 {
+            return Err(bad(format!(
+                "{} observed points: a fit needs at least 3",
+                map.points.len()
+            )));
         }
         Ok(map)
     }

@@ -6,6 +6,8 @@
 //! scenario = "biaxial-target.toml"       # relative to the fit file
 //! set = ["time.t_end=60"]                # overrides of every evaluation
 //! data = "synthetic-optical-map.csv"     # x, y, t[, weight]; an empty t is a missing pixel
+//!                                        # or a .vtu file, with data_array = "activation_time"
+//!                                        # (the point array) and data_missing = -1.0 (optional)
 //!
 //! [[parameter]]
 //! key = "diffusion.d1"                   # any scenario key that takes a number
@@ -135,8 +137,14 @@ pub struct FitFile {
     /// Overrides of every evaluation.
     #[serde(default)]
     pub set: Vec<String>,
-    /// Observed activation times (CSV), relative to the fit file.
+    /// Observed activation times (CSV, or VTU), relative to the fit file.
     pub data: PathBuf,
+    /// VTU data: the point array of the times [default: `activation_time`].
+    #[serde(default)]
+    pub data_array: Option<String>,
+    /// VTU data: the value that marks a pixel without a time (besides NaN).
+    #[serde(default)]
+    pub data_missing: Option<f64>,
     /// The fitted parameters.
     pub parameter: Vec<FittedParameter>,
     /// The local search.
@@ -195,7 +203,7 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
         scenario: scenario.clone(),
         set: fit.set.clone(),
         keys: fit.parameter.iter().map(|p| p.key.clone()).collect(),
-        data: ObservedMap::read(&data_path)?,
+        data: read_data(&fit, &data_path, path)?,
         cache: out.join("evaluations"),
         log: false,
         context: 0,
@@ -223,6 +231,28 @@ fn apply_quick(fit: &mut FitFile) {
     if let Some(m) = fit.quick.max_iterations {
         fit.optimiser.max_iterations = m;
     }
+}
+
+/// The observed map of `data_path`: a VTU file by its extension, otherwise a CSV (which takes
+/// neither `data_array` nor `data_missing`).
+fn read_data(fit: &FitFile, data_path: &Path, fit_path: &Path) -> Result<ObservedMap, StudyError> {
+    let is_vtu = data_path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vtu"));
+    if is_vtu {
+        let array = fit.data_array.as_deref().unwrap_or("activation_time");
+        return ObservedMap::read_vtu(data_path, array, fit.data_missing);
+    }
+    if fit.data_array.is_some() || fit.data_missing.is_some() {
+        return Err(invalid(
+            fit_path,
+            format!(
+                "data_array and data_missing apply to VTU data; {} is read as a CSV (x, y, t[, weight])",
+                data_path.display()
+            ),
+        ));
+    }
+    ObservedMap::read(data_path)
 }
 
 fn check_fit_file(fit: &FitFile, path: &Path) -> Result<(), StudyError> {
@@ -579,5 +609,69 @@ mod tests {
             f.set,
             vec!["mesh.h=2".to_string(), "time.dt=0.05".to_string()]
         );
+    }
+
+    /// The bundled synthetic optical map written as a VTU file (its pixels as points, the
+    /// missing ones NaN, one more marked by data_missing) loads as the same observed map as
+    /// the CSV, value for value; data_array naming no array lists the file's arrays, and a
+    /// CSV refuses the VTU keys.
+    #[test]
+    fn a_vtu_map_is_the_same_data_as_the_csv() {
+        let fits = Path::new(env!("CARGO_MANIFEST_DIR")).join("fits");
+        let tmp = tempfile::tempdir().unwrap();
+        for f in [
+            "biaxial-target.toml",
+            "synthetic-optical-map.csv",
+            "synthetic-optical-map.toml",
+        ] {
+            std::fs::copy(fits.join(f), tmp.path().join(f)).unwrap();
+        }
+        let fit_csv = tmp.path().join("synthetic-optical-map.toml");
+        let (_, csv) = load(&fit_csv, &tmp.path().join("out"), true).unwrap();
+        let text = std::fs::read_to_string(tmp.path().join("synthetic-optical-map.csv")).unwrap();
+        let (mut points, mut times) = (Vec::new(), Vec::new());
+        for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            points.push([f[0].parse::<f64>().unwrap(), f[1].parse::<f64>().unwrap()]);
+            times.push(f[2].parse::<f64>().unwrap_or(f64::NAN));
+        }
+        points.push([50.0, 50.0]);
+        times.push(-1.0);
+        let vtu = tmp.path().join("map.vtu");
+        let field = [crate::io::vtu::Field::scalar("lat", &times)];
+        crate::io::vtu::write_vtu(
+            &vtu,
+            &points,
+            &[],
+            &field,
+            &[],
+            crate::io::vtu::VtuCompression::Zlib,
+        )
+        .unwrap();
+        let fit_text = std::fs::read_to_string(&fit_csv).unwrap();
+        let with = |extra: &str, data: &str| {
+            let p = tmp.path().join("vtu-fit.toml");
+            let t = fit_text.replace(
+                "data = \"synthetic-optical-map.csv\"",
+                &format!("data = \"{data}\"\n{extra}"),
+            );
+            assert!(t != fit_text);
+            std::fs::write(&p, t).unwrap();
+            load(&p, &tmp.path().join("out"), true)
+        };
+        let (_, from_vtu) = with("data_array = \"lat\"\ndata_missing = -1.0", "map.vtu").unwrap();
+        assert_eq!(from_vtu.data.points, csv.data.points);
+        assert_eq!(from_vtu.data.times, csv.data.times);
+        assert_eq!(from_vtu.data.weights, csv.data.weights);
+        assert_eq!(from_vtu.data.missing, csv.data.missing + 1);
+        let e = with("", "map.vtu").unwrap_err().to_string();
+        assert!(
+            e.contains("no point array `activation_time` (data_array); the file has: lat"),
+            "{e}"
+        );
+        let e = with("data_array = \"lat\"", "synthetic-optical-map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("apply to VTU data"), "{e}");
     }
 }
