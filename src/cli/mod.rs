@@ -193,8 +193,9 @@ enum Command {
     /// glyphs of D0 C⁻¹, D, S), fig6 (tip trajectories under mechanical pacing); and beyond the
     /// paper mef-competition (CV along and across the stretch against the stretch for the
     /// stretch-activated current, stress-assisted diffusion and both, with which runs stay
-    /// excitable). Each writes FIGURE.png, its CSV and FIGURE.md, a report that embeds the
-    /// picture with what it shows and the measured numbers.
+    /// excitable). Each writes FIGURE.png, its data (CSV, run folders) and FIGURE.md, a report
+    /// that embeds the picture with what it shows and the measured numbers; `all` makes fig2a
+    /// to fig6 into DIR/<figure>/ with one page, DIR/README.md.
     Reproduce {
         /// The figure.
         #[arg(value_enum)]

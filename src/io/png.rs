@@ -1208,9 +1208,9 @@ mod tests {
     }
 
     /// The sequential maps offered for fields are perceptually ordered: L* rises at every
-    /// one of the 32 steps, by 1.96..2.89 (Viridis) and 2.03..3.16 (Cividis) in CIELAB. The
+    /// one of the 32 steps, by 2.03..2.89 (Viridis) and 2.03..3.16 (Cividis) in CIELAB. The
     /// bounds [1.5, 3.5] allow for CIELAB not being the CAM02-UCS space the maps were made
-    /// uniform in; a rainbow fails them (Turbo's L* falls by up to 5.9 per step, which is
+    /// uniform in; a rainbow fails them (Turbo's L* falls by up to 6.65 per step, which is
     /// why it is documented as not uniform). Twilight is cyclic (equal ends); Coolwarm has
     /// matched lightness either side of its centre.
     #[test]

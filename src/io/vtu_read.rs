@@ -131,7 +131,7 @@ fn parse(bytes: &[u8]) -> Result<VtuPointData, String> {
         .into_iter()
         .next()
         .ok_or("<Points> without a DataArray")?;
-    if coords.components != 3 || coords.values.len() != 3 * n {
+    if coords.components != 3 || Some(coords.values.len()) != n.checked_mul(3) {
         return Err(format!(
             "<Points> holds {} values of {} components, expected {n} points of 3",
             coords.values.len(),
@@ -148,12 +148,12 @@ fn parse(bytes: &[u8]) -> Result<VtuPointData, String> {
         None => Vec::new(),
     };
     for a in &arrays {
-        if a.values.len() != a.components * n {
+        if Some(a.values.len()) != a.components.checked_mul(n) {
             return Err(format!(
                 "point array `{}` holds {} values, expected {} ({n} points of {})",
                 a.name,
                 a.values.len(),
-                a.components * n,
+                a.components.saturating_mul(n),
                 a.components
             ));
         }
@@ -190,8 +190,15 @@ fn data_arrays(xml: &str, enc: &Encoding) -> Result<Vec<PointArray>, String> {
         let (body, next) = if self_closing {
             ("", body_start)
         } else {
-            let close = rest.find("</DataArray>").ok_or("<DataArray> not closed")?;
-            (&rest[body_start..close], close + "</DataArray>".len())
+            let close = rest[body_start..]
+                .find("</DataArray>")
+                .ok_or("<DataArray> not closed")?
+                + body_start;
+            // The values end where a child element begins (VTK writes <InformationKey>
+            // elements after them).
+            let content = &rest[body_start..close];
+            let values = content.find('<').map_or(content, |k| &content[..k]);
+            (values, close + "</DataArray>".len())
         };
         out.push(decode_array(open, body, enc)?);
         rest = &rest[next..];
@@ -267,41 +274,66 @@ fn b64(text: &[u8]) -> Result<Vec<u8>, String> {
         .map_err(|e| format!("bad base64 data ({e})"))
 }
 
+/// The number of base64 characters that encode `bytes` bytes.
+fn base64_chars(bytes: usize) -> Result<usize, String> {
+    bytes
+        .div_ceil(3)
+        .checked_mul(4)
+        .ok_or_else(|| "absurd array size in a header".into())
+}
+
+/// `b[from..from + len]`, or an error naming what is truncated.
+fn slice<'a>(b: &'a [u8], from: usize, len: usize, what: &str) -> Result<&'a [u8], String> {
+    from.checked_add(len)
+        .and_then(|end| b.get(from..end))
+        .ok_or_else(|| format!("truncated {what}"))
+}
+
 /// The data bytes of a base64-encoded array at the start of `text` (which may run on into
 /// the next array of an appended block: only the characters the headers call for are read).
 /// An uncompressed array is one stream (header and data together, as mefsim and meshio
 /// write it) or two (VTK: a padded header, then the data); a compressed one is always two.
 fn decode_base64_array(text: &[u8], enc: &Encoding) -> Result<Vec<u8>, String> {
     let h = enc.header_bytes;
-    let chars = |bytes: usize| 4 * bytes.div_ceil(3);
-    let take = |from: usize, n: usize| {
-        text.get(from..from + n)
-            .ok_or_else(|| "truncated base64 data".to_string())
-            .and_then(b64)
+    let take = |from: usize, bytes: usize, what: &str| {
+        base64_chars(bytes).and_then(|n| slice(text, from, n, what).and_then(b64))
     };
+    let header_chars = base64_chars(h)?;
     if !enc.compressed {
-        let head = take(0, chars(h))?;
+        let head = take(0, h, "array header")?;
         let n = word(&head, h).ok_or("truncated array header")?;
         // A padded header (h = 4 or 8 bytes is never a multiple of 3) ends its own stream.
-        let separate = text.get(chars(h) - 1) == Some(&b'=');
+        let separate = text.get(header_chars - 1) == Some(&b'=');
         let data = if separate {
-            take(chars(h), chars(n))?
+            take(header_chars, n, "array data")?
         } else {
-            take(0, chars(h + n))?.split_off(h)
+            let total = h.checked_add(n).ok_or("absurd array size in a header")?;
+            take(0, total, "array data")?
+                .get(h..)
+                .unwrap_or_default()
+                .to_vec()
         };
-        return data
-            .get(..n)
-            .map(<[u8]>::to_vec)
-            .ok_or_else(|| "truncated array data".into());
+        return Ok(slice(&data, 0, n, "array data")?.to_vec());
     }
-    let first = take(0, chars(3 * h))?;
+    let first = take(0, 3 * h, "compression header")?;
     let blocks = word(&first, h).ok_or("truncated compression header")?;
-    let header_len = (3 + blocks).checked_mul(h).ok_or("absurd block count")?;
-    let header = take(0, chars(header_len))?;
-    let compressed: usize = (0..blocks)
-        .map(|k| word(&header[(3 + k) * h..], h).unwrap_or(0))
-        .sum();
-    let data = take(chars(header_len), chars(compressed))?;
+    // Each block takes at least one header word: more blocks than characters is damage.
+    if blocks > text.len() {
+        return Err(format!(
+            "absurd block count {blocks} in a compression header"
+        ));
+    }
+    let header_len = (3 + blocks) * h;
+    let header = take(0, header_len, "compression header")?;
+    let mut compressed = 0usize;
+    for k in 0..blocks {
+        let size = word(slice(&header, (3 + k) * h, h, "compression header")?, h)
+            .ok_or("truncated compression header")?;
+        compressed = compressed
+            .checked_add(size)
+            .ok_or("absurd compressed size in a header")?;
+    }
+    let data = take(base64_chars(header_len)?, compressed, "compressed data")?;
     inflate_blocks(&header, &data, h)
 }
 
@@ -310,40 +342,48 @@ fn decode_raw_array(from: &[u8], enc: &Encoding) -> Result<Vec<u8>, String> {
     let h = enc.header_bytes;
     if !enc.compressed {
         let n = word(from, h).ok_or("truncated array header")?;
-        return from
-            .get(h..h + n)
-            .map(<[u8]>::to_vec)
-            .ok_or_else(|| "truncated array data".into());
+        return Ok(slice(from, h, n, "array data")?.to_vec());
     }
     let blocks = word(from, h).ok_or("truncated compression header")?;
-    let header_len = (3 + blocks).checked_mul(h).ok_or("absurd block count")?;
-    let header = from
-        .get(..header_len)
-        .ok_or("truncated compression header")?;
+    if blocks > from.len() {
+        return Err(format!(
+            "absurd block count {blocks} in a compression header"
+        ));
+    }
+    let header_len = (3 + blocks) * h;
+    let header = slice(from, 0, header_len, "compression header")?;
     inflate_blocks(header, &from[header_len..], h)
 }
 
-/// Inflates the zlib blocks listed in a compression header.
+/// Inflates the zlib blocks listed in a compression header; a block that inflates to more
+/// than its header says is refused without inflating the rest of it.
 fn inflate_blocks(header: &[u8], data: &[u8], h: usize) -> Result<Vec<u8>, String> {
-    let w = |k: usize| word(&header[k * h..], h).ok_or("truncated compression header");
+    let w = |k: usize| {
+        slice(header, k * h, h, "compression header")
+            .and_then(|b| word(b, h).ok_or_else(|| "truncated compression header".into()))
+    };
     let (blocks, block_size, last) = (w(0)?, w(1)?, w(2)?);
-    let mut out = Vec::with_capacity(blocks.saturating_mul(block_size).min(1 << 30));
-    let mut at = 0;
+    let mut out = Vec::new();
+    let mut at = 0usize;
     for k in 0..blocks {
         let size = w(3 + k)?;
-        let chunk = data.get(at..at + size).ok_or("truncated compressed data")?;
+        let chunk = slice(data, at, size, "compressed data")?;
         let expected = if k + 1 == blocks && last > 0 {
             last
         } else {
             block_size
         };
         let before = out.len();
+        let limit = u64::try_from(expected)
+            .unwrap_or(u64::MAX)
+            .saturating_add(1);
         flate2::read::ZlibDecoder::new(chunk)
+            .take(limit)
             .read_to_end(&mut out)
             .map_err(|e| format!("bad zlib block {k} ({e})"))?;
         if out.len() - before != expected {
             return Err(format!(
-                "zlib block {k} holds {} bytes, its header says {expected}",
+                "zlib block {k} inflates to {} bytes, its header says {expected}",
                 out.len() - before
             ));
         }
@@ -481,5 +521,71 @@ mod tests {
         assert!(parse(short.as_bytes())
             .unwrap_err()
             .contains("holds 1 values, expected 2"));
+    }
+
+    /// Damaged or hostile files are refused with a message, never a panic or a huge
+    /// allocation: a DataArray without its closing `>`, header words that overflow, a block
+    /// count larger than the file, a block that inflates beyond its header's size.
+    #[test]
+    fn hostile_headers_are_refused() {
+        let file = |points: &str, compressed: bool, header64: bool| {
+            format!(
+                "<VTKFile type=\"UnstructuredGrid\" byte_order=\"LittleEndian\"{}{}>\n\
+                 <UnstructuredGrid><Piece NumberOfPoints=\"1\" NumberOfCells=\"0\">\n\
+                 <Points>{points}</Points></Piece></UnstructuredGrid></VTKFile>",
+                if header64 {
+                    " header_type=\"UInt64\""
+                } else {
+                    ""
+                },
+                if compressed {
+                    " compressor=\"vtkZLibDataCompressor\""
+                } else {
+                    ""
+                },
+            )
+        };
+        let enc = |v: &[u8]| base64::engine::general_purpose::STANDARD.encode(v);
+        let binary = |payload: &[u8]| {
+            format!(
+                "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"binary\">{}</DataArray>",
+                enc(payload)
+            )
+        };
+        let mut wrapping = (u64::MAX - 7).to_le_bytes().to_vec();
+        wrapping.extend([0u8; 16]);
+        let mut many_blocks = (u64::MAX / 3).to_le_bytes().to_vec();
+        many_blocks.extend([0u8; 16]);
+        let mut bomb_header = Vec::new();
+        let bomb = {
+            use std::io::Write as _;
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());
+            z.write_all(&[0u8; 1 << 20]).unwrap();
+            z.finish().unwrap()
+        };
+        for w in [1u32, 24, 0, bomb.len() as u32] {
+            bomb_header.extend(w.to_le_bytes());
+        }
+        let cases = [
+            (file("<DataArray type=\"Float64\" </DataArray>", false, false), "not closed"),
+            (file(&binary(&wrapping), false, true), "absurd array size"),
+            (file(&binary(&many_blocks), true, true), "absurd block count"),
+            (
+                file(
+                    &format!(
+                        "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"binary\">{}{}</DataArray>",
+                        enc(&bomb_header),
+                        enc(&bomb)
+                    ),
+                    true,
+                    false,
+                ),
+                "inflates to 25 bytes, its header says 24",
+            ),
+        ];
+        for (text, expected) in cases {
+            let e = parse(text.as_bytes()).unwrap_err();
+            assert!(e.contains(expected), "{expected}: {e}");
+        }
     }
 }

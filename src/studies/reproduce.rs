@@ -613,10 +613,12 @@ fn result_report(
     notes: &str,
     lines: &[String],
 ) -> Result<(), StudyError> {
-    let root = out.display().to_string();
+    // Only the folder as a path prefix ("DIR/fig2a.png") is made relative, not the same
+    // letters elsewhere in a line (`--out fig2a`).
+    let root = format!("{}/", out.display());
     let mut md = format!("# {title}\n\n![{title}]({image})\n\n{notes}\n\n");
     for line in lines {
-        writeln!(md, "- {}", line.replace(&root, ".")).ok();
+        writeln!(md, "- {}", line.replace(&root, "./")).ok();
     }
     write_text(&out.join(report_name(image)), &md)
 }

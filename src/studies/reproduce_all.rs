@@ -4,9 +4,10 @@
 //! its accuracy against the refinement studies of docs/coupling.md and docs/spirals.md, its
 //! wall time, and embeds it.
 //!
-//! Resume: `DIR/all.json` records every finished figure (its printed lines and wall time)
-//! and the options of the job; a rerun of the same command skips the finished figures and
-//! resumes the interrupted one from what it left (fig2c point by point, the spiral runs from
+//! Resume: `DIR/all.json` records the options of the job from its start and every finished
+//! figure (its printed lines and wall time); a rerun of the same command skips the finished
+//! figures whose picture is still there (printing their recorded lines) and resumes the
+//! interrupted one from what it left (fig2c point by point, the spiral runs from
 //! their checkpoints). A folder holding a job of other options (`--quick`, `--set`) is
 //! refused, so that one page never mixes resolutions.
 
@@ -55,12 +56,12 @@ struct FigureRecord {
 
 /// The accuracy of a figure at the bundled resolution, from the refinement studies in docs/.
 fn accuracy(name: &str, quick: bool) -> &'static str {
-    if quick && !matches!(name, "fig2a") {
+    if quick && !matches!(name, "fig2a" | "fig2b") {
         return "`--quick`: coarse meshes and steps for CI, not converged";
     }
     match name {
         "fig2a" => "closed form on a grid (spacing 0.01, `--quick` 0.05): exact at every grid point",
-        "fig2b" => "the homogeneous stretch: stresses exact to rounding (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
+        "fig2b" => "the homogeneous stretch: stresses exact to rounding on any mesh (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
         "fig2c" => "h = 2: the ratio 0.3 % low for (−0.01, 0.01), 8 % low for (−0.25, 0.25) against h = 1 (docs/coupling.md)",
         "fig3" => "h = 1: ratio converged to 0.1 % for (−0.01, 0.01); for (−0.25, 0.25) the slow CV_y is 5 % above its Richardson limit (docs/coupling.md)",
         "fig4" => "h = 1, Δt = 0.01: period 0.4 % above its Richardson limit 25.60 (docs/spirals.md)",
@@ -84,14 +85,22 @@ pub fn reproduce_all(
     std::fs::create_dir_all(out).map_err(|e| StudyError::output(out, e))?;
     let record_path = out.join("all.json");
     let mut job = read_record(&record_path, quick, set)?;
+    // The options are on record before any figure starts: a killed first figure cannot let a
+    // rerun with other options into the folder.
+    write_record(&record_path, &job)?;
     let mut lines = Vec::new();
     for (figure, name, _) in FIGURES {
-        if let Some(done) = job.figures.get(name) {
-            lines.push(format!(
-                "{name}: done earlier ({:.0} s), kept",
-                done.wall_seconds
-            ));
-            continue;
+        let picture = out.join(name).join(format!("{name}.png"));
+        match job.figures.get(name) {
+            Some(done) if picture.is_file() => {
+                lines.push(format!(
+                    "{name}: done earlier ({:.0} s), kept",
+                    done.wall_seconds
+                ));
+                lines.extend(done.lines.iter().cloned());
+                continue;
+            }
+            _ => {}
         }
         if progress != Progress::Hidden {
             eprintln!("mefsim: reproduce all: {name}");
@@ -168,8 +177,8 @@ fn write_record(path: &Path, job: &JobRecord) -> Result<(), StudyError> {
 }
 
 /// The distinct resolutions of the runs under `dir` (their summary.json: EP nodes and Δt),
-/// e.g. "113958 nodes, Δt 0.01"; "no runs" for a figure without any.
-fn resolution(dir: &Path) -> String {
+/// e.g. "113958 nodes, Δt 0.01"; `none` where no run summary is found.
+fn resolution(dir: &Path, none: &str) -> String {
     let mut found: Vec<String> = Vec::new();
     for summary in summaries(dir, 3) {
         let Ok(text) = std::fs::read_to_string(&summary) else {
@@ -190,7 +199,7 @@ fn resolution(dir: &Path) -> String {
         }
     }
     if found.is_empty() {
-        "no runs (a grid of closed-form values)".into()
+        none.into()
     } else {
         found.join("; ")
     }
@@ -238,7 +247,14 @@ fn write_page(out: &Path, job: &JobRecord) -> Result<(), StudyError> {
         let _ = writeln!(
             md,
             "| {name}: {title} | {} | {} | {wall} | [{name}.md]({name}/{name}.md) |",
-            resolution(&out.join(name)),
+            resolution(
+                &out.join(name),
+                if name == "fig2a" {
+                    "no runs (a grid of closed-form values)"
+                } else {
+                    "no run summaries found"
+                }
+            ),
             accuracy(name, job.quick)
         );
     }
@@ -287,7 +303,7 @@ mod tests {
     #[test]
     fn the_resolution_is_read_from_the_runs() {
         let tmp = tempfile::tempdir().unwrap();
-        assert!(resolution(tmp.path()).starts_with("no runs"));
+        assert_eq!(resolution(tmp.path(), "none"), "none");
         for (run, nodes, dt) in [("a", 10, 0.01), ("b", 10, 0.01), ("c", 20, 0.02)] {
             let d = tmp.path().join(run);
             std::fs::create_dir_all(&d).unwrap();
@@ -295,7 +311,7 @@ mod tests {
             std::fs::write(d.join("summary.json"), v.to_string()).unwrap();
         }
         assert_eq!(
-            resolution(tmp.path()),
+            resolution(tmp.path(), "none"),
             "10 nodes, Δt 0.01; 20 nodes, Δt 0.02"
         );
     }

@@ -27,6 +27,21 @@ fn readers_available(python: &str) -> bool {
         .unwrap_or(false)
 }
 
+/// The interpreter when it has vtk, meshio and numpy; without them `None` after saying on
+/// stderr what is `not_checked`, or a failure where `.ci/run` set `MEFSIM_PYTHON`.
+fn python_with_readers(not_checked: &str) -> Option<String> {
+    let (python, required) = python();
+    if readers_available(&python) {
+        return Some(python);
+    }
+    assert!(
+        !required,
+        "MEFSIM_PYTHON={python} lacks the vtk, meshio or numpy module"
+    );
+    eprintln!("interop: {python} lacks vtk/meshio/numpy; {not_checked}");
+    None
+}
+
 /// Runs the Python `script` with `args` and requires it to succeed (its output in the message).
 fn run_script(python: &str, script: &str, args: &[&std::path::Path]) {
     let out = Command::new(python)
@@ -69,15 +84,9 @@ fn check_both(python: &str, pvd: &std::path::Path) {
 /// quadratic triangles.
 #[test]
 fn vtk_and_meshio_read_every_series_identically() {
-    let (python, required) = python();
-    if !readers_available(&python) {
-        assert!(
-            !required,
-            "MEFSIM_PYTHON={python} lacks the vtk, meshio or numpy module"
-        );
-        eprintln!("interop: {python} lacks vtk/meshio/numpy; VTU cross-read not checked");
+    let Some(python) = python_with_readers("VTU cross-read not checked") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let runs: [(&str, &str, &[&str]); 8] = [
         (
@@ -243,21 +252,15 @@ assert worst < 1e-12, worst
 }
 
 /// mefsim reads the VTU files the other writers make: meshio's ASCII, binary and
-/// zlib-compressed binary, VTK's appended raw (uncompressed and zlib) and inline binary with
-/// UInt32 and UInt64 headers, each with Float64 points and a Float32 and a Float64 point
+/// zlib-compressed binary, VTK's ASCII (with its InformationKey elements), appended raw and
+/// base64 and inline binary, uncompressed and zlib, with UInt32 and UInt64 headers, each with Float64 points and a Float32 and a Float64 point
 /// array (t = x + 2 y, and a 3-component vector). Every value equals the writer's, bit for bit
 /// after the conversion of Float32 to f64.
 #[test]
 fn foreign_vtu_files_are_read() {
-    let (python, required) = python();
-    if !readers_available(&python) {
-        assert!(
-            !required,
-            "MEFSIM_PYTHON={python} lacks the vtk, meshio or numpy module"
-        );
-        eprintln!("interop: {python} lacks vtk/meshio/numpy; foreign VTU files not read");
+    let Some(python) = python_with_readers("foreign VTU files not read") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let script = r#"
 import sys, os, numpy as np, meshio, vtk
@@ -279,12 +282,18 @@ for c in tri:
     grid.InsertNextCell(vtk.VTK_TRIANGLE, ids)
 for name, arr in (("t", t), ("v", v)):
     a = numpy_to_vtk(arr, deep=True); a.SetName(name); grid.GetPointData().AddArray(a)
-for name, mode, zlib, header64 in (("vtk-raw", "appended", False, False), ("vtk-raw-zlib", "appended", True, True),
-                                   ("vtk-inline", "binary", False, True), ("vtk-inline-zlib", "binary", True, False)):
+for name, mode, zlib, header64 in (("vtk-raw", "raw", False, False), ("vtk-raw-zlib", "raw", True, True),
+                                   ("vtk-base64", "base64", False, True), ("vtk-base64-zlib", "base64", True, False),
+                                   ("vtk-inline", "binary", False, True), ("vtk-inline-zlib", "binary", True, False),
+                                   ("vtk-ascii", "ascii", False, False)):
     w = vtk.vtkXMLUnstructuredGridWriter()
     w.SetFileName(os.path.join(out, name + ".vtu")); w.SetInputData(grid)
-    if mode == "appended":
-        w.SetDataModeToAppended(); w.EncodeAppendedDataOff()
+    if mode in ("raw", "base64"):
+        w.SetDataModeToAppended()
+        if mode == "raw": w.EncodeAppendedDataOff()
+        else: w.EncodeAppendedDataOn()
+    elif mode == "ascii":
+        w.SetDataModeToAscii()
     else:
         w.SetDataModeToBinary()
     if zlib: w.SetCompressorTypeToZLib()
@@ -300,8 +309,11 @@ for name, mode, zlib, header64 in (("vtk-raw", "appended", False, False), ("vtk-
         "meshio-zlib",
         "vtk-raw",
         "vtk-raw-zlib",
+        "vtk-base64",
+        "vtk-base64-zlib",
         "vtk-inline",
         "vtk-inline-zlib",
+        "vtk-ascii",
     ];
     for name in names {
         let path = dir.path().join(format!("{name}.vtu"));

@@ -636,9 +636,10 @@ fn bench_modes_run_and_report() {
 }
 
 /// `mefsim reproduce all` resumes figure by figure: with fig2b–fig6 recorded as done in
-/// all.json, a rerun makes only fig2a, keeps the others, records fig2a and writes the page
-/// with every figure's row and fig2a embedded; the same folder with other options is refused
-/// (exit 2), so that one page never mixes resolutions.
+/// all.json and the pictures of fig2c–fig6 in place, a rerun makes fig2a and fig2b (whose
+/// picture is gone), keeps the others with their recorded lines, records all and writes the
+/// page with every figure's row; the same folder with other options is refused (exit 2), so
+/// that one page never mixes resolutions.
 #[test]
 fn reproduce_all_resumes_figure_by_figure() {
     let tmp = tempfile::tempdir().unwrap();
@@ -655,16 +656,22 @@ fn reproduce_all_resumes_figure_by_figure() {
         .collect();
     let record = json!({"quick": true, "set": [], "figures": done});
     std::fs::write(out.join("all.json"), record.to_string()).unwrap();
+    for f in ["fig2c", "fig3", "fig4", "fig5", "fig6"] {
+        std::fs::create_dir_all(out.join(f)).unwrap();
+        std::fs::write(out.join(f).join(format!("{f}.png")), b"").unwrap();
+    }
     let o_str = out.to_str().unwrap();
     let o = mefsim(&["reproduce", "all", "--quick", "--out", o_str]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(
         stdout.matches("done earlier (12 s), kept").count(),
-        6,
+        5,
         "{stdout}"
     );
+    assert!(stdout.contains("fig4: earlier"), "{stdout}");
     assert!(stdout.contains("at 1460 of 1681 points"), "{stdout}");
+    assert!(stdout.contains("fig2b: admissible at"), "{stdout}");
     assert!(out.join("fig2a/fig2a.png").is_file() && out.join("fig2a/fig2a.md").is_file());
     let record: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("all.json")).unwrap()).unwrap();

@@ -131,7 +131,15 @@ pub fn write_glyph_pictures(
             (m - 0.01 * scale, m + 0.01 * scale)
         }
     };
-    let prange = range(finite(&pressure));
+    // The pressure on the diverging map, centred on p = 0 whatever the range of this state:
+    // grey p = 0, red p > 0, blue p < 0.
+    let (p_lo, p_hi) = finite(&pressure);
+    let p_max = p_lo.abs().max(p_hi.abs());
+    let prange = if p_max.is_finite() && p_max > 0.0 {
+        (-p_max, p_max)
+    } else {
+        range((p_lo, p_hi))
+    };
     let mut paths = Vec::new();
     for (name, title, label, negative_label, pick) in panels {
         let norm: Vec<f64> = tensors.iter().map(|e| pick(e).norm()).collect();

@@ -218,7 +218,7 @@ pub fn load(path: &Path, out: &Path, quick: bool) -> Result<(FitFile, Problem), 
     objective::check_points_in_mesh(&s, &problem.data, &data_path)?;
     let mut files = vec![scenario.as_path(), data_path.as_path()];
     files.extend(s.mesh.file.as_deref());
-    let context = objective::context_hash(&files);
+    let context = objective::context_hash(&files, &problem.data);
     Ok((fit, Problem { context, ..problem }))
 }
 

@@ -7,7 +7,8 @@
 //! observed point the wave has not reached by `time.t_end`, a run that fails (Newton, a NaN).
 //! Each evaluation is cached in `OUT/evaluations/<key>.json`, so that a killed fit resumes
 //! without running a point twice. The key hashes everything that defines the evaluation: the
-//! overrides, the scenario file, its mesh file, the data file and the mefsim version
+//! overrides, the scenario file, its mesh file, the data file, the observed map read from it
+//! (which a VTU file's `data_array` and `data_missing` select) and the mefsim version
 //! ([`Problem::context`]); a cached entry whose residuals do not match the data is run again.
 
 use super::data::{misfit, ObservedMap};
@@ -88,18 +89,25 @@ pub struct Problem {
     pub cache: PathBuf,
     /// Print a line on stderr for every run.
     pub log: bool,
-    /// A hash of the scenario file, its mesh file, the data file and the mefsim version: part
-    /// of every cache key.
+    /// A hash of the scenario file, its mesh file, the data file, the observed map and the
+    /// mefsim version: part of every cache key.
     pub context: u64,
 }
 
-/// The hash of the bytes of `files` (a missing file hashes as its name) and the mefsim version.
-pub fn context_hash(files: &[&Path]) -> u64 {
+/// The hash of the bytes of `files` (a missing file hashes as its name), of the observed map
+/// `data` (points, times, weights, missing count) and of the mefsim version.
+pub fn context_hash(files: &[&Path], data: &ObservedMap) -> u64 {
     let mut bytes = env!("CARGO_PKG_VERSION").as_bytes().to_vec();
     for f in files {
         bytes.extend_from_slice(f.to_string_lossy().as_bytes());
         bytes.extend(std::fs::read(f).unwrap_or_default());
     }
+    for (p, (t, w)) in data.points.iter().zip(data.times.iter().zip(&data.weights)) {
+        for v in [p[0], p[1], *t, *w] {
+            bytes.extend(v.to_le_bytes());
+        }
+    }
+    bytes.extend(data.missing.to_le_bytes());
     fnv1a64(&bytes)
 }
 
