@@ -182,7 +182,9 @@ fn write_text(path: &Path, text: &str) -> Result<(), StudyError> {
     atomic_write(path, text.as_bytes()).map_err(|e| StudyError::output(path, e))
 }
 
-/// `landscape.csv` (every grid point) and, for one or two parameters, `landscape.png`.
+/// `landscape.csv` (every grid point) and `landscape.png`: the misfit along the grid of one
+/// parameter, over the grid of two, and for three or more the profile of every pair (the
+/// least misfit over the other parameters' grid values), one panel per pair.
 ///
 /// # Errors
 /// Outputs that cannot be written.
@@ -219,7 +221,14 @@ pub fn write_landscape(out: &Path, fit: &FitFile, grid: &[Evaluation]) -> Result
             })
         }
         [p, q] if p.grid > 1 && q.grid > 1 => landscape_2d(p, q, grid),
-        _ => return Ok(()),
+        [_, _] => return Ok(()),
+        params => {
+            let panels = pair_profiles(params, grid)?;
+            if panels.is_empty() {
+                return Ok(());
+            }
+            Ok(tile(&panels, panels.len().min(3)))
+        }
     };
     canvas
         .and_then(|c| c.save(&path))
@@ -247,6 +256,65 @@ fn landscape_2d(
         markers: &best,
         width: 600,
     })
+}
+
+/// The least of `rms` (one value per grid point, the first parameter's index fastest, NaN
+/// where infeasible) over every grid point with the same indices `(a, b)` of parameters `i`
+/// and `j`: a profile of the misfit on the `counts[i] × counts[j]` grid, `i`'s index fastest
+/// (NaN where every point is infeasible).
+fn pair_profile(counts: &[usize], rms: &[f64], i: usize, j: usize) -> Vec<f64> {
+    let mut profile = vec![f64::NAN; counts[i] * counts[j]];
+    let mut index = vec![0; counts.len()];
+    for (k, &r) in rms.iter().enumerate() {
+        let mut rest = k;
+        for (d, &n) in counts.iter().enumerate() {
+            index[d] = rest % n;
+            rest /= n;
+        }
+        let cell = &mut profile[index[j] * counts[i] + index[i]];
+        if r.is_finite() && !(r >= *cell) {
+            *cell = r;
+        }
+    }
+    profile
+}
+
+/// One profile map per pair of parameters with more than one grid value, the best grid point
+/// marked.
+fn pair_profiles(
+    params: &[super::FittedParameter],
+    grid: &[Evaluation],
+) -> Result<Vec<crate::io::png::Canvas>, StudyError> {
+    let counts: Vec<usize> = params.iter().map(|p| p.grid).collect();
+    let rms: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
+    let best = super::best_of(grid);
+    let mut panels = Vec::new();
+    for i in 0..params.len() {
+        for j in i + 1..params.len() {
+            let (p, q) = (&params[i], &params[j]);
+            if p.grid < 2 || q.grid < 2 {
+                continue;
+            }
+            let values = pair_profile(&counts, &rms, i, j);
+            let marker: Vec<([f64; 2], String)> = best
+                .map(|e| ([e.values[i], e.values[j]], "best".to_string()))
+                .into_iter()
+                .collect();
+            let canvas = render_grid_map(&GridMap {
+                quantity: "least RMS misfit over the other parameters",
+                x_name: &p.key,
+                x: &p.grid_values(),
+                y_name: &q.key,
+                y: &q.grid_values(),
+                values: &values,
+                markers: &marker,
+                width: 400,
+            })
+            .map_err(|e| StudyError::output("landscape.png", e))?;
+            panels.push(canvas);
+        }
+    }
+    Ok(panels)
 }
 
 /// The fitted run with its maps, into `OUT/best/`; returns its folder.
@@ -463,4 +531,35 @@ fn markdown_report(out: &Path, summary: &FitSummary) -> String {
     }
     md.push_str("\n![observed, fitted and residual activation times](png/comparison.png)\n");
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a 3 × 2 × 4 grid with rms = a + 10 b + 100 |c − 2| (indices a, b, c), the (a, b)
+    /// profile is a + 10 b (c = 2), the (a, c) profile 100 |c − 2| + a (b = 0); an all-
+    /// infeasible (a, b) cell is NaN, an infeasible point elsewhere is skipped.
+    #[test]
+    fn a_pair_profile_is_the_least_misfit_over_the_rest() {
+        let counts = [3, 2, 4];
+        let mut rms = Vec::new();
+        for c in 0..4 {
+            for b in 0..2 {
+                for a in 0..3 {
+                    rms.push(a as f64 + 10.0 * b as f64 + 100.0 * (c as f64 - 2.0).abs());
+                }
+            }
+        }
+        rms[0] = f64::NAN; // (0, 0, 0): infeasible, its (a, b) cell keeps c = 2's value
+        let ab = pair_profile(&counts, &rms, 0, 1);
+        assert_eq!(ab, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        let ac = pair_profile(&counts, &rms, 0, 2);
+        assert_eq!(ac[0], 210.0); // (a, c) = (0, 0): b = 0 is infeasible, b = 1 gives 210
+        assert_eq!(ac[2 * 3 + 1], 1.0);
+        let all_nan = vec![f64::NAN; rms.len()];
+        assert!(pair_profile(&counts, &all_nan, 1, 2)
+            .iter()
+            .all(|v| v.is_nan()));
+    }
 }
