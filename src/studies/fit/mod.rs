@@ -38,9 +38,9 @@
 //! central-difference derivatives of the residuals (steps of `optimiser.step` × the range). It
 //! assumes independent errors and a misfit that is locally quadratic.
 //! **Outputs** ([`report`]): `summary.json`, `report.md` (the estimates and the pictures on one
-//! page), `evaluations.csv`, `landscape.csv` (and
-//! `landscape.png`: along one parameter, over two, pair profiles for more), `comparison.csv` and `png/comparison.png` (observed,
-//! fitted and residual maps), and the fitted run with its maps in `OUT/best/`.
+//! page), `evaluations.csv`, `landscape.csv` and `landscape.png` (along one parameter, over
+//! two, pair profiles for more), `comparison.csv` and `png/comparison.png` (observed, fitted
+//! and residual maps), and the fitted run with its maps in `OUT/best/`.
 
 pub mod data;
 pub mod objective;
