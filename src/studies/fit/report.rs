@@ -242,19 +242,31 @@ fn landscape_2d(
     grid: &[Evaluation],
 ) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
     let values: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
+    misfit_map([p, q], [0, 1], &values, grid, ("RMS misfit", 600))
+}
+
+/// `values` over the grid of parameters `p`, `q` (indices `[i, j]` among the fitted ones)
+/// as a colour map titled `quantity`, `width` pixels wide, the best grid point marked.
+fn misfit_map(
+    [p, q]: [&super::FittedParameter; 2],
+    [i, j]: [usize; 2],
+    values: &[f64],
+    grid: &[Evaluation],
+    (quantity, width): (&str, u32),
+) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
     let best: Vec<([f64; 2], String)> = super::best_of(grid)
-        .map(|e| ([e.values[0], e.values[1]], "best".to_string()))
+        .map(|e| ([e.values[i], e.values[j]], "best".to_string()))
         .into_iter()
         .collect();
     render_grid_map(&GridMap {
-        quantity: "RMS misfit",
+        quantity,
         x_name: &p.key,
         x: &p.grid_values(),
         y_name: &q.key,
         y: &q.grid_values(),
-        values: &values,
+        values,
         markers: &best,
-        width: 600,
+        width,
     })
 }
 
@@ -287,7 +299,6 @@ fn pair_profiles(
 ) -> Result<Vec<crate::io::png::Canvas>, StudyError> {
     let counts: Vec<usize> = params.iter().map(|p| p.grid).collect();
     let rms: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
-    let best = super::best_of(grid);
     let mut panels = Vec::new();
     for i in 0..params.len() {
         for j in i + 1..params.len() {
@@ -296,21 +307,9 @@ fn pair_profiles(
                 continue;
             }
             let values = pair_profile(&counts, &rms, i, j);
-            let marker: Vec<([f64; 2], String)> = best
-                .map(|e| ([e.values[i], e.values[j]], "best".to_string()))
-                .into_iter()
-                .collect();
-            let canvas = render_grid_map(&GridMap {
-                quantity: "least RMS misfit over the other parameters",
-                x_name: &p.key,
-                x: &p.grid_values(),
-                y_name: &q.key,
-                y: &q.grid_values(),
-                values: &values,
-                markers: &marker,
-                width: 400,
-            })
-            .map_err(|e| StudyError::output("landscape.png", e))?;
+            let quantity = ("least RMS misfit over the other parameters", 400);
+            let canvas = misfit_map([p, q], [i, j], &values, grid, quantity)
+                .map_err(|e| StudyError::output("landscape.png", e))?;
             panels.push(canvas);
         }
     }
