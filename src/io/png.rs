@@ -34,12 +34,14 @@ const MAX_COORD: f64 = (1u64 << 21) as f64;
 /// linearly in between. The sequential maps a scenario chooses for its fields
 /// (`output.colormap`) are [`Viridis`](Self::Viridis), [`Cividis`](Self::Cividis)
 /// and [`Turbo`](Self::Turbo).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Colormap {
     /// Sequential, perceptually uniform (monotone lightness, uniform steps in
     /// CAM02-UCS), readable with colour-vision deficiency and in grey scale:
-    /// dark purple to yellow (van der Walt and Smith, matplotlib 2015).
+    /// dark purple to yellow (van der Walt and Smith, matplotlib 2015). The default of
+    /// the field pictures.
+    #[default]
     Viridis,
     /// Sequential, perceptually uniform, optimised for deuteranopia and
     /// protanopia: blue to yellow only, nearly identical as seen with normal and

@@ -41,7 +41,7 @@ impl Default for OutputConfig {
             png_every: 25.0,
             probe_every: 0.5,
             png_width: 600,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
             glyphs: 0,
         }
     }

@@ -62,12 +62,12 @@ impl ActivationObserver {
             probes: ActivationTimes::new(threshold, 0.0, &[]),
             probe_values: Vec::new(),
             picture,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
             body: None,
         }
     }
 
-    /// The picture in `colormap` (default: Viridis).
+    /// The picture in `colormap` (default: [`Colormap::default`]).
     #[must_use]
     pub fn coloured(mut self, colormap: Colormap) -> Self {
         self.colormap = colormap;

@@ -33,11 +33,11 @@ impl GlyphsObserver {
             dir,
             per_side,
             width,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
         }
     }
 
-    /// The backgrounds in `colormap` (default: Viridis).
+    /// The backgrounds in `colormap` (default: [`Colormap::default`]).
     #[must_use]
     pub fn coloured(mut self, colormap: Colormap) -> Self {
         self.colormap = colormap;

@@ -145,14 +145,14 @@ impl MapsObserver {
             threshold,
             dir: dir.to_path_buf(),
             width,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
             tracker: None,
             body: Vec::new(),
             compression: VtuCompression::None,
         }
     }
 
-    /// The pictures in `colormap` (default: Viridis).
+    /// The pictures in `colormap` (default: [`Colormap::default`]).
     #[must_use]
     pub fn coloured(mut self, colormap: Colormap) -> Self {
         self.colormap = colormap;

@@ -328,11 +328,11 @@ impl MechanicsPictures {
             dir,
             cadence,
             width,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
         }
     }
 
-    /// The pictures in `colormap` (default: Viridis).
+    /// The pictures in `colormap` (default: [`Colormap::default`]).
     #[must_use]
     pub fn coloured(mut self, colormap: Colormap) -> Self {
         self.colormap = colormap;

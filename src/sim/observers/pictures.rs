@@ -33,12 +33,12 @@ impl PicturesObserver {
             dir,
             cadence: Cadence::from_interval(every, dt),
             width,
-            colormap: Colormap::Viridis,
+            colormap: Colormap::default(),
             time_decimals: ((-(every.max(dt)).log10()).ceil().max(0.0) as usize).max(2),
         }
     }
 
-    /// The pictures in `colormap` (default: Viridis).
+    /// The pictures in `colormap` (default: [`Colormap::default`]).
     #[must_use]
     pub fn coloured(mut self, colormap: Colormap) -> Self {
         self.colormap = colormap;

@@ -54,6 +54,41 @@ fn number(
 }
 
 impl ObservedMap {
+    /// No points yet.
+    fn empty() -> Self {
+        Self {
+            points: Vec::new(),
+            times: Vec::new(),
+            weights: Vec::new(),
+            missing: 0,
+        }
+    }
+
+    /// Adds a pixel; a NaN time counts it as missing.
+    fn push(&mut self, point: [f64; 2], t: f64, weight: f64) {
+        if t.is_nan() {
+            self.missing += 1;
+        } else {
+            self.points.push(point);
+            self.times.push(t);
+            self.weights.push(weight);
+        }
+    }
+
+    /// The map, if it has the 3 observed points a fit needs at least.
+    fn at_least_three(self, path: &Path) -> Result<Self, StudyError> {
+        if self.points.len() < 3 {
+            return Err(StudyError::InputFile {
+                path: path.to_path_buf(),
+                message: format!(
+                    "{} observed points: a fit needs at least 3",
+                    self.points.len()
+                ),
+            });
+        }
+        Ok(self)
+    }
+
     /// Reads `path`.
     ///
     /// # Errors
@@ -96,12 +131,7 @@ impl ObservedMap {
                 ));
             }
         };
-        let mut map = Self {
-            points: Vec::new(),
-            times: Vec::new(),
-            weights: Vec::new(),
-            missing: 0,
-        };
+        let mut map = Self::empty();
         for (line, row) in rows {
             let f: Vec<&str> = row.split(',').collect();
             if f.len() != columns.len() {
@@ -122,24 +152,9 @@ impl ObservedMap {
             if w <= 0.0 {
                 return Err(bad(path, line, format!("weight = {w} must be > 0")));
             }
-            if t.is_nan() {
-                map.missing += 1;
-                continue;
-            }
-            map.points.push([x, y]);
-            map.times.push(t);
-            map.weights.push(w);
+            map.push([x, y], t, w);
         }
-        if map.points.len() < 3 {
-            return Err(StudyError::InputFile {
-                path: path.to_path_buf(),
-                message: format!(
-                    "{} observed points: a fit needs at least 3",
-                    map.points.len()
-                ),
-            });
-        }
-        Ok(map)
+        map.at_least_three(path)
     }
 
     /// Reads the scalar point array `array` of the VTU file `path`; `missing` (besides NaN)
@@ -178,12 +193,7 @@ impl ObservedMap {
                 values.components
             )));
         }
-        let mut map = ObservedMap {
-            points: Vec::new(),
-            times: Vec::new(),
-            weights: Vec::new(),
-            missing: 0,
-        };
+        let mut map = Self::empty();
         for (k, (p, &t)) in vtu.points.iter().zip(&values.values).enumerate() {
             if p[2] != 0.0 {
                 return Err(bad(format!(
@@ -191,24 +201,13 @@ impl ObservedMap {
                     p[2]
                 )));
             }
-            if t.is_nan() || missing == Some(t) {
-                map.missing += 1;
-                continue;
-            }
-            if !t.is_finite() {
+            let t = if missing == Some(t) { f64::NAN } else { t };
+            if t.is_infinite() {
                 return Err(bad(format!("point {k}: `{array}` = {t} is not finite")));
             }
-            map.points.push([p[0], p[1]]);
-            map.times.push(t);
-            map.weights.push(1.0);
+            map.push([p[0], p[1]], t, 1.0);
         }
-        if map.points.len() < 3 {
-            return Err(bad(format!(
-                "{} observed points: a fit needs at least 3",
-                map.points.len()
-            )));
-        }
-        Ok(map)
+        map.at_least_three(path)
     }
 
     /// The earliest and latest observed times.
