@@ -67,6 +67,7 @@ pub fn run(
         },
         resume,
         refuse_previous_run: !force,
+        stop: None,
     };
     let summary = scenario::run(&s, &opts)?;
     if s.scenario.model == ModelKind::Mechanics {

@@ -36,6 +36,7 @@ pub fn code(category: ErrorCategory) -> u8 {
         ErrorCategory::Nonlinear => 5,
         ErrorCategory::Inverted => 6,
         ErrorCategory::Ellipticity => 7,
+        ErrorCategory::Interrupted => 130,
     }
 }
 

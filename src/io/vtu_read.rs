@@ -48,13 +48,28 @@ pub struct PointArray {
     pub values: Vec<f64>,
 }
 
-/// The points and point data of a VTU file.
+/// The points, point data, cells and cell data of a VTU file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VtuPointData {
     /// Point coordinates (x, y, z).
     pub points: Vec<[f64; 3]>,
     /// The point-data arrays in file order.
     pub arrays: Vec<PointArray>,
+    /// The cells (empty where the file has none).
+    pub cells: VtuCells,
+    /// The cell-data arrays in file order.
+    pub cell_arrays: Vec<PointArray>,
+}
+
+/// The `<Cells>` of a VTU file, as VTK stores them.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct VtuCells {
+    /// The point indices of every cell, cell after cell.
+    pub connectivity: Vec<usize>,
+    /// The end of each cell's indices in `connectivity`.
+    pub offsets: Vec<usize>,
+    /// The VTK cell type of each cell (5: triangle, 22: quadratic triangle).
+    pub types: Vec<u8>,
 }
 
 impl VtuPointData {
@@ -158,7 +173,87 @@ fn parse(bytes: &[u8]) -> Result<VtuPointData, String> {
             ));
         }
     }
-    Ok(VtuPointData { points, arrays })
+    let cells = match section(xml, "Cells") {
+        Some(c) => read_cells(c, &enc, n)?,
+        None => VtuCells::default(),
+    };
+    let cell_arrays = match section(xml, "CellData") {
+        Some(s) => data_arrays(s, &enc)?,
+        None => Vec::new(),
+    };
+    let n_cells = cells.types.len();
+    for a in &cell_arrays {
+        if Some(a.values.len()) != a.components.checked_mul(n_cells) {
+            return Err(format!(
+                "cell array `{}` holds {} values, expected {} ({n_cells} cells of {})",
+                a.name,
+                a.values.len(),
+                a.components.saturating_mul(n_cells),
+                a.components
+            ));
+        }
+    }
+    Ok(VtuPointData {
+        points,
+        arrays,
+        cells,
+        cell_arrays,
+    })
+}
+
+/// The connectivity, offsets and types of `<Cells>`, checked against each other and against
+/// the `n` points.
+fn read_cells(xml: &str, enc: &Encoding, n: usize) -> Result<VtuCells, String> {
+    let arrays = data_arrays(xml, enc)?;
+    let get = |name: &str| {
+        arrays
+            .iter()
+            .find(|a| a.name == name)
+            .ok_or_else(|| format!("<Cells> without its `{name}` array"))
+    };
+    let index = |v: f64, what: &str| {
+        (v >= 0.0 && v.fract() == 0.0 && v < 2f64.powi(53))
+            .then_some(v as usize)
+            .ok_or_else(|| format!("<Cells> {what}: {v} is not an index"))
+    };
+    let connectivity = get("connectivity")?
+        .values
+        .iter()
+        .map(|&v| {
+            index(v, "connectivity").and_then(|i| match i < n {
+                true => Ok(i),
+                false => Err(format!("<Cells> connectivity: point {i} of {n}")),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let offsets = get("offsets")?
+        .values
+        .iter()
+        .map(|&v| index(v, "offsets"))
+        .collect::<Result<Vec<_>, _>>()?;
+    let types = get("types")?
+        .values
+        .iter()
+        .map(|&v| u8::try_from(index(v, "types")?).map_err(|_| format!("<Cells> type {v}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ascending = offsets.windows(2).all(|w| w[0] <= w[1]);
+    if types.len() != offsets.len()
+        || !ascending
+        || offsets.last().copied().unwrap_or(0) != connectivity.len()
+    {
+        return Err(format!(
+            "<Cells>: {} types, {} offsets (ending at {:?}) and {} connectivity entries do not fit",
+            types.len(),
+            offsets.len(),
+            offsets.last(),
+            connectivity.len()
+        ));
+    }
+    Ok(VtuCells {
+        connectivity,
+        offsets,
+        types,
+    })
 }
 
 /// The bytes after the `_` of `<AppendedData encoding=…>` and whether they are base64.
@@ -460,7 +555,8 @@ mod tests {
     use super::*;
     use crate::io::vtu::{write_vtu, Field as Written, VtuCompression};
 
-    /// What mefsim writes (appended base64, uncompressed and zlib) reads back exactly.
+    /// What mefsim writes (appended base64, uncompressed and zlib) reads back exactly: points,
+    /// point data, the triangles and the cell data.
     #[test]
     fn mefsim_files_read_back_exactly() {
         let tmp = tempfile::tempdir().unwrap();
@@ -471,8 +567,15 @@ mod tests {
         for compression in [VtuCompression::None, VtuCompression::Zlib] {
             let path = tmp.path().join(format!("{compression:?}.vtu"));
             let arrays = [Written::scalar("t", &t), Written::vector2("u", &u)];
-            write_vtu(&path, &points, &triangles, &arrays, &[], compression).unwrap();
+            let p = [2.5, -0.125];
+            let cell_arrays = [Written::scalar("p", &p)];
+            write_vtu(&path, &points, &triangles, &arrays, &cell_arrays, compression).unwrap();
             let read = read_point_data(&path).unwrap();
+            assert_eq!(read.cells.connectivity, [0, 1, 2, 1, 3, 2]);
+            assert_eq!(read.cells.offsets, [3, 6]);
+            assert_eq!(read.cells.types, [5, 5]);
+            assert_eq!(read.cell_arrays[0].name, "p");
+            assert_eq!(read.cell_arrays[0].values, p);
             assert_eq!(read.points[3], [1.0, 1.0, 0.0]);
             let tt = &read.array("t").unwrap().values;
             assert_eq!(tt[0], 0.5);

@@ -8,6 +8,8 @@ use super::observer::{Cadence, Observers};
 use super::simulation::Simulation;
 use crate::io::checkpoint::{newest_valid_checkpoint, write_checkpoint, Decoder, Encoder};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The time of step `step` for messages: n·Δt rounded to 1e-9 (0.95, not 0.9500000000000001).
@@ -23,6 +25,7 @@ pub struct Checkpointer {
     keep: usize,
     started: Instant,
     wall_before: f64,
+    stop: Option<Arc<AtomicBool>>,
 }
 
 /// Where a resumed run continues.
@@ -45,7 +48,29 @@ impl Checkpointer {
             keep,
             started: Instant::now(),
             wall_before: 0.0,
+            stop: None,
         }
+    }
+
+    /// Stops the run after the step during which `stop` became true, with a checkpoint of that
+    /// step (also where the cadence writes none), so that a resume continues there.
+    pub fn stopped_by(mut self, stop: Option<Arc<AtomicBool>>) -> Self {
+        self.stop = stop;
+        self
+    }
+
+    /// Whether the caller asked the run to stop.
+    pub fn stop_requested(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+
+    /// The newest checkpoint file written so far (none before the first).
+    pub fn newest(&self) -> Option<PathBuf> {
+        let steps = crate::io::checkpoint::list_steps(&self.dir).ok()?;
+        let last = steps.into_iter().max()?;
+        Some(self.dir.join(crate::io::checkpoint::checkpoint_name(last)))
     }
 
     /// Counts the run's wall-clock time from `started` (the start of its set-up).

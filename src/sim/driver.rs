@@ -2,7 +2,8 @@
 //! checkpoints, and ends at the first failure (after a failure checkpoint of the last
 //! converged state when the failed step can be undone).
 
-use super::checkpoint::Checkpointer;
+use super::checkpoint::{display_time, Checkpointer};
+use super::error::SimError;
 use super::observer::{Observers, RunEnd};
 use super::simulation::{Simulation, StepOutcome};
 use super::summary::Summary;
@@ -40,10 +41,17 @@ impl Simulation {
                 return RunEnd::Failed(e);
             }
             if let Some(c) = checkpoints.as_deref_mut() {
-                if c.is_due(self.step_count(), last) {
+                let stop = c.stop_requested() && !last;
+                if c.is_due(self.step_count(), last) || stop {
                     if let Err(e) = c.write(self, observers, false) {
                         return RunEnd::Failed(e);
                     }
+                }
+                if stop {
+                    return RunEnd::Failed(SimError::Interrupted {
+                        t: display_time(self.step_count(), self.dt()),
+                        checkpoint: c.newest(),
+                    });
                 }
             }
         }

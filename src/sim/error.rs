@@ -33,6 +33,8 @@ pub enum ErrorCategory {
     Inverted,
     /// d(σ) lost positive definiteness during a coupled run.
     Ellipticity,
+    /// The caller asked the run to stop (Ctrl-C in Python); a checkpoint was written.
+    Interrupted,
 }
 
 /// Why a run's inputs are refused.
@@ -329,6 +331,14 @@ pub enum SimError {
     /// The symbolic analysis of the mechanics Jacobian failed.
     #[error("mechanics symbolic analysis: {0}")]
     Symbolic(SparseDirectError),
+    /// The caller asked the run to stop ([`crate::sim::scenario::RunOptions::stop`]).
+    #[error("interrupted at t = {t}{}", match checkpoint { Some(p) => format!("; the checkpoint {} continues it (resume)", p.display()), None => String::new() })]
+    Interrupted {
+        /// The time reached.
+        t: f64,
+        /// The checkpoint written at `t` (none where the run has no checkpoints).
+        checkpoint: Option<PathBuf>,
+    },
 }
 
 impl From<ResumeError> for SimError {
@@ -379,6 +389,7 @@ impl SimError {
             Self::Mechanics(e) => mechanics_category(e),
             Self::Recovery(_) => ErrorCategory::Inverted,
             Self::Symbolic(_) => ErrorCategory::LinearSolver,
+            Self::Interrupted { .. } => ErrorCategory::Interrupted,
             Self::Coupling(c) => match c {
                 CouplingError::Outside { .. } => ErrorCategory::Input,
                 CouplingError::Inverted { .. } | CouplingError::InvertedAt { .. } => {

@@ -24,11 +24,13 @@ pub enum RunEnd {
 }
 
 impl RunEnd {
-    /// `completed`, `propagation-fault` or `failed` (summary.json `status`).
+    /// `completed`, `propagation-fault`, `interrupted` (stopped on request, resumable) or
+    /// `failed` (summary.json `status`).
     pub fn status(&self) -> &'static str {
         match self {
             Self::Completed => "completed",
             Self::PropagationFault(_) => "propagation-fault",
+            Self::Failed(SimError::Interrupted { .. }) => "interrupted",
             Self::Failed(_) => "failed",
         }
     }

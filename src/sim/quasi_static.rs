@@ -218,10 +218,29 @@ impl QuasiStatic {
 
     /// Solves every increment of the schedule with `observers` watching (started here).
     pub fn run(&mut self, observers: &mut Observers<QuasiStatic>) -> RunEnd {
+        self.run_stopped_by(observers, None)
+    }
+
+    /// [`Self::run`] that stops before the next increment once `stop` is true
+    /// ([`SimError::Interrupted`], without a checkpoint: these runs have none).
+    pub fn run_stopped_by(
+        &mut self,
+        observers: &mut Observers<QuasiStatic>,
+        stop: Option<&std::sync::atomic::AtomicBool>,
+    ) -> RunEnd {
         if let Err(e) = observers.start(self) {
             return RunEnd::Failed(e);
         }
         while self.done < self.schedule.len() {
+            if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+                return RunEnd::Failed(SimError::Interrupted {
+                    t: self
+                        .done
+                        .checked_sub(1)
+                        .map_or(0.0, |k| self.schedule.get(k).t),
+                    checkpoint: None,
+                });
+            }
             observers.before_step(self);
             if let Err(e) = self.step() {
                 return RunEnd::Failed(e);

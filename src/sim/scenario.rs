@@ -51,6 +51,11 @@ pub struct RunOptions {
     /// Refuse an output folder that holds a previous run's outputs (the CLI without
     /// `--force`); library callers that manage their own folders leave it off.
     pub refuse_previous_run: bool,
+    /// Set to true from another thread, it stops the run after the current step with a
+    /// checkpoint of that step and [`SimError::Interrupted`] (summary.json `status`
+    /// `interrupted`); `resume` continues it. Quasi-static mechanics runs stop between load
+    /// increments, without a checkpoint.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Builds the mesh of a scenario (generator or Gmsh file), renumbered for locality.
@@ -635,7 +640,8 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
         Cadence::from_interval(s.checkpoint.every, s.time.dt),
         s.checkpoint.keep,
     )
-    .started_at(wall);
+    .started_at(wall)
+    .stopped_by(opts.stop.clone());
     let mut observers = scenario_observers(s, dir, final_step, opts.progress);
     let end = if opts.resume {
         checkpoints.resume(&mut sim, &mut observers, final_step)?;
@@ -718,12 +724,14 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
 }
 
 /// Removes what interrupted writes of an earlier attempt left in the output folder and its
-/// `vtu/`, `png/` and `checkpoints/` folders.
+/// `vtu/`, `png/`, `maps/`, `png/maps/` and `checkpoints/` folders.
 fn remove_interrupted_writes(dir: &std::path::Path) -> Result<(), SimError> {
     for d in [
         dir.to_path_buf(),
         dir.join("vtu"),
         dir.join("png"),
+        dir.join("maps"),
+        dir.join("png").join("maps"),
         dir.join("checkpoints"),
     ] {
         crate::io::remove_interrupted_writes(&d).map_err(|e| SimError::output(&d, e))?;
@@ -808,7 +816,7 @@ fn run_quasi_static(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError
         )
         .coloured(out.colormap),
     );
-    let end = sim.run(&mut observers);
+    let end = sim.run_stopped_by(&mut observers, opts.stop.as_deref());
     let mut summary = Summary::new();
     let end = finish_observers(&sim, &mut observers, end, &mut summary);
     let linear = match sim.solver() {

@@ -9,7 +9,8 @@
 //! | `fit` | the synthetic optical map fitted at CI size (recovery, coverage, shards, resume), a non-elliptic start, bad fit input (exit 2) |
 //! | `full_disk` | a full disk under each table: whole lines, exit 1, a failed summary |
 //! | `interop` | every VTU series read by VTK and by meshio, identically |
-//! | `tissue` | fibre sources agree, bad fibre input (exit 2), `ellipticity` on fibred tissue |
+//! | `interrupt` | a run stopped on request: its checkpoint, status and bitwise resume |
+//! | `tissue` | fibre sources agree, bad fibre input (exit 2), `ellipticity` on fibred tissue, the bundled scenarios with isotropic fibres and one region (bitwise) |
 //! | `maps` | the maps' files and their consistency, probe traces, bad maps input (exit 2) |
 //! | `regions` | bad region input (exit 2), a Gmsh physical surface as a scar |
 //! | `resume` | SIGKILL and `--resume` bitwise, damaged checkpoints, thread counts, failure checkpoints |
@@ -20,6 +21,7 @@ mod common;
 mod fit;
 mod full_disk;
 mod interop;
+mod interrupt;
 mod ionic;
 mod maps;
 mod mechanics;

@@ -1,0 +1,65 @@
+//! A run stopped on request (`RunOptions::stop`, what Ctrl-C sets in the Python package):
+//! it ends after the current step with a checkpoint of that step, summary.json says
+//! `interrupted`, and a resume gives the uninterrupted run's outputs bit for bit.
+
+use crate::common::{scenario, snapshot};
+use mefsim::io::config::Scenario;
+use mefsim::sim::scenario::{run, RunOptions};
+use mefsim::sim::{ErrorCategory, SimError};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Goal: a stop requested before the first step ends an EP run after step 1 (t = dt) with a
+/// checkpoint of step 1 that the error names, status `interrupted` and the Interrupted
+/// category; the resume completes with every output file bitwise equal to an uninterrupted
+/// run's; a quasi-static mechanics run stops before its first increment.
+#[test]
+fn a_stopped_run_checkpoints_and_resumes_bitwise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let overrides: Vec<String> = [
+        "mesh.h=5",
+        "time.dt=0.05",
+        "time.t_end=80",
+        "checkpoint.every=20",
+        "output.vtu_every=20",
+        "output.png_width=64",
+    ]
+    .map(String::from)
+    .to_vec();
+    let s = Scenario::load(Path::new(&scenario("spiral-s1s2.toml")), &overrides).unwrap();
+    let opts = |d: &Path, stop: Option<Arc<AtomicBool>>, resume: bool| RunOptions {
+        out_dir: d.to_path_buf(),
+        resume,
+        stop,
+        ..RunOptions::default()
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    run(&s, &opts(&a, None, false)).unwrap();
+    let stop = Arc::new(AtomicBool::new(true));
+    let e = run(&s, &opts(&b, Some(stop), false)).unwrap_err();
+    assert_eq!(e.category(), ErrorCategory::Interrupted);
+    let SimError::Interrupted { t, checkpoint } = &e else {
+        panic!("{e}")
+    };
+    assert_eq!(*t, 0.05);
+    let checkpoint = checkpoint.clone().expect("a checkpoint of the stop");
+    assert!(checkpoint.is_file(), "{}", checkpoint.display());
+    assert!(e.to_string().contains("interrupted at t = 0.05"), "{e}");
+    let summary = std::fs::read_to_string(b.join("summary.json")).unwrap();
+    assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+    run(&s, &opts(&b, None, true)).unwrap();
+    let (sa, sb) = (snapshot(&a), snapshot(&b));
+    assert_eq!(sa.len(), sb.len());
+    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+        assert!(x == y, "{} differs after the resume", name.display());
+    }
+
+    let m = Scenario::load(Path::new(&scenario("uniaxial-stretch.toml")), &[]).unwrap();
+    let stop = Arc::new(AtomicBool::new(true));
+    let e = run(&m, &opts(&tmp.path().join("m"), Some(stop), false)).unwrap_err();
+    assert!(
+        matches!(e, SimError::Interrupted { checkpoint: None, .. }),
+        "{e}"
+    );
+}
