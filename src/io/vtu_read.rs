@@ -569,7 +569,15 @@ mod tests {
             let arrays = [Written::scalar("t", &t), Written::vector2("u", &u)];
             let p = [2.5, -0.125];
             let cell_arrays = [Written::scalar("p", &p)];
-            write_vtu(&path, &points, &triangles, &arrays, &cell_arrays, compression).unwrap();
+            write_vtu(
+                &path,
+                &points,
+                &triangles,
+                &arrays,
+                &cell_arrays,
+                compression,
+            )
+            .unwrap();
             let read = read_point_data(&path).unwrap();
             assert_eq!(read.cells.connectivity, [0, 1, 2, 1, 3, 2]);
             assert_eq!(read.cells.offsets, [3, 6]);

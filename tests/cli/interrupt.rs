@@ -59,7 +59,13 @@ fn a_stopped_run_checkpoints_and_resumes_bitwise() {
     let stop = Arc::new(AtomicBool::new(true));
     let e = run(&m, &opts(&tmp.path().join("m"), Some(stop), false)).unwrap_err();
     assert!(
-        matches!(e, SimError::Interrupted { checkpoint: None, .. }),
+        matches!(
+            e,
+            SimError::Interrupted {
+                checkpoint: None,
+                ..
+            }
+        ),
         "{e}"
     );
 }
