@@ -441,11 +441,14 @@ mod tests {
     /// Goal: values a user would call nonsense are refused with the rule, not rounded into
     /// something else: a run shorter than one step, output and checkpoint intervals shorter
     /// than one step (they became "every step"), a CV pair of one probe (it gave null), an
-    /// active tension the coupled run ignores, diffusivities that overflow the operator.
+    /// active tension the coupled run ignores, diffusivities that overflow the operator, an
+    /// initial tension beyond 1e3 with the fibre active stress, a generated mesh of more than
+    /// 2e7 triangles.
     #[test]
     fn nonsense_is_refused_with_the_rule() {
         let probes = "[[probe]]\nname = \"A\"\nposition = [1.0, 1.0]\n[[probe]]\nname = \"B\"\nposition = [2.0, 1.0]\n";
         let em = "[scenario]\nmodel = \"electromechanics\"\n[[mechanics.boundary]]\nside = \"left\"\ntype = \"clamped\"\n";
+        let em_fibre = "[scenario]\nmodel = \"electromechanics\"\n[mechanics]\nactive_stress = \"fibre\"\n[[mechanics.boundary]]\nside = \"left\"\ntype = \"clamped\"\n";
         for (text, set, key, words) in [
             (
                 "",
@@ -509,6 +512,22 @@ mod tests {
                 "mechanics.active_tension=5",
                 "mechanics.active_tension",
                 "takes Ta from the excitable medium",
+            ),
+            // With the fibre active stress the load ramp's Ta deforms the body: 1e6 is no
+            // tissue's tension, and the ramp would fail on it instead of the input check.
+            (
+                em_fibre,
+                "electro.ta_init=1e6",
+                "electro.ta_init",
+                "is outside |electro.ta_init| <= 1e3",
+            ),
+            // The default 250 x 250 slab at h = 0.086, with the generator's measured area of
+            // 0.276 h^2 per triangle: 62500 / (0.276 * 0.086^2) = 3.06e7 > 2e7.
+            (
+                "",
+                "mesh.h=0.086",
+                "mesh.h",
+                "about 3.06e7 triangles on [250.0, 250.0]; the limit is 2e7",
             ),
         ] {
             let e = Scenario::parse(text, "s.toml", &[set.to_string()]).unwrap_err();
