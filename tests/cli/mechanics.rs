@@ -170,12 +170,30 @@ fn fibre_reinforced_uniaxial_stretch_along_and_across() {
     }
 }
 
-/// Bad mechanics input: exit code 2, the key or entry named, nothing solved.
+/// Goal: bad mechanics input is refused with exit code 2, the key or entry named, nothing
+/// solved: out-of-range material and solver keys, boundary entries that do not fit their type,
+/// law or mesh (a generated side named on a Gmsh mesh, a coarser mechanics mesh over a Gmsh
+/// mesh), rigid motions left free, an undetermined pressure (every side clamped, or the body
+/// confined by rollers and normal displacements), and a single displacement
+/// component on a slanted side with the mixed-primal formulation (Taylor–Hood takes it).
 #[test]
 fn bad_mechanics_input_is_refused_with_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario();
+    let square = format!("{}/tests/data/square_v22.msh", env!("CARGO_MANIFEST_DIR"));
     let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["mechanics.bulk_modulus=0".into()],
+            "mechanics.bulk_modulus = 0 must be > 0 (stress units)",
+        ),
+        (
+            vec!["mechanics.load_steps=0".into()],
+            "mechanics.load_steps = 0 must lie in 1..=100000",
+        ),
+        (
+            vec![format!("mesh.file=\"{square}\"")],
+            "`side` names a side of the generated rectangle; with mesh.file use the Gmsh physical curve",
+        ),
         (
             vec!["mechanics.c1=-6".into()],
             "mechanics.c1 = -6 must be > 0",
@@ -275,6 +293,66 @@ fn bad_mechanics_input_is_refused_with_exit_2() {
         "{}",
         stderr(&o)
     );
+    // Confined by rollers: u_x on the left and right edges, rollers on the top and bottom; a
+    // constant pressure then does no work either (both formulations).
+    let confined = std::fs::read_to_string(&sc).unwrap()
+        + "\n[[mechanics.boundary]]\nside = \"top\"\ntype = \"roller\"\n\
+           \n[[mechanics.boundary]]\nside = \"bottom\"\ntype = \"roller\"\n";
+    let p = write(tmp.path(), "confined.toml", &confined);
+    for formulation in ["taylor-hood", "mixed-primal"] {
+        let f = format!("mechanics.formulation=\"{formulation}\"");
+        let o = mefsim(&[
+            "check",
+            p.to_str().unwrap(),
+            "--set",
+            "mesh.h=25",
+            "--set",
+            &f,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{formulation}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("confined by rollers and prescribed normal displacements): with exact incompressibility the pressure is then undetermined"),
+            "{formulation}: {}",
+            stderr(&o)
+        );
+    }
+    // A coarser mechanics mesh cannot be built over a Gmsh mesh.
+    let coupled = format!(
+        "[scenario]\nmodel = \"electromechanics\"\n[mesh]\nfile = \"{square}\"\n\
+         [mechanics]\nmesh_h = 5.0\n[[mechanics.boundary]]\ntag = 4\ntype = \"clamped\"\n"
+    );
+    assert_refused(
+        tmp.path(),
+        "mesh_h",
+        &coupled,
+        "mechanics.mesh_h builds a coarser rectangle mesh; with mesh.file the mechanics uses the file's mesh: remove mechanics.mesh_h",
+    );
+    // A trapezoid whose right side (tag 2) runs from (4, 0) to (3, 2): u_x alone there is
+    // neither a normal nor a tangential displacement, which the BDM1 dofs of mixed-primal need.
+    write(
+        tmp.path(),
+        "trapezoid.msh",
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 4 0 0\n3 3 2 0\n4 0 2 0\n\
+         $EndNodes\n$Elements\n6\n1 1 2 1 1 1 2\n2 1 2 2 2 2 3\n3 1 2 3 3 3 4\n4 1 2 4 4 4 1\n\
+         5 2 2 10 1 1 2 3\n6 2 2 10 1 1 3 4\n$EndElements\n",
+    );
+    let slanted = |formulation: &str| {
+        format!(
+            "[scenario]\nmodel = \"mechanics\"\n[mesh]\nfile = \"trapezoid.msh\"\n\
+             [mechanics]\nformulation = \"{formulation}\"\n\
+             [[mechanics.boundary]]\ntag = 4\ntype = \"clamped\"\n\
+             [[mechanics.boundary]]\ntag = 2\ntype = \"displacement\"\ncomponent = \"x\"\nvalue = 0.1\n"
+        )
+    };
+    assert_refused(
+        tmp.path(),
+        "slanted",
+        &slanted("mixed-primal"),
+        "tag 2: mechanics.formulation = \"mixed-primal\" prescribes a normal or a tangential displacement per edge, but a single component is given on a side that is neither normal nor tangential to it",
+    );
+    let p = write(tmp.path(), "slanted-th.toml", &slanted("taylor-hood"));
+    let o = mefsim(&["check", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 /// Pulling the right edge back past the left one (u_x = −300 on a 250-wide slab) cannot be
@@ -320,6 +398,73 @@ fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
             .next()
             .unwrap();
         assert!(out.join(f).exists(), "PVD names missing {f}");
+    }
+}
+
+/// Goal: a coupled mechanics update that fails after its step cuts is reported at the time
+/// of the update and of the update before it, not only at the failing sub-increment's time.
+/// The pacing scenario, coarse (EP h = 5, mechanics h = 25), with the right edge pulled to
+/// 400 from t = 0 and at most 2 Newton iterations per solve: the first update (t = 0 → 1)
+/// cannot converge and is cut down to a sub-increment inside (0, 1). Exit 5 (mechanics
+/// Newton), and stderr and summary.json carry "update at t = 1 (from t = 0)" together with
+/// the Newton failure's own time. A fraction of a second: the run stops at its first update.
+#[test]
+fn a_failed_coupled_update_names_its_time_and_the_previous_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("update");
+    let sc = crate::common::scenario("spiral-pacing.toml");
+    let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap(), "-q"];
+    for s in [
+        "mesh.h=5",
+        "mechanics.mesh_h=25",
+        "mechanics.newton_max_iter=2",
+        "mechanics.boundary.1.amplitude=400",
+        "mechanics.boundary.1.start=0",
+        "time.t_end=80",
+        "output.vtu_every=0",
+        "output.png_every=0",
+        "checkpoint.every=0",
+        "tips.from=0",
+    ] {
+        args.extend(["--set", s]);
+    }
+    let o = mefsim(&args);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(5), "{e}");
+    let want = "the mechanics update at t = 1 (from t = 0) failed: mechanics Newton did not converge at t = 0.";
+    assert!(e.contains(want), "{e}");
+    let s = summary(&out);
+    assert_eq!(s["status"], "failed");
+    assert!(s["error"].as_str().unwrap().contains(want), "{s}");
+}
+
+/// Goal: a load ramp at t = 0 that fails names itself, its increments and the uniform initial
+/// tension, and suggests what may help. The stretched target pattern, coarse (EP h = 10,
+/// mechanics h = 25), with the right edge pushed to u_x = −300 (past the left edge) in its one
+/// ramp increment: the solve fails after its step cuts, before the first time step, with one of
+/// the mechanics' exit codes (4 linear solver, 5 Newton, 6 inversion: which depends on where
+/// along the cut load it gives up; measured 5, Newton at load factor 0.8125).
+#[test]
+fn a_failed_load_ramp_names_its_steps_and_initial_tension() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ramp");
+    let sc = crate::common::scenario("target-pattern-stretched.toml");
+    let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap(), "-q"];
+    for s in [
+        "mesh.h=10",
+        "mechanics.mesh_h=25",
+        "mechanics.boundary.1.value=-300",
+    ] {
+        args.extend(["--set", s]);
+    }
+    let o = mefsim(&args);
+    let e = stderr(&o);
+    assert!(matches!(o.status.code(), Some(4..=6)), "{e}");
+    for want in [
+        "the mechanics load ramp at t = 0 (mechanics.load_steps = 1, electro.ta_init = 0.2) failed: ",
+        "; more mechanics.load_steps or a smaller load or electro.ta_init may help",
+    ] {
+        assert!(e.contains(want), "{e}");
     }
 }
 
