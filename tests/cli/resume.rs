@@ -89,6 +89,34 @@ fn kill_after_checkpoints(args: &[&str], dir: &Path, min_checkpoints: usize, ext
     );
 }
 
+/// The folders of a run's outputs that a resume clears of interrupted writes.
+const OUTPUT_FOLDERS: [&str; 6] = ["", "vtu", "png", "maps", "png/maps", "checkpoints"];
+
+/// Puts a stale temporary file of an interrupted write, `.x.tmp`, into each of `folders` of
+/// `dir` (creating the folder: an empty one is not part of [`snapshot`]).
+fn plant_interrupted_writes(dir: &Path, folders: &[&str]) {
+    for sub in folders {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(".x.tmp"), b"half a file").unwrap();
+    }
+}
+
+/// No temporary file is left in any output folder of `dir` that exists.
+fn assert_no_interrupted_writes(dir: &Path) {
+    for sub in OUTPUT_FOLDERS {
+        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
+            continue;
+        };
+        let left: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
+    }
+}
+
 fn assert_tables_end_with_whole_lines(dir: &Path) {
     for t in ["probes.csv", "tips.csv", "coupling.csv"] {
         let p = dir.join(t);
@@ -254,15 +282,7 @@ fn pacing_run_killed_mid_checkpoint_resumes_bitwise() {
     assert!(stderr(&o).contains("(t = 30)"), "{}", stderr(&o));
     assert_same_outputs(&a, &b);
     // The resume removed what the killed attempt left half-written.
-    for sub in ["", "vtu", "png", "checkpoints"] {
-        let left: Vec<String> = std::fs::read_dir(b.join(sub))
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".tmp"))
-            .collect();
-        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
-    }
+    assert_no_interrupted_writes(&b);
 }
 
 /// Goal: a damaged newest checkpoint is skipped with the reason and the one before is used; a
@@ -573,23 +593,30 @@ fn killed_mixed_primal_electromechanics_resumes_bitwise() {
 }
 
 /// Runs `sc` with `extra` into `a` uninterrupted and into `b` killed after two checkpoints
-/// and resumed; the two output folders must be bitwise identical.
+/// and resumed; the two output folders must be bitwise identical. With maps on, a stale
+/// `.x.tmp` of an interrupted write is put into every output folder, maps/ and png/maps/
+/// included, before the resume, which must remove them all.
 fn killed_run_resumes_bitwise(sc: &str, a: &Path, b: &Path, extra: &[&str]) {
     let o = mefsim(&run_args(sc, a, extra));
     assert!(o.status.success(), "{}", stderr(&o));
     kill_after_checkpoints(&run_args(sc, b, extra), b, 2, Duration::from_millis(100));
+    if extra.contains(&"maps.enabled=true") {
+        plant_interrupted_writes(b, &OUTPUT_FOLDERS);
+    }
     let mut args = run_args(sc, b, extra);
     args.push("--resume");
     let o = mefsim(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("resuming from"), "{}", stderr(&o));
+    assert_no_interrupted_writes(b);
     assert_same_outputs(a, b);
 }
 
-/// A SIGKILLed and resumed run with the stretch-activated current (fibre active stress, so the
-/// node stretches change at every update, and the fixed point) is bitwise identical to the
-/// uninterrupted one: the stretches are recomputed from the restored mechanics state; so are
-/// its maps (the positions at activation of a deforming body).
+/// Goal: a SIGKILLed and resumed run with the stretch-activated current (fibre active stress,
+/// so the node stretches change at every update, and the fixed point) is bitwise identical to
+/// the uninterrupted one: the stretches are recomputed from the restored mechanics state; so
+/// are its maps (the positions at activation of a deforming body). The resume also removes a
+/// stale temporary file from every output folder, maps/ and png/maps/ included.
 #[test]
 fn killed_run_with_stretch_activated_current_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
@@ -623,9 +650,10 @@ fn killed_run_with_stretch_activated_current_resumes_bitwise() {
     assert!(String::from_utf8_lossy(&vtu).contains("Name=\"fibre_stretch\""));
 }
 
-/// A SIGKILLed and resumed run of another ionic model (Fenton–Karma: the gates v and w in the
-/// checkpoint by name, through S2) is bitwise identical to the uninterrupted one, and so are
-/// its maps of two beats (open beats and their peaks in the checkpoint).
+/// Goal: a SIGKILLed and resumed run of another ionic model (Fenton–Karma: the gates v and w in
+/// the checkpoint by name, through S2) is bitwise identical to the uninterrupted one, and so
+/// are its maps of two beats (open beats and their peaks in the checkpoint); stale temporary
+/// files in the output folders, maps/ and png/maps/ included, are removed by the resume.
 #[test]
 fn killed_fenton_karma_run_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
