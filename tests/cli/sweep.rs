@@ -343,3 +343,52 @@ fn bad_sweep_input_is_refused_naming_the_key() {
     let o = mefsim(&["sweep", f, "--merge", "--point", "1"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// Goal: a sweep's start removes what interrupted writes left in `OUT` and `OUT/results` (a
+/// killed merge's `.sweep.csv.….tmp`, a killed point's `.<k>.json.….tmp`) once they are old
+/// enough to be stale (10 minutes: a result is written in milliseconds), and keeps a younger
+/// one, which may be another shard's write in progress into the same folder. `--point 0` with
+/// point 0's result in place runs nothing, so only the start's clean-up acts.
+#[test]
+fn a_sweep_start_removes_stale_temporaries_but_not_a_shards_write_in_progress() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sac_stretch_sweep(tmp.path());
+    let out = tmp.path().join("o");
+    let results = out.join("results");
+    std::fs::create_dir_all(&results).unwrap();
+    let done = serde_json::json!({
+        "index": 0, "values": [0.0, 0.0], "status": "completed", "reason": null,
+        "cv_x": 1.0, "cv_y": 1.0, "ratio": 1.0, "recorded": [null, null], "wall_seconds": 1.0
+    });
+    std::fs::write(results.join("0.json"), done.to_string()).unwrap();
+    let an_hour_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+    let plant = |p: PathBuf, old: bool| {
+        std::fs::write(&p, b"half a file").unwrap();
+        if old {
+            let f = std::fs::File::options().write(true).open(&p).unwrap();
+            f.set_modified(an_hour_ago).unwrap();
+        }
+        p
+    };
+    let stale = [
+        plant(out.join(".sweep.csv.k1lled.tmp"), true),
+        plant(results.join(".1.json.k1lled.tmp"), true),
+    ];
+    let in_progress = plant(results.join(".2.json.wr1tng.tmp"), false);
+    let o = mefsim(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--point",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("point 0 of 4: already done"), "{stdout}");
+    for p in &stale {
+        assert!(!p.exists(), "{} is left", p.display());
+    }
+    assert!(in_progress.exists(), "a write in progress was removed");
+    assert!(results.join("0.json").exists());
+}

@@ -44,7 +44,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant, SystemTime};
 
 fn default_seed() -> u64 {
     1
@@ -385,6 +385,49 @@ fn read_result(sweep: &LoadedSweep, p: &Path) -> Result<PointResult, StudyError>
     Ok(r)
 }
 
+/// Age from which a temporary file in `OUT` or `OUT/results` is taken for the remains of an
+/// interrupted write: a result or the table is written in milliseconds, and a younger one may
+/// be the write in progress of another shard of the sweep running into the same folder.
+const STALE_WRITE_AGE: Duration = Duration::from_secs(600);
+
+/// Removes the temporary files of interrupted atomic writes (`.<name>.….tmp`, see
+/// [`crate::io::write_atomically`]) from `OUT` and `OUT/results` that are at least
+/// [`STALE_WRITE_AGE`] old; returns how many.
+fn remove_stale_writes(out: &Path) -> Result<usize, StudyError> {
+    let now = SystemTime::now();
+    let mut n = 0;
+    for dir in [out.to_path_buf(), out.join("results")] {
+        let rd = match std::fs::read_dir(&dir) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(io_err(&dir, e)),
+        };
+        for entry in rd.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if !(name.starts_with('.') && name.ends_with(".tmp")) {
+                continue;
+            }
+            let stale = entry.metadata().is_ok_and(|m| {
+                m.is_file()
+                    && m.modified()
+                        .ok()
+                        .and_then(|t| now.duration_since(t).ok())
+                        .is_some_and(|age| age >= STALE_WRITE_AGE)
+            });
+            if stale {
+                match std::fs::remove_file(entry.path()) {
+                    Ok(()) => n += 1,
+                    // Removed meanwhile by another shard's start.
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(io_err(&entry.path(), e)),
+                }
+            }
+        }
+    }
+    Ok(n)
+}
+
 /// `mefsim sweep FILE --list`: every point's index and values, as CSV.
 ///
 /// # Errors
@@ -399,7 +442,10 @@ pub fn list(path: &Path) -> Result<Vec<String>, StudyError> {
     Ok(lines)
 }
 
-/// Runs the selected points that have no result yet; merges after a shard.
+/// Runs the selected points that have no result yet; merges after a shard. Once the input is
+/// checked, what interrupted writes of an earlier attempt left in `OUT` and `OUT/results` is
+/// removed (temporary files at least [`STALE_WRITE_AGE`] old; a point's own folder is cleaned
+/// by the point's run).
 ///
 /// # Errors
 /// Input errors of the sweep file, a `--point` outside the design, results of another sweep
@@ -431,6 +477,7 @@ pub fn sweep(path: &Path, opts: &SweepOptions) -> Result<Vec<String>, StudyError
             todo.push(k);
         }
     }
+    remove_stale_writes(&opts.out)?;
     let skipped = selected.len() - todo.len();
     let run_progress = match opts.selection {
         Selection::Point(_) => opts.progress,
