@@ -4,8 +4,9 @@
 //! Each test mounts a small tmpfs (1 MiB) and runs there until the disk is full: an EP run that
 //! writes probes.csv every step, a spiral that samples tips every step, a coupled run with a
 //! mechanics update every step (coupling.csv). Atomic writes (summary.json, sweep results,
-//! VTU, PNG) on a full disk fail without a partial file. Mounting needs root; where it is not
-//! possible the tests say so and pass without running (the reason is printed).
+//! VTU, PNG) on a full disk fail without a partial file, and so does a sweep's merge into
+//! sweep.csv (its points run on a 4 MiB tmpfs, which is then filled up). Mounting needs root;
+//! where it is not possible the tests say so and pass without running (the reason is printed).
 
 use crate::common::{mefsim, scenario, stderr};
 use std::path::{Path, PathBuf};
@@ -79,7 +80,15 @@ fn fill_the_disk_with(file: &str, sets: &[&str], table: &str) {
 }
 
 fn assert_no_temporaries(dir: &Path) {
-    for sub in ["", "vtu", "png", "checkpoints"] {
+    for sub in [
+        "",
+        "vtu",
+        "png",
+        "maps",
+        "png/maps",
+        "checkpoints",
+        "results",
+    ] {
         let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
             continue;
         };
@@ -180,4 +189,89 @@ fn atomic_writes_on_a_full_disk_leave_nothing_partial() {
     assert!(e.to_string().contains("No space left"), "{e}");
     assert_eq!(std::fs::read(&target).unwrap(), b"{\"old\": true}");
     assert_no_temporaries(&disk.mount);
+}
+
+/// Fills the free space of the disk holding `dir` with one file, until a write fails for want
+/// of space (nothing is left on a tmpfs then, not even a page for a small file).
+fn fill_up(dir: &Path) {
+    use std::io::Write;
+    let mut f = std::fs::File::create(dir.join("ballast")).unwrap();
+    let chunk = vec![b'x'; 64 * 1024];
+    loop {
+        if let Err(e) = f.write_all(&chunk).and_then(|()| f.flush()) {
+            assert!(e.to_string().contains("No space left"), "{e}");
+            return;
+        }
+    }
+}
+
+/// Goal: a sweep's merge into sweep.csv on a full disk fails with exit 1 and one
+/// "cannot write …/sweep.csv: No space left on device", and leaves the previous table whole
+/// and unchanged (no partial line, no row of the new result) and no temporary file. A sweep of
+/// two points of the resting target pattern (h = 10, to t = 30: a fraction of a second each)
+/// on a 4 MiB tmpfs: point 0 runs and is merged, point 1 runs, then the disk is filled and
+/// both ways of merging are tried: `--merge`, and the sweep itself (every point done, so it
+/// only merges).
+#[test]
+fn sweep_table_on_a_full_disk_keeps_the_previous_table_whole() {
+    let disk = match SmallDisk::mount(4096) {
+        Ok(d) => d,
+        Err(why) => {
+            println!("skipped: a full disk needs a small tmpfs, and {why}");
+            return;
+        }
+    };
+    let inputs = tempfile::tempdir().unwrap();
+    let file = inputs.path().join("d0.toml");
+    let text = format!(
+        r#"scenario = "{}"
+set = ["mesh.h=10", "time.dt=0.05", "time.t_end=30", "output.vtu_every=0",
+       "output.png_every=0", "output.png_width=64", "output.probe_every=0"]
+
+[[parameter]]
+key = "diffusion.d0"
+values = [1.0, 1.5]
+"#,
+        scenario("target-pattern-rest.toml")
+    );
+    std::fs::write(&file, text).unwrap();
+    let out = disk.mount.join("sweep");
+    let sweep = |args: &[&str]| {
+        let mut a = vec![
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(args);
+        mefsim(&a)
+    };
+    for args in [
+        &["--point", "0"][..],
+        &["--merge"][..],
+        &["--point", "1"][..],
+    ] {
+        let o = sweep(args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    let table = std::fs::read(out.join("sweep.csv")).unwrap();
+    let text = String::from_utf8_lossy(&table).into_owned();
+    assert!(text.contains("\n1,1.5,missing,"), "{text}");
+    assert!(out.join("results/1.json").is_file());
+    fill_up(&disk.mount);
+    for args in [&["--merge"][..], &[][..]] {
+        let o = sweep(args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        let line = err.lines().find(|l| l.starts_with("error:")).unwrap_or("");
+        assert!(line.contains("No space left on device"), "{args:?}: {err}");
+        assert_eq!(line.matches("cannot write").count(), 1, "{line}");
+        assert!(line.contains("sweep.csv"), "{line}");
+        assert_eq!(
+            std::fs::read(out.join("sweep.csv")).unwrap(),
+            table,
+            "{args:?}: sweep.csv changed"
+        );
+        assert_no_temporaries(&out);
+    }
 }
