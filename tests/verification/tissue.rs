@@ -207,7 +207,8 @@ fn a_target_patterns_fastest_direction_follows_the_fibre() {
 ///   (multiplicative) and 1.4962 (additive; D0 = 1).
 /// * Mesh, BCs: strips of the stretched body, as `coupling::stretched_strip_cv` says (the
 ///   set-up of `coupling::cv_ratio_follows_the_stress_assisted_eigenvalues`).
-/// * Tolerance: 2 %, as the issue of fibred tissue asks. The entries of the pulled-back tensor,
+/// * Tolerance: 2 %, the accuracy this project asks of a CV ratio (the anisotropic target
+///   pattern of docs/verification.md asserts the same). The entries of the pulled-back tensor,
 ///   diag(σ_l q/λ², σ_t λ²) = diag(1.72, 1.44), are resolved at h = 0.5 to well under 1 % per
 ///   direction (the unfibred strips of coupling.rs at the same h agree with √q to under 1 %).
 #[test]
