@@ -156,14 +156,24 @@ impl Scenario {
     /// [`ConfigError`] for unreadable files, TOML syntax, unknown keys (with a suggestion), wrong
     /// types and out-of-range values, each with the file line where it can be found.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
-        let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: file.clone(),
+            file: path.display().to_string(),
             line: None,
             key: None,
             message: format!("cannot read scenario: {e}"),
         })?;
-        let mut s = Self::parse(&text, &file, overrides)?;
+        Self::parse_at(&text, path, overrides)
+    }
+
+    /// [`Self::load`] of `text` read from `path` already: the output folder name from the file
+    /// name where `scenario.name` is not set, and the mesh and fibre files relative to the
+    /// file's folder.
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn parse_at(text: &str, path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let mut s = Self::parse(text, &file, overrides)?;
         if s.scenario.name.is_none() {
             // The folder name from the file name, without leading dots (`.hidden.toml` runs
             // into out/hidden/).
