@@ -14,6 +14,8 @@ use mefsim::sim::Summary;
 use mefsim::studies::{reproduce, sweep as sweeps};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// A progress bar on a terminal, log lines otherwise (Slurm, nohup, CI).
 fn terminal_progress() -> Progress {
@@ -42,6 +44,26 @@ fn fmt_opt(x: Option<f64>) -> String {
     x.map_or("n/a".into(), |v| format!("{v:.4}"))
 }
 
+/// A flag that the first Ctrl-C (SIGINT, or SIGTERM) sets, so that the run stops after its
+/// current step with a checkpoint of it (exit 130; `--resume` continues); a second one exits at
+/// once, as an uncaught signal would.
+fn stop_on_ctrl_c() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let installed = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\nmefsim: stopping after this step with a checkpoint (Ctrl-C again to stop at once)"
+        );
+    });
+    if let Err(e) = installed {
+        eprintln!("mefsim: Ctrl-C will stop the run without a checkpoint ({e})");
+    }
+    stop
+}
+
 /// `mefsim run`.
 pub fn run(
     file: &Path,
@@ -67,7 +89,7 @@ pub fn run(
         },
         resume,
         refuse_previous_run: !force,
-        stop: None,
+        stop: Some(stop_on_ctrl_c()),
     };
     let summary = scenario::run(&s, &opts)?;
     if s.scenario.model == ModelKind::Mechanics {

@@ -19,6 +19,8 @@ Exit codes:
   6  an element inverts, J <= 0 (element, position and J reported)
   7  loss of ellipticity of d(sigma) during a coupled run (time, element, position, sigma and
      the eigenvalues reported)
+  130  mefsim run stopped by Ctrl-C (or SIGTERM) after a checkpoint of its current step;
+       --resume continues it
 
 Examples:
   mefsim run scenarios/target-pattern-rest.toml

@@ -332,7 +332,7 @@ pub enum SimError {
     #[error("mechanics symbolic analysis: {0}")]
     Symbolic(SparseDirectError),
     /// The caller asked the run to stop ([`crate::sim::scenario::RunOptions::stop`]).
-    #[error("interrupted at t = {t}{}", match checkpoint { Some(p) => format!("; the checkpoint {} continues it (resume)", p.display()), None => String::new() })]
+    #[error("interrupted at t = {t}{}", match checkpoint { Some(p) => format!("; --resume (Python: resume=True) continues it from {}", p.display()), None => String::new() })]
     Interrupted {
         /// The time reached.
         t: f64,

@@ -714,8 +714,10 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<Summary, SimError> {
         },
     );
     let end = write_summary(s, dir, end, &mut summary);
-    if let RunEnd::Failed(_) = &end {
-        report_newest_checkpoint(dir, s.time.dt);
+    if let RunEnd::Failed(e) = &end {
+        if !matches!(e, SimError::Interrupted { .. }) {
+            report_newest_checkpoint(dir, s.time.dt);
+        }
     }
     match end {
         RunEnd::Failed(e) => Err(e),

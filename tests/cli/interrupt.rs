@@ -69,3 +69,77 @@ fn a_stopped_run_checkpoints_and_resumes_bitwise() {
         "{e}"
     );
 }
+
+/// Goal: Ctrl-C (SIGINT) in `mefsim run` stops it after the current step with a checkpoint of
+/// it: exit 130, the message names the time and the checkpoint, summary.json says
+/// `interrupted`, and `--resume` finishes with every output file bitwise equal to an
+/// uninterrupted run's. SIGTERM (what Slurm sends at a time limit) does the same.
+#[test]
+fn ctrl_c_in_the_cli_checkpoints_and_resumes_bitwise() {
+    use crate::common::{bin, stderr};
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("target-pattern-rest.toml");
+    let extra = [
+        "--set",
+        "mesh.h=4",
+        "--set",
+        "time.dt=0.05",
+        "--set",
+        "time.t_end=200",
+        "--set",
+        "checkpoint.every=5",
+        "--set",
+        "output.png_width=64",
+    ];
+    let args = |d: &Path| {
+        let mut a = vec!["run".to_string(), sc.clone(), "--out".into()];
+        a.push(d.to_str().unwrap().into());
+        a.push("-q".into());
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    let whole = tmp.path().join("whole");
+    let o = bin().args(args(&whole)).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for signal in ["-INT", "-TERM"] {
+        let d = tmp.path().join(&signal[1..]);
+        let mut child = bin().args(args(&d)).stderr(Stdio::piped()).spawn().unwrap();
+        let start = Instant::now();
+        while mefsim::io::checkpoint::list_steps(&d.join("checkpoints"))
+            .map_or(true, |s| s.is_empty())
+        {
+            assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let pid = child.id().to_string();
+        let sent = std::process::Command::new("kill")
+            .args([signal, &pid])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {err}");
+        assert!(
+            err.contains("interrupted at t = ") && err.contains("ckpt_"),
+            "{err}"
+        );
+        let summary = std::fs::read_to_string(d.join("summary.json")).unwrap();
+        assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+        let mut resume = args(&d);
+        resume.push("--resume".into());
+        let o = bin().args(&resume).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let (sa, sb) = (snapshot(&whole), snapshot(&d));
+        assert_eq!(sa.len(), sb.len());
+        for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+            assert!(
+                x == y,
+                "{signal}: {} differs after the resume",
+                name.display()
+            );
+        }
+    }
+}
