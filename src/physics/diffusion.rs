@@ -179,14 +179,21 @@ impl TissueDiffusion {
 }
 
 impl DiffusionLaw for TissueDiffusion {
+    /// The sums run in the order of [`StressAssistedDiffusion::spatial`], I + D1 σ + D2 σσ from
+    /// the left, so that σ_l = σ_t = D0 = 1 (D_t^½ = I and D_t = I exactly, whatever the
+    /// fibre) gives the paper's tensor bit for bit; another D0 gives it to round-off (√D0 √D0
+    /// and the distributed D0 are rounded differently).
     fn spatial(&self, sigma: &Matrix2<f64>, fibre: &Vector2<f64>) -> Matrix2<f64> {
-        let stress = sigma * self.d1 + sigma * sigma * self.d2;
         match self.combination {
             Combination::Multiplicative => {
                 let r = self.tissue_sqrt(fibre);
-                r * (Matrix2::identity() + stress) * r
+                r * (Matrix2::identity() + sigma * self.d1 + sigma * sigma * self.d2) * r
             }
-            Combination::Additive => self.tissue(fibre) + stress * self.d0,
+            Combination::Additive => {
+                self.tissue(fibre)
+                    + sigma * (self.d1 * self.d0)
+                    + sigma * sigma * (self.d2 * self.d0)
+            }
         }
     }
 
@@ -257,25 +264,36 @@ mod tests {
         Vector2::new(angle.cos(), angle.sin())
     }
 
-    /// σ_l = σ_t = D0: both combinations are the paper's law d = D0 (I + D1 σ + D2 σσ), to
-    /// round-off (a few ulps of |d|: the products are ordered differently), for any fibre.
+    /// Goal: σ_l = σ_t = D0: both combinations are the paper's law d = D0 (I + D1 σ + D2 σσ)
+    /// for any fibre: bit for bit when D0 = 1 (D_t^½ = D_t = I exactly and the sums run in
+    /// the paper's order), to round-off otherwise (a few ulps of |d|: √D0 √D0 and the
+    /// distributed D0 round differently from the paper's single product by D0).
     #[test]
     fn equal_diffusivities_reduce_to_the_paper() {
-        let paper = StressAssistedDiffusion {
-            d0: 1.5,
-            d1: -0.04,
-            d2: 0.01,
-            base: Matrix2::identity(),
-        };
         let sigma = Matrix2::new(11.9, -2.0, -2.0, 3.5);
-        for c in [Combination::Multiplicative, Combination::Additive] {
-            for angle in [0.0, 0.4, 2.0] {
-                let law = tissue(1.5, 1.5, c);
-                let (a, b) = (
-                    law.spatial(&sigma, &unit(angle)),
-                    paper.spatial(&sigma, &NO_FIBRE),
-                );
-                assert!((a - b).norm() <= 1e-14 * b.norm(), "{c:?}: {a} vs {b}");
+        for d0 in [1.0, 1.5] {
+            let paper = StressAssistedDiffusion {
+                d0,
+                d1: -0.04,
+                d2: 0.01,
+                base: Matrix2::identity(),
+            };
+            for c in [Combination::Multiplicative, Combination::Additive] {
+                for angle in [0.0, 0.4, 2.0] {
+                    let law = TissueDiffusion {
+                        d0,
+                        ..tissue(d0, d0, c)
+                    };
+                    let (a, b) = (
+                        law.spatial(&sigma, &unit(angle)),
+                        paper.spatial(&sigma, &NO_FIBRE),
+                    );
+                    if d0 == 1.0 {
+                        assert_eq!(a, b, "{c:?}, fibre at {angle} rad");
+                    } else {
+                        assert!((a - b).norm() <= 1e-14 * b.norm(), "{c:?}: {a} vs {b}");
+                    }
+                }
             }
         }
     }
