@@ -3,8 +3,9 @@
 
 use crate::common::{assert_refused, run_text, scenario, stderr};
 
-/// Each bad region: (the text appended to the quick-start scenario, or a whole scenario, the
-/// expected message part).
+/// Goal: each bad region is refused with exit 2, the region's index and name and what is
+/// wrong, and nothing written: (the text appended to the quick-start scenario, or a whole
+/// scenario, the expected message part).
 #[test]
 fn bad_region_input_is_refused_with_the_key_and_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
@@ -67,6 +68,7 @@ fn bad_region_input_is_refused_with_the_key_and_exit_2() {
     let cases = cases.into_iter().chain([
         (in_mechanics(""), "region 0 (`a`) changes nothing in a scenario.model = \"mechanics\" run: give it [region.mechanics]"),
         (in_mechanics("[region.electro]\na = 0.2"), "region 0 (`a`): `electro` acts on the excitable tissue, which a scenario.model = \"mechanics\" run has none of"),
+        (in_mechanics("[region.diffusion]\nd0 = 2.0"), "region 0 (`a`): `diffusion` acts on the excitable tissue, which a scenario.model = \"mechanics\" run has none of"),
         (in_mechanics("kind = \"non-conducting\""), "region 0 (`a`): `kind` acts on the excitable tissue"),
         (in_mechanics("[region.mechanics]\nc1 = 0.0"), "region 0 (`a`): mechanics.c1 = 0 must be > 0"),
         (in_mechanics("[region.mechanics]\ncontractile = 1"), "invalid type: integer `1`, expected a boolean"),
