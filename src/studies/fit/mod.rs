@@ -37,12 +37,15 @@
 //! C = s² (JᵀWJ)⁻¹ with s² = Σ w r² / (n − p − 1) (the offset is a parameter too). J holds the
 //! central-difference derivatives of the residuals (steps of `optimiser.step` × the range). It
 //! assumes independent errors and a misfit that is locally quadratic.
-//! **Outputs** ([`report`]): `summary.json`, `report.md` (the estimates and the pictures on one
-//! page), `evaluations.csv`, `landscape.csv` and `landscape.png` (along one parameter, over
-//! two, pair profiles for more), `comparison.csv` and `png/comparison.png` (observed, fitted
-//! and residual maps), and the fitted run with its maps in `OUT/best/`.
+//! **Outputs** ([`report`], [`landscape`]): `summary.json`, `report.md` (the estimates and the
+//! pictures on one page), `evaluations.csv`, `landscape.csv` and `landscape.png` (along one
+//! parameter, over two, pair profiles for more; the estimate, the Nelder–Mead evaluations and
+//! the 95 % confidence ellipse over the grid's misfit), `comparison.csv` and
+//! `png/comparison.png` (observed, fitted and residual maps), and the fitted run with its maps
+//! in `OUT/best/`.
 
 pub mod data;
+pub mod landscape;
 pub mod objective;
 pub mod report;
 pub mod uncertainty;
@@ -505,7 +508,7 @@ pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
             grid.len()
         )]);
     }
-    report::write_landscape(&opts.out, &fit, &grid_evals)?;
+    landscape::write_landscape(&opts.out, &fit, &grid_evals, None)?;
     let (lo, hi) = problem.data.time_span();
     let penalty = 10.0 * (hi - lo).max(1.0);
     let mut notes = Vec::new();
@@ -523,6 +526,12 @@ pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
         .filter(|e| e.status != Feasibility::Feasible)
         .count();
     let unc = uncertainty::estimate(&problem, &fit, &best, opts.jobs)?;
+    let marks = landscape::SearchMarks {
+        local: &local,
+        estimate: &best,
+        uncertainty: &unc,
+    };
+    landscape::write_landscape(&opts.out, &fit, &grid_evals, Some(&marks))?;
     report::fitted_run(&problem, &best, &opts.out, opts.progress)?;
     let counts = report::EvaluationCounts {
         grid: grid_evals.len(),

@@ -1,13 +1,12 @@
-//! The outputs of `mefsim fit`: `summary.json` ([`FitSummary`]), `evaluations.csv`,
-//! `landscape.csv` and `landscape.png`, `comparison.csv` and `png/comparison.png`, and the
-//! fitted run in `OUT/best/`.
+//! The outputs of `mefsim fit`: `summary.json` ([`FitSummary`]), `report.md`,
+//! `evaluations.csv`, `comparison.csv` and `png/comparison.png`, and the fitted run in
+//! `OUT/best/` (the landscape: [`super::landscape`]).
 
 use super::objective::{Evaluation, Feasibility, Problem};
 use super::uncertainty::Uncertainty;
 use super::FitFile;
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
-use crate::io::plot::{render_grid_map, render_line_plot, GridMap, LinePlot, Series};
 use crate::io::png::{render_field, tile, Colormap, FieldImage};
 use crate::sim::observers::progress::Progress;
 use crate::sim::scenario::{run_or_resume, RunOptions};
@@ -154,7 +153,9 @@ fn status_name(s: Feasibility) -> &'static str {
     }
 }
 
-fn table(fit: &FitFile, rows: &[(String, &Evaluation)]) -> String {
+/// The evaluations `rows` as CSV: stage, one column per parameter, status, rms, offset and
+/// wall time.
+pub(super) fn table(fit: &FitFile, rows: &[(String, &Evaluation)]) -> String {
     let mut csv = String::from("stage");
     for p in &fit.parameter {
         let _ = write!(csv, ",{}", p.key);
@@ -178,142 +179,9 @@ fn table(fit: &FitFile, rows: &[(String, &Evaluation)]) -> String {
     csv
 }
 
-fn write_text(path: &Path, text: &str) -> Result<(), StudyError> {
+/// `text` written atomically to `path`.
+pub(super) fn write_text(path: &Path, text: &str) -> Result<(), StudyError> {
     atomic_write(path, text.as_bytes()).map_err(|e| StudyError::output(path, e))
-}
-
-/// `landscape.csv` (every grid point) and `landscape.png`: the misfit along the grid of one
-/// parameter, over the grid of two, and for three or more the profile of every pair (the
-/// least misfit over the other parameters' grid values), one panel per pair.
-///
-/// # Errors
-/// Outputs that cannot be written.
-pub fn write_landscape(out: &Path, fit: &FitFile, grid: &[Evaluation]) -> Result<(), StudyError> {
-    let rows: Vec<(String, &Evaluation)> = grid
-        .iter()
-        .enumerate()
-        .map(|(k, e)| (format!("grid {k}"), e))
-        .collect();
-    write_text(&out.join("landscape.csv"), &table(fit, &rows))?;
-    let path = out.join("landscape.png");
-    let canvas = match fit.parameter.as_slice() {
-        [p] => {
-            let points: Vec<[f64; 2]> = grid
-                .iter()
-                .map(|e| [e.values[0], e.rms.unwrap_or(f64::NAN)])
-                .collect();
-            let series = [Series {
-                label: "RMS misfit",
-                points: &points,
-                colour: None,
-                markers: true,
-            }];
-            render_line_plot(&LinePlot {
-                title: "RMS misfit over the grid (gaps: infeasible)",
-                x_label: &p.key,
-                y_label: "RMS",
-                series: &series,
-                x_range: None,
-                y_range: None,
-                equal_aspect: false,
-                legend: None,
-                size: [640, 400],
-            })
-        }
-        [p, q] if p.grid > 1 && q.grid > 1 => landscape_2d(p, q, grid),
-        [_, _] => return Ok(()),
-        params => {
-            let panels = pair_profiles(params, grid)?;
-            if panels.is_empty() {
-                return Ok(());
-            }
-            Ok(tile(&panels, panels.len().min(3)))
-        }
-    };
-    canvas
-        .and_then(|c| c.save(&path))
-        .map_err(|e| StudyError::output(&path, e))
-}
-
-/// The misfit over a two-parameter grid as a colour map, the best grid point marked.
-fn landscape_2d(
-    p: &super::FittedParameter,
-    q: &super::FittedParameter,
-    grid: &[Evaluation],
-) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
-    let values: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
-    misfit_map([p, q], [0, 1], &values, grid, ("RMS misfit", 600))
-}
-
-/// `values` over the grid of parameters `p`, `q` (indices `[i, j]` among the fitted ones)
-/// as a colour map titled `quantity`, `width` pixels wide, the best grid point marked.
-fn misfit_map(
-    [p, q]: [&super::FittedParameter; 2],
-    [i, j]: [usize; 2],
-    values: &[f64],
-    grid: &[Evaluation],
-    (quantity, width): (&str, u32),
-) -> Result<crate::io::png::Canvas, crate::io::png::PngError> {
-    let best: Vec<([f64; 2], String)> = super::best_of(grid)
-        .map(|e| ([e.values[i], e.values[j]], "best".to_string()))
-        .into_iter()
-        .collect();
-    render_grid_map(&GridMap {
-        quantity,
-        x_name: &p.key,
-        x: &p.grid_values(),
-        y_name: &q.key,
-        y: &q.grid_values(),
-        values,
-        markers: &best,
-        width,
-    })
-}
-
-/// The least of `rms` (one value per grid point, the first parameter's index fastest, NaN
-/// where infeasible) over every grid point with the same indices `(a, b)` of parameters `i`
-/// and `j`: a profile of the misfit on the `counts[i] × counts[j]` grid, `i`'s index fastest
-/// (NaN where every point is infeasible).
-fn pair_profile(counts: &[usize], rms: &[f64], i: usize, j: usize) -> Vec<f64> {
-    let mut profile = vec![f64::NAN; counts[i] * counts[j]];
-    let mut index = vec![0; counts.len()];
-    for (k, &r) in rms.iter().enumerate() {
-        let mut rest = k;
-        for (d, &n) in counts.iter().enumerate() {
-            index[d] = rest % n;
-            rest /= n;
-        }
-        let cell = &mut profile[index[j] * counts[i] + index[i]];
-        if r.is_finite() && !(r >= *cell) {
-            *cell = r;
-        }
-    }
-    profile
-}
-
-/// One profile map per pair of parameters with more than one grid value, the best grid point
-/// marked.
-fn pair_profiles(
-    params: &[super::FittedParameter],
-    grid: &[Evaluation],
-) -> Result<Vec<crate::io::png::Canvas>, StudyError> {
-    let counts: Vec<usize> = params.iter().map(|p| p.grid).collect();
-    let rms: Vec<f64> = grid.iter().map(|e| e.rms.unwrap_or(f64::NAN)).collect();
-    let mut panels = Vec::new();
-    for i in 0..params.len() {
-        for j in i + 1..params.len() {
-            let (p, q) = (&params[i], &params[j]);
-            if p.grid < 2 || q.grid < 2 {
-                continue;
-            }
-            let values = pair_profile(&counts, &rms, i, j);
-            let quantity = ("least RMS misfit over the other parameters", 400);
-            let canvas = misfit_map([p, q], [i, j], &values, grid, quantity)
-                .map_err(|e| StudyError::output("landscape.png", e))?;
-            panels.push(canvas);
-        }
-    }
-    Ok(panels)
 }
 
 /// The fitted run with its maps, into `OUT/best/`; returns its folder.
@@ -530,35 +398,4 @@ fn markdown_report(out: &Path, summary: &FitSummary) -> String {
     }
     md.push_str("\n![observed, fitted and residual activation times](png/comparison.png)\n");
     md
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// On a 3 × 2 × 4 grid with rms = a + 10 b + 100 |c − 2| (indices a, b, c), the (a, b)
-    /// profile is a + 10 b (c = 2), the (a, c) profile 100 |c − 2| + a (b = 0); an all-
-    /// infeasible (a, b) cell is NaN, an infeasible point elsewhere is skipped.
-    #[test]
-    fn a_pair_profile_is_the_least_misfit_over_the_rest() {
-        let counts = [3, 2, 4];
-        let mut rms = Vec::new();
-        for c in 0..4 {
-            for b in 0..2 {
-                for a in 0..3 {
-                    rms.push(a as f64 + 10.0 * b as f64 + 100.0 * (c as f64 - 2.0).abs());
-                }
-            }
-        }
-        rms[0] = f64::NAN; // (0, 0, 0): infeasible, its (a, b) cell keeps c = 2's value
-        let ab = pair_profile(&counts, &rms, 0, 1);
-        assert_eq!(ab, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
-        let ac = pair_profile(&counts, &rms, 0, 2);
-        assert_eq!(ac[0], 210.0); // (a, c) = (0, 0): b = 0 is infeasible, b = 1 gives 210
-        assert_eq!(ac[2 * 3 + 1], 1.0);
-        let all_nan = vec![f64::NAN; rms.len()];
-        assert!(pair_profile(&counts, &all_nan, 1, 2)
-            .iter()
-            .all(|v| v.is_nan()));
-    }
 }
