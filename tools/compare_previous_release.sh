@@ -8,13 +8,15 @@
 # Each binary runs `rounds` times, alternating; the minimum of each is compared.
 # Usage: tools/compare_previous_release.sh [base_rev=a40aac8] [rounds=3]
 #   base_rev: the git revision to compare against (default: the last commit before the
-#   simulation driver redesign). It is built in a worktree under target/compare/ (minutes).
+#   simulation driver redesign). It is built in a worktree under $MEFSIM_COMPARE_DIR (default
+#   ${TMPDIR:-/tmp}/mefsim-compare; minutes), outside the repository: inside it, cargo would
+#   take the base for a stray member of this workspace.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 base=${1:-a40aac8}
 rounds=${2:-3}
 root=$(pwd)
-work=$root/target/compare
+work=${MEFSIM_COMPARE_DIR:-${TMPDIR:-/tmp}/mefsim-compare}
 mkdir -p "$work"
 if [ ! -x "$work/base-$base/target/release/mefsim" ]; then
   rm -rf "$work/base-$base"
