@@ -28,7 +28,8 @@ fn fit(args: &[&str]) -> std::process::Output {
 /// * Goal: the documented fit (a 5 × 5 grid, Nelder–Mead, 44 runs) recovers the hidden
 ///   parameters of the synthetic map, and its reported uncertainty covers them. Its grid,
 ///   split in two shards and finished by a third call, gives the same fit as a call that finds
-///   every evaluation cached.
+///   every evaluation cached. summary.json's total wall time adds the shards' calls to the
+///   finishing call's.
 /// * Data: fits/biaxial-target.toml at (D1, D2) = (0.037, −0.0013), 400 pixels, 33 % missing,
 ///   noise N(0, 1), offset 12.5.
 /// * Tolerances, from the noise: the linearised standard errors propagate the noise sd of 1
@@ -51,6 +52,8 @@ fn the_documented_fit_recovers_the_hidden_parameters() {
     let r = fit(&[FIT, "--out", o]);
     assert!(r.status.success(), "{}", stderr(&r));
     let s = summary(&out);
+    let shards = shard_wall_seconds(&out);
+    check_wall_time(&s, 3, shards);
     for (j, p) in s["parameters"].as_array().unwrap().iter().enumerate() {
         let (v, se) = (
             p["value"].as_f64().unwrap(),
@@ -93,7 +96,44 @@ fn the_documented_fit_recovers_the_hidden_parameters() {
         "nothing is run again: {}",
         stderr(&r)
     );
-    assert_eq!(summary(&out)["parameters"], s["parameters"]);
+    let again = summary(&out);
+    assert_eq!(again["parameters"], s["parameters"]);
+    // The finishing call's own record, written as it ended, holds at least its summary's time.
+    let earlier = s["wall_seconds_total"].as_f64().unwrap();
+    check_wall_time(&again, 4, shards);
+    assert!(
+        again["wall_seconds_total"].as_f64().unwrap()
+            >= earlier + again["wall_seconds"].as_f64().unwrap()
+    );
+}
+
+/// The wall times of the shards' records in `OUT/calls/`, which must have ended.
+fn shard_wall_seconds(out: &Path) -> f64 {
+    let mut total = 0.0;
+    for e in std::fs::read_dir(out.join("calls")).unwrap().flatten() {
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(e.path()).unwrap()).unwrap();
+        assert_eq!(r["ended"], true, "{r}");
+        if r["shard"].is_string() {
+            total += r["wall_seconds"].as_f64().unwrap();
+        }
+    }
+    total
+}
+
+/// summary.json counts `calls` calls, and its total is this call's time plus the shards' at
+/// least (plus, after the finishing call, that call's own record). Tolerance 1e-9 s: sums of
+/// the same few numbers in another order.
+fn check_wall_time(s: &Value, calls: u64, shards: f64) {
+    let (this, total) = (
+        s["wall_seconds"].as_f64().unwrap(),
+        s["wall_seconds_total"].as_f64().unwrap(),
+    );
+    assert_eq!(s["calls"].as_u64(), Some(calls), "{s}");
+    assert!(shards > 0.0 && this > 0.0, "{s}");
+    assert!(total >= this + shards - 1e-9, "{s}");
+    if calls == 3 {
+        assert!((total - this - shards).abs() < 1e-9, "{s}");
+    }
 }
 
 /// A fit file beside a copy of the synthetic data, with `extra` appended.

@@ -32,7 +32,8 @@
 //! when that one is feasible). Its first simplex steps half a grid cell along each parameter.
 //! Infeasible points (non-elliptic, not propagating, failed, out of bounds) cost 10 × the
 //! observed time span (at least 10): a simplex moves away from them. Every evaluation is cached
-//! (`OUT/evaluations/`), so a killed fit resumes where it stopped.
+//! (`OUT/evaluations/`), so a killed fit resumes where it stopped; every call keeps a record of
+//! its wall time ([`calls`]), so that summary.json has the fit's total over its calls.
 //! **Uncertainty** ([`uncertainty`]): the linearised covariance of nonlinear least squares,
 //! C = s² (JᵀWJ)⁻¹ with s² = Σ w r² / (n − p − 1) (the offset is a parameter too). J holds the
 //! central-difference derivatives of the residuals (steps of `optimiser.step` × the range). It
@@ -44,6 +45,7 @@
 //! `png/comparison.png` (observed, fitted and residual maps), and the fitted run with its maps
 //! in `OUT/best/`.
 
+pub mod calls;
 pub mod data;
 pub mod landscape;
 pub mod objective;
@@ -497,6 +499,7 @@ pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
     let (fit, mut problem) = load(path, &opts.out, opts.quick)?;
     problem.log = opts.log;
     std::fs::create_dir_all(&problem.cache).map_err(|e| StudyError::output(&problem.cache, e))?;
+    let clock = calls::CallClock::start(&opts.out, started, opts.shard)?;
     let grid = grid_points(&fit.parameter);
     let grid_evals = run_grid(&problem, &grid, opts)?;
     if opts.shard.1 > 1 {
@@ -539,7 +542,7 @@ pub fn fit(path: &Path, opts: &FitOptions) -> Result<Vec<String>, StudyError> {
         uncertainty: unc.evaluations,
         infeasible,
     };
-    let wall = started.elapsed().as_secs_f64();
+    let wall = clock.wall_time();
     let summary = report::FitSummary::new(&fit, &problem, &best, &unc, counts, notes, wall);
     report::write_outputs(
         &opts.out,

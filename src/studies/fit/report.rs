@@ -2,6 +2,7 @@
 //! `evaluations.csv`, `comparison.csv` and `png/comparison.png`, and the fitted run in
 //! `OUT/best/` (the landscape: [`super::landscape`]).
 
+use super::calls::WallTime;
 use super::objective::{Evaluation, Feasibility, Problem};
 use super::uncertainty::Uncertainty;
 use super::FitFile;
@@ -64,8 +65,13 @@ pub struct FitSummary {
     pub evaluations: EvaluationCounts,
     /// Remarks (a start replaced, …).
     pub notes: Vec<String>,
-    /// Wall time of the fit (seconds).
+    /// Wall time of this call (seconds).
     pub wall_seconds: f64,
+    /// Wall time of every call on the output folder, this one included: shards, calls killed
+    /// and run again, repeated calls (seconds; concurrent shards add up).
+    pub wall_seconds_total: f64,
+    /// The calls counted in `wall_seconds_total`.
+    pub calls: usize,
 }
 
 impl FitSummary {
@@ -77,7 +83,7 @@ impl FitSummary {
         unc: &Uncertainty,
         evaluations: EvaluationCounts,
         notes: Vec<String>,
-        wall_seconds: f64,
+        wall: WallTime,
     ) -> Self {
         let parameters = fit
             .parameter
@@ -105,7 +111,21 @@ impl FitSummary {
             uncertainty: unc.clone(),
             evaluations,
             notes,
-            wall_seconds,
+            wall_seconds: wall.this_call,
+            wall_seconds_total: wall.total,
+            calls: wall.calls,
+        }
+    }
+
+    /// The wall time in words: this call's, and the total where earlier calls add to it.
+    fn wall_words(&self) -> String {
+        if self.calls > 1 {
+            format!(
+                "{:.1} s (this call; {:.1} s over the {} calls on this folder)",
+                self.wall_seconds, self.wall_seconds_total, self.calls
+            )
+        } else {
+            format!("{:.1} s", self.wall_seconds)
         }
     }
 
@@ -126,7 +146,7 @@ impl FitSummary {
             .collect();
         let e = &self.evaluations;
         lines.push(format!(
-            "fit: RMS misfit {:.4} over {} observed points ({} missing), offset {:.4}; {} evaluations ({} grid, {} local, {} for the uncertainty; {} infeasible), {:.1} s",
+            "fit: RMS misfit {:.4} over {} observed points ({} missing), offset {:.4}; {} evaluations ({} grid, {} local, {} for the uncertainty; {} infeasible), {}",
             self.rms,
             self.observed_points,
             self.missing_points,
@@ -136,7 +156,7 @@ impl FitSummary {
             e.local,
             e.uncertainty,
             e.infeasible,
-            self.wall_seconds
+            self.wall_words()
         ));
         lines.extend(self.notes.iter().map(|n| format!("fit: note: {n}")));
         lines
@@ -373,7 +393,7 @@ fn markdown_report(out: &Path, summary: &FitSummary) -> String {
     let e = &summary.evaluations;
     let _ = write!(
         md,
-        "\nRMS misfit {:.4} time units over {} observed points ({} missing), offset {:.4} (observed = model + offset). Uncertainty: {}{}. Evaluations: {} grid, {} local, {} for the uncertainty; {} infeasible. Wall time {:.1} s.\n\n",
+        "\nRMS misfit {:.4} time units over {} observed points ({} missing), offset {:.4} (observed = model + offset). Uncertainty: {}{}. Evaluations: {} grid, {} local, {} for the uncertainty; {} infeasible. Wall time {}.\n\n",
         summary.rms,
         summary.observed_points,
         summary.missing_points,
@@ -388,7 +408,7 @@ fn markdown_report(out: &Path, summary: &FitSummary) -> String {
         e.local,
         e.uncertainty,
         e.infeasible,
-        summary.wall_seconds
+        summary.wall_words()
     );
     for n in &summary.notes {
         let _ = writeln!(md, "- {n}");
