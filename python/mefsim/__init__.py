@@ -148,9 +148,11 @@ class Result:
         fields: the last snapshot's point data, by name: ``V``, ``r``, ``Ta``,
             ``activation_time`` (-1: not activated), ``displacement`` (nodes, 3) in coupled
             runs; float64.
-        cell_fields: the last snapshot's cell data: in coupled runs ``cauchy_stress`` and
-            ``second_piola_kirchhoff_stress`` (elements, 3, 3), ``pressure``, ``diffusion``
-            tensors; float64.
+        cell_fields: the last snapshot's cell data, float64: in coupled runs
+            ``cauchy_stress``, ``second_piola_kirchhoff``, ``diffusion_tensor_reference`` and
+            ``diffusion_pullback_D0_Cinv`` (elements, 3, 3) and ``pressure``; in mechanics runs
+            the stresses, ``J`` and ``pressure`` (the point data there hold the recovered
+            nodal fields and ``deformation_gradient``).
     """
 
     def __init__(self, out: PathLike):
