@@ -1,9 +1,11 @@
-//! `mefsim fit` as a user runs it: the documented synthetic optical map fitted, its shards and
-//! its resume, a start in the non-elliptic region, and bad fit input (exit 2).
+//! `mefsim fit` as a user runs it: the documented synthetic optical map fitted in shards by
+//! the GNU parallel recipe of docs/cluster.md and resumed, a start in the non-elliptic region,
+//! and bad fit input (exit 2).
 
 use crate::common::{mefsim, stderr, write};
 use serde_json::Value;
 use std::path::Path;
+use std::process::Command;
 
 const FIT: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -17,6 +19,57 @@ fn summary(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
+/// The GNU parallel recipe for fits of docs/cluster.md (the block after its marker comment).
+fn parallel_recipe() -> String {
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/cluster.md")).unwrap();
+    let start = doc
+        .find("<!-- gnu-parallel fit recipe -->")
+        .expect("the recipe's marker");
+    let block = &doc[start..];
+    let open = block.find("```sh\n").unwrap() + 6;
+    let close = open + block[open..].find("```").unwrap();
+    block[open..close].to_string()
+}
+
+/// Runs the documented recipe of the documented fit into `out` with 2 shards, 2 at a time and
+/// this build's binary as `mefsim`; without GNU parallel (and without
+/// `MEFSIM_REQUIRE_PARALLEL`, which `.ci/run` sets), the shards run in a loop.
+fn run_recipe(out: &Path) -> std::process::Output {
+    let has_parallel = Command::new("parallel")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let recipe = parallel_recipe();
+    let script = if has_parallel {
+        recipe.clone()
+    } else {
+        assert!(
+            std::env::var_os("MEFSIM_REQUIRE_PARALLEL").is_none(),
+            "MEFSIM_REQUIRE_PARALLEL is set but GNU parallel is not installed"
+        );
+        eprintln!("fit: GNU parallel not installed; the recipe's shards run in a loop");
+        "for i in $(seq 0 $((SHARDS - 1))); do mefsim fit \"$FIT\" --out \"$OUT\" --shard \"$i/$SHARDS\" --jobs 1; done\nmefsim fit \"$FIT\" --out \"$OUT\"\n".to_string()
+    };
+    let bin_dir = Path::new(env!("CARGO_BIN_EXE_mefsim")).parent().unwrap();
+    let path = format!(
+        "{}:{}",
+        bin_dir.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let r = Command::new("bash")
+        .args(["-euo", "pipefail", "-c", &script])
+        .env("PATH", &path)
+        .env("FIT", FIT)
+        .env("OUT", out)
+        .env("SHARDS", "2")
+        .env("JOBS", "2")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{recipe}\n{}", stderr(&r));
+    r
+}
+
 fn fit(args: &[&str]) -> std::process::Output {
     let mut all = vec!["fit"];
     all.extend_from_slice(args);
@@ -27,8 +80,8 @@ fn fit(args: &[&str]) -> std::process::Output {
 ///
 /// * Goal: the documented fit (a 5 × 5 grid, Nelder–Mead, 44 runs) recovers the hidden
 ///   parameters of the synthetic map, and its reported uncertainty covers them. Its grid,
-///   split in two shards and finished by a third call, gives the same fit as a call that finds
-///   every evaluation cached. summary.json's total wall time adds the shards' calls to the
+///   split in two shards by the GNU parallel recipe of docs/cluster.md and finished by the
+///   recipe's last call, gives the same fit as a call that finds every evaluation cached. summary.json's total wall time adds the shards' calls to the
 ///   finishing call's.
 /// * Data: fits/biaxial-target.toml at (D1, D2) = (0.037, −0.0013), 400 pixels, 33 % missing,
 ///   noise N(0, 1), offset 12.5.
@@ -44,13 +97,16 @@ fn the_documented_fit_recovers_the_hidden_parameters() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("fit");
     let o = out.to_str().unwrap();
-    for shard in ["0/2", "1/2"] {
-        let r = fit(&[FIT, "--out", o, "--shard", shard]);
-        assert!(r.status.success(), "{}", stderr(&r));
-        assert!(String::from_utf8_lossy(&r.stdout).contains("without --shard"));
+    // The GNU parallel recipe of docs/cluster.md: shards 0/2 and 1/2, then the finishing call.
+    let r = run_recipe(&out);
+    let printed = String::from_utf8_lossy(&r.stdout);
+    for line in [
+        "fit: shard 0/2: ",
+        "fit: shard 1/2: ",
+        "fit: diffusion.d1 = ",
+    ] {
+        assert!(printed.contains(line), "{line}: {printed}");
     }
-    let r = fit(&[FIT, "--out", o]);
-    assert!(r.status.success(), "{}", stderr(&r));
     let s = summary(&out);
     let shards = shard_wall_seconds(&out);
     check_wall_time(&s, 3, shards);

@@ -1,18 +1,26 @@
 #!/usr/bin/env bash
-# Self-test of the Slurm recipe on this machine: installs Debian's slurm-wlm and munge when
+# Self-test of the Slurm recipes on this machine: installs Debian's slurm-wlm and munge when
 # they are missing (needs root and the Debian registry), starts a one-node cluster (munged,
-# slurmctld and slurmd on localhost, a private configuration in a temporary folder), submits
-# the quick Figure 2c sweep (16 points) with submit-sweep.sh as a job array plus its merge
-# job, and checks the merged sweep.csv against a single-process `mefsim sweep` of the same
-# file bit for bit (the wall-time column aside). Prints the wall time of each stage.
+# slurmctld and slurmd on localhost, a private configuration in a temporary folder), and
+# * submits the quick Figure 2c sweep (16 points) with submit-sweep.sh as a job array plus its
+#   merge job, and checks the merged sweep.csv against a single-process `mefsim sweep` of the
+#   same file bit for bit (the wall-time column aside);
+# * submits the documented fit with submit-fit.sh as an array of 4 grid shards plus its
+#   finishing job, and checks its summary.json against a single-process `mefsim fit` bit for
+#   bit (the wall-time fields aside).
+# Prints the wall time of each stage.
 #
-#   tools/slurm/selftest.sh [SWEEP.toml]      (default: sweeps/fig2c-quick.toml)
+#   tools/slurm/selftest.sh [SWEEP.toml [FIT.toml]]
+#       (defaults: sweeps/fig2c-quick.toml, fits/synthetic-optical-map.toml)
 #
-# MEFSIM names the binary (default: target/release/mefsim, built if missing); KEEP=1 keeps the
-# cluster's folder (configuration, logs, both sweeps) after a pass.
+# STAGES selects (default "sweep fit"). MEFSIM names the binary (default: target/release/mefsim,
+# built if missing); KEEP=1 keeps the cluster's folder (configuration, logs, every output)
+# after a pass.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 SWEEP="$(realpath "${1:-$ROOT/sweeps/fig2c-quick.toml}")"
+FIT="$(realpath "${2:-$ROOT/fits/synthetic-optical-map.toml}")"
+STAGES="${STAGES:-sweep fit}"
 started=$(date +%s)
 stage() { echo "selftest: $(( $(date +%s) - started )) s: $*"; }
 
@@ -92,26 +100,63 @@ sinfo -h -o %T | grep -q idle || {
 stage "cluster up: $(sinfo -h -o '%P %D node(s) %c cpus %T')"
 
 cd "$WORK"
-stage "single-process sweep of $SWEEP"
-"$MEFSIM" sweep "$SWEEP" --out "$WORK/single" >/dev/null 2>"$WORK/single.log"
-stage "single-process sweep done; submitting the array"
-IDS=$("$ROOT/tools/slurm/submit-sweep.sh" "$SWEEP" "$WORK/array" 2)
-echo "selftest: $IDS"
-MERGE="${IDS##* }"
-while squeue -h -j "$MERGE" 2>/dev/null | grep -q .; do sleep 2; done
-stage "array and merge jobs finished: $(grep -h 'points have results' "$WORK/array/slurm/merge.out")"
+sweep_stage() {
+    stage "single-process sweep of $SWEEP"
+    "$MEFSIM" sweep "$SWEEP" --out "$WORK/single" >/dev/null 2>"$WORK/single.log"
+    stage "single-process sweep done; submitting the array"
+    local ids merge rows
+    ids=$("$ROOT/tools/slurm/submit-sweep.sh" "$SWEEP" "$WORK/array" 2)
+    echo "selftest: $ids"
+    merge="${ids##* }"
+    while squeue -h -j "$merge" 2>/dev/null | grep -q .; do sleep 2; done
+    stage "array and merge jobs finished: $(grep -h 'points have results' "$WORK/array/slurm/merge.out")"
+    if diff <(strip_wall "$WORK/single/sweep.csv") <(strip_wall "$WORK/array/sweep.csv") >"$WORK/diff.txt"; then
+        rows=$(($(wc -l < "$WORK/array/sweep.csv") - 1))
+        stage "PASS: the array's sweep.csv equals the single-process one bit for bit ($rows points)"
+    else
+        cat "$WORK/diff.txt" >&2
+        stage "FAIL: the merged tables differ (outputs in $WORK)"
+        exit 1
+    fi
+}
 
 strip_wall() {
     local col
     col=$(head -1 "$1" | tr ',' '\n' | grep -n '^wall_seconds$' | cut -d: -f1)
     cut -d, -f"1-$((col - 1)),$((col + 1))-" "$1"
 }
-if diff <(strip_wall "$WORK/single/sweep.csv") <(strip_wall "$WORK/array/sweep.csv") >"$WORK/diff.txt"; then
-    rows=$(($(wc -l < "$WORK/array/sweep.csv") - 1))
-    stage "PASS: the array's sweep.csv equals the single-process one bit for bit ($rows points)"
-    [ -n "${KEEP:-}" ] || rm -rf "$WORK"
-else
-    cat "$WORK/diff.txt" >&2
-    stage "FAIL: the merged tables differ (outputs in $WORK)"
-    exit 1
-fi
+
+# summary.json of a fit without its wall-time fields (one per line in the pretty JSON).
+strip_fit_wall() {
+    grep -v -E '^  "(wall_seconds|wall_seconds_total|calls)": ' "$1"
+}
+
+fit_stage() {
+    stage "single-process fit of $FIT"
+    "$MEFSIM" fit "$FIT" --out "$WORK/fit-single" >/dev/null 2>"$WORK/fit-single.log"
+    stage "single-process fit done; submitting 4 shards and the finishing job"
+    local ids finish
+    ids=$("$ROOT/tools/slurm/submit-fit.sh" "$FIT" "$WORK/fit-array" 4)
+    echo "selftest: $ids"
+    finish="${ids##* }"
+    while squeue -h -j "$finish" 2>/dev/null | grep -q .; do sleep 2; done
+    stage "array and finishing jobs finished: $(grep -h 'evaluations (' "$WORK/fit-array/slurm/finish.out")"
+    grep -h 'fit: shard' "$WORK"/fit-array/slurm/shard-*.out | sed 's/^/selftest:   /'
+    if diff <(strip_fit_wall "$WORK/fit-single/summary.json") \
+        <(strip_fit_wall "$WORK/fit-array/summary.json") >"$WORK/fit-diff.txt"; then
+        stage "PASS: the sharded fit's summary.json equals the single-process one bit for bit"
+    else
+        cat "$WORK/fit-diff.txt" "$WORK/fit-array/slurm/finish.out" >&2
+        stage "FAIL: the fits' summaries differ (outputs in $WORK)"
+        exit 1
+    fi
+}
+
+for s in $STAGES; do
+    case "$s" in
+        sweep) sweep_stage ;;
+        fit) fit_stage ;;
+        *) echo "selftest: unknown stage $s (sweep, fit)" >&2; exit 2 ;;
+    esac
+done
+[ -n "${KEEP:-}" ] || rm -rf "$WORK"
