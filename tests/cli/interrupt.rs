@@ -105,7 +105,7 @@ fn ctrl_c_in_the_cli_checkpoints_and_resumes_bitwise() {
     assert!(o.status.success(), "{}", stderr(&o));
     for signal in ["-INT", "-TERM"] {
         let d = tmp.path().join(&signal[1..]);
-        let mut child = bin().args(args(&d)).stderr(Stdio::piped()).spawn().unwrap();
+        let child = bin().args(args(&d)).stderr(Stdio::piped()).spawn().unwrap();
         let start = Instant::now();
         while mefsim::io::checkpoint::list_steps(&d.join("checkpoints"))
             .map_or(true, |s| s.is_empty())

@@ -552,7 +552,7 @@ impl Difference {
         }
         self.unequal += 1;
         let rel = (a - b).abs() / scale.max(f64::MIN_POSITIVE);
-        if !(rel <= self.worst) {
+        if rel.is_nan() || rel > self.worst {
             self.worst = rel;
             self.at = format!("{at}: {a:e} vs {b:e}");
         }
