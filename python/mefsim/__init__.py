@@ -66,6 +66,13 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 
+
+def _input_error(message: str) -> InputError:
+    """An InputError raised from Python, with the attributes the native ones carry."""
+    e = InputError(message)
+    e.exit_code, e.category = 2, "input"
+    return e
+
 #: VTK cell type of a linear triangle.
 _VTK_TRIANGLE = 5
 
@@ -159,7 +166,7 @@ class Result:
         self.out = Path(out)
         summary = self.out / "summary.json"
         if not summary.is_file():
-            raise InputError(f"{self.out}: no summary.json: not the output folder of a mefsim run")
+            raise _input_error(f"{self.out}: no summary.json: not the output folder of a mefsim run")
         with open(summary, encoding="utf-8") as f:
             self.summary: Dict[str, Any] = json.load(f)
         self.mesh: Optional[Mesh] = None
@@ -259,7 +266,7 @@ def ellipticity(
     as ``mefsim ellipticity --d1 D1 --d2 D2 --stress s1,s2``."""
     s = [float(x) for x in stress]
     if len(s) != 2:
-        raise InputError(f"ellipticity: stress takes two principal stresses s1, s2, got {len(s)} values")
+        raise _input_error(f"ellipticity: stress takes two principal stresses s1, s2, got {len(s)} values")
     return _native.ellipticity(float(d1), float(d2), (s[0], s[1]), float(d0))
 
 

@@ -180,8 +180,9 @@ def test_output_and_input_folder_errors(tmp_path):
     mefsim.run(small(**{"time.t_end": 1.0}), out=tmp_path / "done", progress=False)
     with pytest.raises(mefsim.InputError, match="previous run"):
         mefsim.run(small(**{"time.t_end": 1.0}), out=tmp_path / "done", progress=False)
-    with pytest.raises(mefsim.InputError):
+    with pytest.raises(mefsim.InputError) as e:
         mefsim.load(tmp_path / "nothing")
+    assert e.value.exit_code == 2
 
 
 def test_ellipticity_matches_the_closed_form():
