@@ -8,7 +8,7 @@
 //! sweep.csv (its points run on a 4 MiB tmpfs, which is then filled up). Mounting needs root;
 //! where it is not possible the tests say so and pass without running (the reason is printed).
 
-use crate::common::{mefsim, scenario, stderr};
+use crate::common::{assert_no_temporaries, mefsim, scenario, stderr};
 use std::path::{Path, PathBuf};
 
 /// A tmpfs of `kib` KiB, unmounted on drop.
@@ -77,28 +77,6 @@ fn fill_the_disk_with(file: &str, sets: &[&str], table: &str) {
         .unwrap()
         .contains("No space left on device"));
     assert_no_temporaries(&out);
-}
-
-fn assert_no_temporaries(dir: &Path) {
-    for sub in [
-        "",
-        "vtu",
-        "png",
-        "maps",
-        "png/maps",
-        "checkpoints",
-        "results",
-    ] {
-        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
-            continue;
-        };
-        let left: Vec<String> = rd
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".tmp"))
-            .collect();
-        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
-    }
 }
 
 /// Goal: probes.csv, written every step, fills the disk: it ends with a whole line.

@@ -10,7 +10,9 @@
 //! scenarios, with tips, probes and (for pacing) the staggered mechanics, so every piece of
 //! checkpointed state is exercised.
 
-use crate::common::{bin, mefsim, scenario, snapshot, stderr};
+use crate::common::{
+    assert_no_temporaries, bin, mefsim, scenario, snapshot, stderr, RUN_OUTPUT_FOLDERS,
+};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -90,8 +92,6 @@ fn kill_after_checkpoints(args: &[&str], dir: &Path, min_checkpoints: usize, ext
 }
 
 /// The folders of a run's outputs that a resume clears of interrupted writes.
-const OUTPUT_FOLDERS: [&str; 6] = ["", "vtu", "png", "maps", "png/maps", "checkpoints"];
-
 /// Puts a stale temporary file of an interrupted write, `.x.tmp`, into each of `folders` of
 /// `dir` (creating the folder: an empty one is not part of [`snapshot`]).
 fn plant_interrupted_writes(dir: &Path, folders: &[&str]) {
@@ -99,21 +99,6 @@ fn plant_interrupted_writes(dir: &Path, folders: &[&str]) {
         let d = dir.join(sub);
         std::fs::create_dir_all(&d).unwrap();
         std::fs::write(d.join(".x.tmp"), b"half a file").unwrap();
-    }
-}
-
-/// No temporary file is left in any output folder of `dir` that exists.
-fn assert_no_interrupted_writes(dir: &Path) {
-    for sub in OUTPUT_FOLDERS {
-        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
-            continue;
-        };
-        let left: Vec<String> = rd
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".tmp"))
-            .collect();
-        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
     }
 }
 
@@ -282,7 +267,7 @@ fn pacing_run_killed_mid_checkpoint_resumes_bitwise() {
     assert!(stderr(&o).contains("(t = 30)"), "{}", stderr(&o));
     assert_same_outputs(&a, &b);
     // The resume removed what the killed attempt left half-written.
-    assert_no_interrupted_writes(&b);
+    assert_no_temporaries(&b);
 }
 
 /// Goal: a damaged newest checkpoint is skipped with the reason and the one before is used; a
@@ -601,14 +586,14 @@ fn killed_run_resumes_bitwise(sc: &str, a: &Path, b: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", stderr(&o));
     kill_after_checkpoints(&run_args(sc, b, extra), b, 2, Duration::from_millis(100));
     if extra.contains(&"maps.enabled=true") {
-        plant_interrupted_writes(b, &OUTPUT_FOLDERS);
+        plant_interrupted_writes(b, &RUN_OUTPUT_FOLDERS);
     }
     let mut args = run_args(sc, b, extra);
     args.push("--resume");
     let o = mefsim(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("resuming from"), "{}", stderr(&o));
-    assert_no_interrupted_writes(b);
+    assert_no_temporaries(b);
     assert_same_outputs(a, b);
 }
 

@@ -161,3 +161,23 @@ pub fn assert_refused_with(dir: &Path, name: &str, text: &str, args: &[&str], wa
         "{name}: nothing is written for invalid input"
     );
 }
+
+/// The folders of a run's output folder that hold files written atomically ("" is the folder
+/// itself).
+pub const RUN_OUTPUT_FOLDERS: [&str; 6] = ["", "vtu", "png", "maps", "png/maps", "checkpoints"];
+
+/// No temporary file of an interrupted write (`*.tmp`) is left in any of
+/// [`RUN_OUTPUT_FOLDERS`] of `dir`, or in a sweep's `results/`, that exists.
+pub fn assert_no_temporaries(dir: &Path) {
+    for sub in RUN_OUTPUT_FOLDERS.iter().chain(&["results"]) {
+        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else {
+            continue;
+        };
+        let left: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{sub}/ keeps {left:?}");
+    }
+}
