@@ -195,8 +195,11 @@ def test_ellipticity_matches_the_closed_form():
         mefsim.ellipticity(0.1, 0.0, (2.0, 0.0), d0=0.0)
 
 
+# The child restores Python's Ctrl-C handler: started from a background job (nohup ... &, a CI
+# runner) it inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler.
 INTERRUPTED = """
-import json, sys, mefsim
+import json, signal, sys, mefsim
+signal.signal(signal.SIGINT, signal.default_int_handler)
 s = mefsim.Scenario.from_file(sys.argv[1])
 for k, v in json.loads(sys.argv[3]).items():
     s.set(k, v)
