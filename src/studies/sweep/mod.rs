@@ -196,12 +196,24 @@ impl<'a> PointProgress<'a> {
     }
 }
 
-/// `key{sep}value` for every swept key.
+/// `key{sep}value` for every swept key, each value as a TOML number ([`toml_number`]).
 fn assignments(keys: &[&str], values: &[f64], sep: &str) -> Vec<String> {
     keys.iter()
         .zip(values)
-        .map(|(k, v)| format!("{k}{sep}{v}"))
+        .map(|(k, v)| format!("{k}{sep}{}", toml_number(*v)))
         .collect()
+}
+
+/// A swept value as a TOML number: an integral value below 2^53 as an integer (integer keys
+/// such as `checkpoint.keep` need one, and float keys take it), any other in Rust's shortest
+/// round-trip form, which has an exponent where the plain digits would be an integer out of
+/// TOML's range (1e150) or a long decimal (1e-7).
+fn toml_number(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 9_007_199_254_740_992.0 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v:?}")
+    }
 }
 
 fn io_err(p: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -620,4 +632,28 @@ fn table(sweep: &LoadedSweep, found: &[Option<PointResult>]) -> String {
         csv.push('\n');
     }
     csv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Goal: swept values become TOML numbers that parse back to the same double or integer:
+    /// integers stay integers, 1e150 keeps its exponent (its plain digits are no TOML integer),
+    /// decimals keep their shortest form.
+    #[test]
+    fn swept_values_are_toml_numbers() {
+        let keys = ["a.b", "a.c", "a.d", "a.e", "a.f"];
+        let values = [3.0, 1e150, 0.05, -2.5e-7, -0.0];
+        let got = assignments(&keys, &values, "=");
+        assert_eq!(
+            got,
+            ["a.b=3", "a.c=1e150", "a.d=0.05", "a.e=-2.5e-7", "a.f=0"]
+        );
+        for (line, v) in got.iter().zip(values) {
+            let t: toml::Table = toml::from_str(&format!("v = {}", &line[4..])).unwrap();
+            let back = t["v"].as_float().or(t["v"].as_integer().map(|i| i as f64));
+            assert_eq!(back, Some(v), "{line}");
+        }
+    }
 }
