@@ -16,6 +16,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// A progress bar on a terminal, log lines otherwise (Slurm, nohup, CI).
 fn terminal_progress() -> Progress {
@@ -45,18 +46,21 @@ fn fmt_opt(x: Option<f64>) -> String {
 }
 
 /// A flag that the first Ctrl-C (SIGINT, or SIGTERM) sets, so that the run stops after its
-/// current step with a checkpoint of it (exit 130; `--resume` continues); a second one exits at
-/// once, as an uncaught signal would.
+/// current step with a checkpoint of it (exit 130; `--resume` continues). A signal more than a
+/// second after the first exits at once, as an uncaught signal would; one sooner is taken for
+/// the same request delivered twice (`timeout` signals the process and then its group).
 fn stop_on_ctrl_c() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
-    let installed = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::Relaxed) {
-            std::process::exit(130);
+    let mut first: Option<Instant> = None;
+    let installed = ctrlc::set_handler(move || match first {
+        Some(t) if t.elapsed() > Duration::from_secs(1) => std::process::exit(130),
+        Some(_) => {}
+        None => {
+            first = Some(Instant::now());
+            flag.store(true, Ordering::Relaxed);
+            eprintln!("\nmefsim: stopping after this step with a checkpoint (Ctrl-C again to stop at once)");
         }
-        eprintln!(
-            "\nmefsim: stopping after this step with a checkpoint (Ctrl-C again to stop at once)"
-        );
     });
     if let Err(e) = installed {
         eprintln!("mefsim: Ctrl-C will stop the run without a checkpoint ({e})");

@@ -20,7 +20,8 @@ Exit codes:
   7  loss of ellipticity of d(sigma) during a coupled run (time, element, position, sigma and
      the eigenvalues reported)
   130  mefsim run stopped by Ctrl-C (or SIGTERM) after a checkpoint of its current step;
-       --resume continues it
+       --resume continues it (a mechanics-only run stops between load increments and has
+       no checkpoints: run it again)
 
 Examples:
   mefsim run scenarios/target-pattern-rest.toml

@@ -26,6 +26,7 @@ pub struct Checkpointer {
     started: Instant,
     wall_before: f64,
     stop: Option<Arc<AtomicBool>>,
+    last_written: Option<PathBuf>,
 }
 
 /// Where a resumed run continues.
@@ -49,6 +50,7 @@ impl Checkpointer {
             started: Instant::now(),
             wall_before: 0.0,
             stop: None,
+            last_written: None,
         }
     }
 
@@ -66,11 +68,9 @@ impl Checkpointer {
             .is_some_and(|s| s.load(Ordering::Relaxed))
     }
 
-    /// The newest checkpoint file written so far (none before the first).
-    pub fn newest(&self) -> Option<PathBuf> {
-        let steps = crate::io::checkpoint::list_steps(&self.dir).ok()?;
-        let last = steps.into_iter().max()?;
-        Some(self.dir.join(crate::io::checkpoint::checkpoint_name(last)))
+    /// The checkpoint file this checkpointer wrote last (none before its first).
+    pub fn last_written(&self) -> Option<&Path> {
+        self.last_written.as_deref()
     }
 
     /// Counts the run's wall-clock time from `started` (the start of its set-up).
@@ -129,6 +129,7 @@ impl Checkpointer {
             self.keep,
         )
         .map_err(|err| SimError::output(&self.dir, err))?;
+        self.last_written = Some(self.dir.join(crate::io::checkpoint::checkpoint_name(step)));
         observers.add_seconds(start.elapsed().as_secs_f64());
         Ok(())
     }

@@ -50,7 +50,7 @@ impl Simulation {
                 if stop {
                     return RunEnd::Failed(SimError::Interrupted {
                         t: display_time(self.step_count(), self.dt()),
-                        checkpoint: c.newest(),
+                        checkpoint: c.last_written().map(|p| p.to_path_buf()),
                     });
                 }
             }
