@@ -22,7 +22,9 @@ subclasses of MefsimError.
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -51,6 +53,7 @@ __all__ = [
     "Result",
     "run",
     "load",
+    "read_snapshot",
     "ellipticity",
     "sweep",
     "fit",
@@ -270,16 +273,40 @@ def ellipticity(
     return _native.ellipticity(float(d1), float(d2), (s[0], s[1]), float(d0))
 
 
+def _read_csv_table(path: Path) -> np.ndarray:
+    """A CSV table (quoted fields allowed) as a numpy structured array: a column whose every
+    value is a number (or empty: NaN) is float64, any other column str."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+
+    def number(text: str) -> float:
+        return math.nan if text == "" else float(text)
+
+    columns, dtype = [], []
+    for k, name in enumerate(header):
+        values = [r[k] if k < len(r) else "" for r in body]
+        try:
+            columns.append([number(v) for v in values])
+            dtype.append((name, np.float64))
+        except ValueError:
+            columns.append(values)
+            dtype.append((name, f"U{max([len(v) for v in values] + [1])}"))
+    table = np.empty(len(body), dtype=dtype)
+    for (name, _), column in zip(dtype, columns):
+        table[name] = column
+    return table
+
+
 def sweep(
     file: PathLike, out: Optional[PathLike] = None, *, jobs: Optional[int] = None, progress: bool = True
 ) -> np.ndarray:
     """Runs a sweep file (``mefsim sweep FILE --out OUT``; resumable point by point) and
-    returns sweep.csv as a numpy structured array (numeric columns float64, others str)."""
+    returns sweep.csv as a numpy structured array: numeric columns float64 (an empty cell is
+    NaN), the others (``status``, ``reason``) str."""
     out = Path(out) if out is not None else Path("out") / Path(file).stem
     _native.sweep(os.fspath(file), str(out), jobs=jobs, progress=progress)
-    return np.genfromtxt(
-        out / "sweep.csv", delimiter=",", names=True, dtype=None, encoding="utf-8", deletechars=""
-    )
+    return _read_csv_table(out / "sweep.csv")
 
 
 def fit(

@@ -1,6 +1,7 @@
 """Type hints of the native module mefsim._native (python/src/lib.rs)."""
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 
 _Path = Union[str, PathLike]
@@ -39,7 +40,7 @@ class Scenario:
     @property
     def model(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path: ...
     @property
     def overrides(self) -> List[str]: ...
 

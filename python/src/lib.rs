@@ -73,9 +73,14 @@ fn run_interruptibly<T: Send + 'static>(
     };
     let _ = handle.join();
     match (result, interrupt) {
-        // Only this function's stop request interrupts a run.
-        (Err(e @ mefsim::sim::SimError::Interrupted { .. }), _) => {
-            Err(PyKeyboardInterrupt::new_err(e.to_string()))
+        // Only this function's stop request interrupts a run: a KeyboardInterrupt with the
+        // run's message (where it stopped, how to resume), another exception a signal handler
+        // raised (SystemExit, ...) as it is.
+        (Err(e @ mefsim::sim::SimError::Interrupted { .. }), Some(raised)) => {
+            match raised.is_instance_of::<PyKeyboardInterrupt>(py) {
+                true => Err(to_py_err(py, &e)),
+                false => Err(raised),
+            }
         }
         // Ctrl-C after the last step: the run is complete, and the interrupt still stands.
         (Ok(_), Some(interrupt)) => Err(interrupt),

@@ -37,7 +37,13 @@ pub fn to_toml(value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         }
         return Ok(toml::Value::Table(t));
     }
-    // numpy scalars and other numbers: through float, where they convert.
+    // numpy scalars and other numbers: a bool (numpy.bool_), an integer (__index__), a float.
+    if let Ok(b) = value.extract::<bool>() {
+        return Ok(toml::Value::Boolean(b));
+    }
+    if let Ok(i) = value.extract::<i64>() {
+        return Ok(toml::Value::Integer(i));
+    }
     if let Ok(x) = value.extract::<f64>() {
         return Ok(toml::Value::Float(x));
     }

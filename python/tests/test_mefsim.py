@@ -103,6 +103,10 @@ def test_invalid_values_raise_the_cli_message_and_leave_the_scenario_unchanged()
         s["diffusion.nope"]
     with pytest.raises(TypeError):
         s.set("diffusion.d0", object())
+    # numpy scalars are numbers: an integer key takes numpy.int64, a float key numpy.float64.
+    s.set("checkpoint.keep", np.int64(3))
+    s.set("diffusion.d0", np.float64(1.5))
+    assert s["checkpoint.keep"] == 3 and s["diffusion.d0"] == 1.5
 
 
 def test_a_run_gives_the_cli_outputs_bit_for_bit_with_numpy_shapes(tmp_path):
@@ -203,7 +207,11 @@ signal.signal(signal.SIGINT, signal.default_int_handler)
 s = mefsim.Scenario.from_file(sys.argv[1])
 for k, v in json.loads(sys.argv[3]).items():
     s.set(k, v)
-mefsim.run(s, out=sys.argv[2], progress=False)
+try:
+    mefsim.run(s, out=sys.argv[2], progress=False)
+except KeyboardInterrupt as e:
+    print(f"exit_code {e.exit_code} category {e.category}", file=sys.stderr)
+    raise
 """
 
 
@@ -222,6 +230,7 @@ def test_ctrl_c_leaves_a_checkpoint_and_the_resume_is_bitwise(tmp_path):
     child.send_signal(signal.SIGINT)
     _, err = child.communicate(timeout=120)
     assert "KeyboardInterrupt: interrupted at t = " in err, err
+    assert "exit_code 130 category interrupted" in err, err
     assert mefsim.load(out).status == "interrupted"
     s = mefsim.Scenario.from_file(SCENARIOS / "target-pattern-rest.toml")
     for k, v in sets.items():
@@ -268,6 +277,20 @@ def test_sweep_gives_the_cli_table(tmp_path):
     # on this h = 4 mesh the ratio is 1.49, not 1.41); here the point is the table's types.
     assert table.dtype["cv_x"] == np.float64 and table["cv_x"][1] > table["cv_x"][0]
     assert list(table["status"]) == ["completed", "completed"]
+
+
+def test_a_failed_sweep_point_keeps_its_reason(tmp_path):
+    f = tmp_path / "nan.toml"
+    f.write_text(SWEEP.format(scenario=SCENARIOS / "target-pattern-rest.toml")
+                 .replace('key = "diffusion.d0"\nvalues = [1.0, 2.0]',
+                          'key = "stimulus.0.value"\nvalues = [1.0, 1e150]')
+                 .replace("time.t_end=120", "time.t_end=2"))
+    table = mefsim.sweep(f, out=tmp_path / "py", jobs=1, progress=False)
+    assert list(table["status"]) == ["completed", "failed"]
+    # The reason holds commas (a position) and stays one field, without its CSV quotes.
+    assert table["reason"][1].startswith("numerical failure at t = 0: V = -inf at node ")
+    assert ", " in table["reason"][1] and table["reason"][0] == ""
+    assert table.dtype["index"] == np.float64 and np.isnan(table["cv_x"][1])
 
 
 FIT = """
