@@ -134,19 +134,6 @@ def _series(pvd: Path) -> List[tuple]:
     ]
 
 
-def _read_table(path: Path) -> np.ndarray:
-    """A CSV table of numbers with a header line as a numpy structured array (float64
-    columns named by the header)."""
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-    dtype = [(name, np.float64) for name in header]
-    rows = np.loadtxt(path, delimiter=",", skiprows=1, dtype=np.float64, ndmin=2)
-    table = np.empty(len(rows), dtype=dtype)
-    for i, name in enumerate(header):
-        table[name] = rows[:, i] if rows.size else []
-    return table
-
-
 class Result:
     """The outputs of a run, read from its output folder.
 
@@ -199,7 +186,7 @@ class Result:
         """probes.csv as a numpy structured array: ``t`` and ``<probe>_<variable>`` columns
         (float64); ``None`` without probes."""
         path = self.out / "probes.csv"
-        return _read_table(path) if path.is_file() else None
+        return _read_csv_table(path) if path.is_file() else None
 
     @property
     def probes(self):

@@ -2,7 +2,7 @@
 //! it ends after the current step with a checkpoint of that step, summary.json says
 //! `interrupted`, and a resume gives the uninterrupted run's outputs bit for bit.
 
-use crate::common::{scenario, snapshot};
+use crate::common::{assert_same_outputs, scenario};
 use mefsim::io::config::Scenario;
 use mefsim::sim::scenario::{run, RunOptions};
 use mefsim::sim::{ErrorCategory, SimError};
@@ -49,11 +49,7 @@ fn a_stopped_run_checkpoints_and_resumes_bitwise() {
     let summary = std::fs::read_to_string(b.join("summary.json")).unwrap();
     assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
     run(&s, &opts(&b, None, true)).unwrap();
-    let (sa, sb) = (snapshot(&a), snapshot(&b));
-    assert_eq!(sa.len(), sb.len());
-    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
-        assert!(x == y, "{} differs after the resume", name.display());
-    }
+    assert_same_outputs(&a, &b);
 
     let m = Scenario::load(Path::new(&scenario("uniaxial-stretch.toml")), &[]).unwrap();
     let stop = Arc::new(AtomicBool::new(true));
@@ -132,14 +128,6 @@ fn ctrl_c_in_the_cli_checkpoints_and_resumes_bitwise() {
         resume.push("--resume".into());
         let o = bin().args(&resume).output().unwrap();
         assert!(o.status.success(), "{}", stderr(&o));
-        let (sa, sb) = (snapshot(&whole), snapshot(&d));
-        assert_eq!(sa.len(), sb.len());
-        for ((name, x), (_, y)) in sa.iter().zip(&sb) {
-            assert!(
-                x == y,
-                "{signal}: {} differs after the resume",
-                name.display()
-            );
-        }
+        assert_same_outputs(&whole, &d);
     }
 }

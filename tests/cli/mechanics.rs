@@ -172,10 +172,8 @@ fn fibre_reinforced_uniaxial_stretch_along_and_across() {
 
 /// Goal: bad mechanics input is refused with exit code 2, the key or entry named, nothing
 /// solved: out-of-range material and solver keys, boundary entries that do not fit their type,
-/// law or mesh (a generated side named on a Gmsh mesh, a coarser mechanics mesh over a Gmsh
-/// mesh), rigid motions left free, an undetermined pressure (every side clamped, or the body
-/// confined by rollers and normal displacements), and a single displacement
-/// component on a slanted side with the mixed-primal formulation (Taylor–Hood takes it).
+/// law or mesh (a generated side named on a Gmsh mesh), rigid motions left free, and an
+/// undetermined pressure (every side clamped).
 #[test]
 fn bad_mechanics_input_is_refused_with_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
@@ -293,6 +291,17 @@ fn bad_mechanics_input_is_refused_with_exit_2() {
         "{}",
         stderr(&o)
     );
+}
+
+/// Goal: bodies and meshes the mechanics cannot take are refused with exit 2 and the reason:
+/// a body confined by rollers and normal displacements (both formulations), a coarser
+/// mechanics mesh over a Gmsh mesh, and a single displacement component on a slanted side
+/// with the mixed-primal formulation (Taylor–Hood takes it).
+#[test]
+fn bad_mechanics_bodies_and_meshes_are_refused_with_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario();
+    let square = format!("{}/tests/data/square_v22.msh", env!("CARGO_MANIFEST_DIR"));
     // Confined by rollers: u_x on the left and right edges, rollers on the top and bottom; a
     // constant pressure then does no work either (both formulations).
     let confined = std::fs::read_to_string(&sc).unwrap()

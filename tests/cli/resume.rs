@@ -11,9 +11,10 @@
 //! checkpointed state is exercised.
 
 use crate::common::{
-    assert_no_temporaries, bin, mefsim, scenario, snapshot, stderr, RUN_OUTPUT_FOLDERS,
+    assert_no_temporaries, assert_same_outputs, bin, mefsim, scenario, snapshot, stderr,
+    RUN_OUTPUT_FOLDERS,
 };
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -38,20 +39,6 @@ fn run_args<'a>(sc: &'a str, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec!["run", sc, "--out", out.to_str().unwrap(), "-q"];
     a.extend_from_slice(extra);
     a
-}
-
-fn assert_same_outputs(a: &Path, b: &Path) {
-    let (sa, sb) = (snapshot(a), snapshot(b));
-    let names = |s: &[(PathBuf, Vec<u8>)]| s.iter().map(|x| x.0.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&sa), names(&sb), "the same files");
-    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
-        assert!(
-            x == y,
-            "{} differs between the uninterrupted and the resumed run",
-            name.display()
-        );
-    }
-    println!("{} files bitwise identical", sa.len());
 }
 
 /// Starts a run and SIGKILLs it once `min_checkpoints` checkpoints exist (plus `extra` of wall

@@ -181,3 +181,19 @@ pub fn assert_no_temporaries(dir: &Path) {
         assert!(left.is_empty(), "{sub}/ keeps {left:?}");
     }
 }
+
+/// Every output file of `a` and `b` ([`snapshot`]: checkpoints aside, summary.json without
+/// wall-clock entries) is the same, byte for byte: an uninterrupted run against a resumed one.
+pub fn assert_same_outputs(a: &Path, b: &Path) {
+    let (sa, sb) = (snapshot(a), snapshot(b));
+    let names = |s: &[(PathBuf, Vec<u8>)]| s.iter().map(|x| x.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&sa), names(&sb), "the same files");
+    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+        assert!(
+            x == y,
+            "{} differs between the uninterrupted and the resumed run",
+            name.display()
+        );
+    }
+    println!("{} files bitwise identical", sa.len());
+}
