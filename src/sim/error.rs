@@ -174,6 +174,9 @@ pub enum InputError {
         /// Its centroid.
         position: [f64; 2],
     },
+    /// The loaded body's diffusion tensor cannot be aligned with by one stretch of the mesh.
+    #[error("mesh.align_to_diffusion: {0}")]
+    Alignment(String),
     /// A run cannot be resumed.
     #[error(transparent)]
     Resume(#[from] ResumeError),

@@ -13,8 +13,10 @@
 //! * [`Summary`] ([`summary`]): summary.json from the contributions.
 //! * [`SimError`] ([`error`]): the failure of a run, from every layer, with its
 //!   [`ErrorCategory`].
+//! * [`alignment`]: the stretch of a generated mesh that follows the diffusion tensor.
 //! * [`scenario`]: a scenario file made into these parts, and run into an output folder.
 
+pub mod alignment;
 pub mod checkpoint;
 pub mod driver;
 pub mod error;

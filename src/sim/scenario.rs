@@ -3,6 +3,7 @@
 //! observers of `mefsim run`, and runs it into an output folder with checkpoints, resume and
 //! summary.json.
 
+use super::alignment::{mesh_alignment, MeshAlignment};
 use super::checkpoint::Checkpointer;
 use super::error::{InputError, ResumeError, SimError};
 use super::observer::{Cadence, Observers, RunEnd};
@@ -26,10 +27,7 @@ use crate::io::config::mechanics::{Formulation, MechanicsConfig, MechanicsLinear
 use crate::io::config::FibreSource;
 use crate::io::config::{ConfigError, CouplingMode, MeshKind, ModelKind, Scenario};
 use crate::mesh::regions::triangle_origins;
-use crate::mesh::{
-    diffusion_aligned_stretch, gmsh, structured_rectangle, unstructured_rectangle_with_vertices,
-    Mesh,
-};
+use crate::mesh::{gmsh, structured_rectangle, unstructured_rectangle_with_vertices, Mesh};
 use crate::physics::IonicKinetics;
 use crate::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use crate::solvers::mechanics::Mechanics;
@@ -62,7 +60,7 @@ pub struct RunOptions {
 ///
 /// # Errors
 /// [`InputError`] for unreadable or invalid mesh files or generator failures.
-pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), InputError> {
+pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), SimError> {
     build_tissue(s).map(|t| (t.mesh, t.source))
 }
 
@@ -106,9 +104,11 @@ impl Tissue {
 ///
 /// # Errors
 /// As [`build_mesh`]; fibre files and views that give no fibre field; regions that cannot be
-/// placed.
-pub fn build_tissue(s: &Scenario) -> Result<Tissue, InputError> {
-    let (mesh, source, file_data) = build_mesh_and_file_data(s)?;
+/// placed; with `mesh.align_to_diffusion` in electromechanics, the load ramp's failure and a
+/// loaded tensor the mesh cannot be aligned with ([`mesh_alignment`]).
+pub fn build_tissue(s: &Scenario) -> Result<Tissue, SimError> {
+    let alignment = mesh_alignment(s)?;
+    let (mesh, source, file_data) = build_mesh_and_file_data(s, alignment.as_ref())?;
     let (fibres, labels, physical_names) = match file_data {
         Some(d) => (d.fibres, d.labels, d.physical_names),
         None => (None, regions::label_triangles(s, &mesh, None)?, Vec::new()),
@@ -190,19 +190,17 @@ fn mesh_from_file(
 
 /// The mesh, and for a mesh file what it gives besides ([`FileData`], read with the file's
 /// node and triangle order, then renumbered with the mesh).
-fn build_mesh_and_file_data(s: &Scenario) -> Result<(Mesh, String, Option<FileData>), InputError> {
+fn build_mesh_and_file_data(
+    s: &Scenario,
+    alignment: Option<&MeshAlignment>,
+) -> Result<(Mesh, String, Option<FileData>), InputError> {
     let m = &s.mesh;
     match &m.file {
         Some(path) => mesh_from_file(s, path).map(|(m, d, f)| (m, d, Some(f))),
         None => {
             check_memory(s)?;
             let [lx, ly] = m.size;
-            let stretch = if m.align_to_diffusion {
-                let [axx, ayy, _] = s.diffusion.anisotropy;
-                diffusion_aligned_stretch(axx, ayy)
-            } else {
-                [1.0, 1.0]
-            };
+            let stretch = alignment.map_or([1.0, 1.0], |a| a.stretch);
             let (lx, ly) = (lx / stretch[0], ly / stretch[1]);
             let mut mesh = match m.kind {
                 MeshKind::Unstructured => {
@@ -230,15 +228,11 @@ fn build_mesh_and_file_data(s: &Scenario) -> Result<(Mesh, String, Option<FileDa
                 MeshKind::Structured => "structured",
             };
             let [lx, ly] = m.size;
-            if m.align_to_diffusion {
+            if let Some(a) = alignment {
                 mesh.stretch(stretch);
                 Ok((
                     mesh,
-                    format!(
-                        "{kind} rectangle {lx} x {ly}, h = {} aligned to the diffusion tensor \
-                         (stretched {:.4} along x, {:.4} along y)",
-                        m.h, stretch[0], stretch[1]
-                    ),
+                    format!("{kind} rectangle {lx} x {ly}, h = {} {}", m.h, a.describe()),
                     None,
                 ))
             } else {
@@ -372,6 +366,22 @@ pub fn initial_ionic_state(s: &Scenario, kinetics: &IonicKinetics) -> Vec<f64> {
     }
 }
 
+/// The mechanics mesh of `mechanics.mesh_h = h`: the scenario's rectangle with its pinned
+/// points as vertices, renumbered for locality.
+///
+/// # Errors
+/// [`InputError::MeshGenerator`] naming `mechanics.mesh_h`.
+pub fn mechanics_rectangle(s: &Scenario, h: f64) -> Result<Mesh, InputError> {
+    let pins: Vec<[f64; 2]> = s.mechanics.pin.iter().map(|p| p.position).collect();
+    let mut mesh = unstructured_rectangle_with_vertices(s.mesh.size[0], s.mesh.size[1], h, &pins)
+        .map_err(|source| InputError::MeshGenerator {
+        key: "mechanics.mesh_h",
+        source,
+    })?;
+    mesh.renumber_spatially();
+    Ok(mesh)
+}
+
 /// The coupled mechanics of an electromechanics scenario: the mechanics mesh (the tissue's
 /// whole body, non-conducting regions included, or a rectangle of `mechanics.mesh_h`), the
 /// solver with the law of every element, the law d(σ) = D0 (A + D1 σ + D2 σσ), the strategy
@@ -390,17 +400,7 @@ pub fn coupling_parts(
     let body = tissue.body();
     let mesh = match m.mesh_h {
         None => body.mesh.clone(),
-        Some(h) => {
-            let pins: Vec<[f64; 2]> = m.pin.iter().map(|p| p.position).collect();
-            let mut mm =
-                unstructured_rectangle_with_vertices(s.mesh.size[0], s.mesh.size[1], h, &pins)
-                    .map_err(|source| InputError::MeshGenerator {
-                        key: "mechanics.mesh_h",
-                        source,
-                    })?;
-            mm.renumber_spatially();
-            mm
-        }
+        Some(h) => mechanics_rectangle(s, h)?,
     };
     let mut solver = build_mechanics(&mesh, m, &tissue.physical_names)?;
     let laws = tissue_mechanics::mechanics_laws(s, solver.model(), body, &mesh)?;

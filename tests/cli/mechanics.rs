@@ -1358,3 +1358,110 @@ fn sbdf2_is_refused_with_the_fixed_point_and_beyond_a_regions_tension_bound() {
         stderr(&o)
     );
 }
+
+/// Goal: `mesh.align_to_diffusion` in electromechanics follows the loaded body's tensor. The
+/// 20 % stretched slab is homogeneous: F = diag(1.2, 1/1.2), σ₁₁ = 2(c₁+c₂)(1.2² − 1.2⁻²) =
+/// 11.92889, σ₂₂ = 0, so D = J F⁻¹ d F⁻ᵀ = diag(d₁₁/1.44, 1.44) with d₁₁ = 1 + D1 σ₁₁ + D2 σ₁₁²
+/// exactly, and the stretch is (D_xx/D_yy)^¼ (printed to 4 decimals: the tolerance). The node
+/// count stays about that of the isotropic mesh: the generator meshes the same area, and only
+/// the boundary differs (125 × 500 before the stretch: 25 % longer, about 50 more boundary
+/// nodes at h = 5, measured 4,821 against 4,744; 2.5 % covers that; at h = 2 the counts differ
+/// by 0.03 %). Refused with the key and exit 2: without mechanics.mesh_h, with
+/// regions, and for a clamped body whose D_xx/D_yy varies more than one stretch serves.
+#[test]
+fn a_coupled_mesh_aligns_with_the_loaded_tensor() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = crate::common::scenario("target-pattern-stretched.toml");
+    let run = |name: &str, align: bool| {
+        let out = tmp.path().join(name);
+        let a = format!("mesh.align_to_diffusion={align}");
+        let mut args = vec!["run", sc.as_str(), "--out", out.to_str().unwrap(), "-q"];
+        for s in [
+            "mesh.h=5",
+            "mechanics.mesh_h=12.5",
+            "time.dt=0.05",
+            "time.t_end=0.5",
+            "diffusion.d1=-0.25",
+            "diffusion.d2=0.25",
+            "output.png_every=0",
+            "output.vtu_every=0",
+            &a,
+        ] {
+            args.extend(["--set", s]);
+        }
+        let o = mefsim(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        summary(&out)["mesh"].clone()
+    };
+    let aligned = run("aligned", true);
+    let isotropic = run("isotropic", false);
+    let source = aligned["source"].as_str().unwrap();
+    let sigma = 2.0 * 8.0 * (1.44 - 1.0 / 1.44);
+    let dxx = (1.0 - 0.25 * sigma + 0.25 * sigma * sigma) / 1.44;
+    let want = (dxx / 1.44_f64).powf(0.25);
+    let printed = |after: &str| -> f64 {
+        let rest =
+            &source[source.find(after).unwrap_or_else(|| panic!("{source}")) + after.len()..];
+        rest.split([' ', ',', ')']).next().unwrap().parse().unwrap()
+    };
+    assert!(
+        (printed("(stretched ") - want).abs() < 1e-4,
+        "{source}: want {want}"
+    );
+    assert!(
+        (printed("D = diag(") - dxx).abs() < 1e-4,
+        "{source}: want {dxx}"
+    );
+    let nodes = |m: &Value| m["nodes"].as_f64().unwrap();
+    assert!(
+        (nodes(&aligned) / nodes(&isotropic) - 1.0).abs() < 0.025,
+        "{aligned} {isotropic}"
+    );
+
+    let pacing = crate::common::scenario("spiral-pacing.toml");
+    let clamped = std::fs::read_to_string(&pacing)
+        .unwrap()
+        .replace("law = \"sin2-pulse\"", "value = 50.0")
+        .replace("amplitude = 50.0\n", "")
+        .replace("period = 50.0\n", "")
+        .replace("start = 100.0\n", "");
+    let p = write(tmp.path(), "clamped.toml", &clamped);
+    let refused = |p: &str, sets: &[&str], want: &str| {
+        let mut args = vec![
+            "check",
+            p,
+            "--set",
+            "mesh.h=5",
+            "--set",
+            "mesh.align_to_diffusion=true",
+        ];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        let o = mefsim(&args);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(want), "{}", stderr(&o));
+    };
+    refused(
+        p.to_str().unwrap(),
+        &["mechanics.mesh_h=12.5"],
+        "mesh.align_to_diffusion: D_xx/D_yy of the loaded body varies by a factor",
+    );
+    let no_mesh_h = std::fs::read_to_string(&sc)
+        .unwrap()
+        .replace("mesh_h = 5.0\n", "");
+    let p = write(tmp.path(), "no-mesh-h.toml", &no_mesh_h);
+    refused(
+        p.to_str().unwrap(),
+        &[],
+        "mesh.align_to_diffusion = true with electromechanics needs mechanics.mesh_h",
+    );
+    let region = std::fs::read_to_string(&sc).unwrap()
+        + "\n[[region]]\nname = \"patch\"\ngeometry = { shape = \"disc\", center = [60.0, 60.0], radius = 20.0 }\n";
+    let p = write(tmp.path(), "region.toml", &region);
+    refused(
+        p.to_str().unwrap(),
+        &[],
+        "mesh.align_to_diffusion = true needs one tissue",
+    );
+}

@@ -55,7 +55,8 @@ const PHYSICAL: &str = "1e6 times the paper's scale: not a tissue value";
 impl DiffusionConfig {
     /// D0 > 0; D0, D1, D2 and the entries of A at most 1e6 in magnitude; A symmetric positive
     /// definite; and `mesh.align_to_diffusion`
-    /// only where it applies (the generator, a diagonal A, electrophysiology).
+    /// only where it applies (the generator without a fibre field; electrophysiology with a
+    /// diagonal A; electromechanics with `mechanics.mesh_h` and without regions).
     ///
     /// # Errors
     /// The first invalid value.
@@ -68,10 +69,18 @@ impl DiffusionConfig {
                 Some("needs the generator: remove mesh.file (a file mesh is used as it is)")
             } else if s.fibres.source != FibreSource::None {
                 Some("needs a constant diffusion tensor: with [fibres] it follows the fibre field")
+            } else if s.scenario.model == ModelKind::Electromechanics {
+                if s.mechanics.mesh_h.is_none() {
+                    Some("with electromechanics needs mechanics.mesh_h: the mesh follows the loaded body's tensor, from a load ramp solved on the mechanics' own mesh before the EP mesh is made")
+                } else if !s.region.is_empty() {
+                    Some("needs one tissue: with [[region]] the tensor differs between regions")
+                } else {
+                    None
+                }
             } else if axy != 0.0 {
                 Some("needs a diagonal diffusion.anisotropy [Axx, Ayy, 0]")
             } else if s.scenario.model != ModelKind::Electrophysiology {
-                Some("is for electrophysiology scenarios (with mechanics the tensor follows the stress)")
+                Some("is for electrophysiology and electromechanics scenarios")
             } else {
                 None
             };

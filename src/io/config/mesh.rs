@@ -27,8 +27,10 @@ pub struct MeshConfig {
     pub kind: MeshKind,
     /// A Gmsh .msh file (v2.2 or v4.1 ASCII) instead of the generator; relative to the scenario.
     pub file: Option<PathBuf>,
-    /// Generate the mesh aligned with the constant diagonal `diffusion.anisotropy` (isotropic
-    /// in the coordinates where the diffusion is; see `mesh::diffusion_aligned_stretch`).
+    /// Generate the mesh aligned with the diffusion tensor, isotropic in the coordinates where
+    /// the diffusion is (see `mesh::diffusion_aligned_stretch`): the constant diagonal
+    /// `diffusion.anisotropy`, or in electromechanics the loaded body's reference-frame tensor
+    /// after the load ramp (`sim::alignment`).
     pub align_to_diffusion: bool,
     /// Accept a mesh file in several pieces or with unglued seams (boundary nodes that nearly
     /// coincide without being shared): waves stop at them, and each piece needs its own
