@@ -121,9 +121,13 @@ pub fn mesh_alignment(s: &Scenario) -> Result<Option<MeshAlignment>, SimError> {
             "D_xx/D_yy of the loaded body varies by a factor {spread:.3} over it (at most {MAX_RATIO_SPREAD}): one stretch of the mesh cannot make its elements isotropic in the diffusion frame everywhere; leave it false (the isotropic mesh) for this body"
         )));
     }
+    // Rounded to 6 decimals: the generator's mesh would otherwise follow the ramp's round-off
+    // (a last-bit change of the stretch moves boundary nodes and the node count).
+    let [sx, _] = diffusion_aligned_stretch(mean[(0, 0)], mean[(1, 1)]);
+    let sx = (sx * 1e6).round() / 1e6;
     Ok(Some(MeshAlignment {
         tensor: mean,
-        stretch: diffusion_aligned_stretch(mean[(0, 0)], mean[(1, 1)]),
+        stretch: [sx, 1.0 / sx],
         ratio_spread: spread,
         loaded: true,
     }))

@@ -62,11 +62,11 @@ fn accuracy(name: &str, quick: bool) -> &'static str {
     match name {
         "fig2a" => "closed form on a grid (spacing 0.01, `--quick` 0.05): exact at every grid point",
         "fig2b" => "the homogeneous stretch: stresses exact to rounding on any mesh (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
-        "fig2c" => "h = 2: the ratio 0.3 % low for (−0.01, 0.01), 8 % low for (−0.25, 0.25) against h = 1 (docs/coupling.md)",
-        "fig3" => "h = 1: ratio converged to 0.1 % for (−0.01, 0.01); for (−0.25, 0.25) the slow CV_y is 5 % above its Richardson limit (docs/coupling.md)",
-        "fig4" => "h = 1, Δt = 0.01: period 0.4 % above its Richardson limit 25.60 (docs/spirals.md)",
+        "fig2c" => "h = 2 on meshes aligned with each point's loaded tensor, SBDF2 Δt = 0.05: ratio −0.2 % for (0, 0) (exact: 1), −0.6 % for (−0.01, 0.01) and +0.4 % for (−0.25, 0.25) against the aligned h = 0.5 values (the last 8 % low on an isotropic h = 2 mesh; docs/coupling.md)",
+        "fig3" => "h = 1 aligned with the loaded tensor, SBDF2 Δt = 0.025: the slow CV_y of (−0.25, 0.25) 0.04 % above its Richardson limit (5.3 % on the isotropic mesh), CV_x and ratios within 0.1 % of h = 0.5 (docs/coupling.md)",
+        "fig4" => "h = 1, SBDF2 Δt = 0.05: period 0.4 % above its mesh limit 25.60, +0.18 % from Δt (docs/spirals.md)",
         "fig5" => "glyphs of the fig4 and fig6 states: their resolution (docs/spirals.md)",
-        "fig6" => "Δt = 0.01 against 0.001: activation at P1 within 0.4 %, tips within about one element after 400 time units (docs/spirals.md)",
+        "fig6" => "SBDF2 Δt = 0.025 against the paper's scheme at Δt = 0.001 (EP h = 2.5): activation at P1 within 0.04 %, tips over t = 400–427 within 0.89, a third of an element (docs/spirals.md)",
         _ => "",
     }
 }
@@ -176,10 +176,13 @@ fn write_record(path: &Path, job: &JobRecord) -> Result<(), StudyError> {
     atomic_write(path, (text + "\n").as_bytes()).map_err(|e| StudyError::output(path, e))
 }
 
-/// The distinct resolutions of the runs under `dir` (their summary.json: EP nodes and Δt),
-/// e.g. "113958 nodes, Δt 0.01"; `none` where no run summary is found.
+/// The distinct resolutions of the runs under `dir` (their summary.json: EP nodes, scheme and
+/// Δt), e.g. "113958 nodes, sbdf2 Δt 0.025"; runs of one scheme and Δt on meshes of several
+/// sizes (a sweep's aligned meshes) as a node range, "28630–28904 nodes (441 runs), …";
+/// `none` where no run summary is found.
 fn resolution(dir: &Path, none: &str) -> String {
-    let mut found: Vec<String> = Vec::new();
+    // (scheme and Δt, or "quasi-static") → (fewest nodes, most nodes, runs), in first-seen order.
+    let mut found: Vec<(String, u64, u64, usize)> = Vec::new();
     for summary in summaries(dir, 3) {
         let Ok(text) = std::fs::read_to_string(&summary) else {
             continue;
@@ -187,22 +190,38 @@ fn resolution(dir: &Path, none: &str) -> String {
         let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
             continue;
         };
-        let nodes = v["mesh"]["nodes"].as_u64();
-        let dt = v["time"]["dt"].as_f64();
-        let line = match (nodes, dt) {
-            (Some(n), Some(dt)) => format!("{n} nodes, Δt {dt}"),
-            (Some(n), None) => format!("{n} nodes (quasi-static)"),
-            _ => continue,
+        let Some(n) = v["mesh"]["nodes"].as_u64() else {
+            continue;
         };
-        if !found.contains(&line) {
-            found.push(line);
+        let time = match (v["time"]["scheme"].as_str(), v["time"]["dt"].as_f64()) {
+            (Some(scheme), Some(dt)) => format!("{scheme} Δt {dt}"),
+            (None, Some(dt)) => format!("Δt {dt}"),
+            _ => "quasi-static".to_string(),
+        };
+        match found.iter_mut().find(|f| f.0 == time) {
+            Some(f) => {
+                f.1 = f.1.min(n);
+                f.2 = f.2.max(n);
+                f.3 += 1;
+            }
+            None => found.push((time, n, n, 1)),
         }
     }
     if found.is_empty() {
-        none.into()
-    } else {
-        found.join("; ")
+        return none.into();
     }
+    let line = |(time, lo, hi, runs): &(String, u64, u64, usize)| {
+        let nodes = if lo == hi {
+            format!("{lo} nodes")
+        } else {
+            format!("{lo}–{hi} nodes ({runs} runs)")
+        };
+        match time.as_str() {
+            "quasi-static" => format!("{nodes} (quasi-static)"),
+            t => format!("{nodes}, {t}"),
+        }
+    };
+    found.iter().map(line).collect::<Vec<_>>().join("; ")
 }
 
 /// summary.json files under `dir`, at most `depth` folders down (checkpoints and inputs
@@ -299,20 +318,31 @@ mod tests {
             .contains("not a reproduce-all record"));
     }
 
-    /// The resolution column lists the distinct (nodes, Δt) of the runs found.
+    /// The resolution column lists the distinct scheme and Δt of the runs found, with their
+    /// node count or, for several meshes, its range and the number of runs.
     #[test]
     fn the_resolution_is_read_from_the_runs() {
         let tmp = tempfile::tempdir().unwrap();
         assert_eq!(resolution(tmp.path(), "none"), "none");
-        for (run, nodes, dt) in [("a", 10, 0.01), ("b", 10, 0.01), ("c", 20, 0.02)] {
+        for (run, nodes, scheme, dt) in [
+            ("a", 10, "sbdf2", 0.01),
+            ("b", 10, "sbdf2", 0.01),
+            ("c", 20, "semi-implicit", 0.02),
+            ("d", 30, "semi-implicit", 0.02),
+        ] {
             let d = tmp.path().join(run);
             std::fs::create_dir_all(&d).unwrap();
-            let v = serde_json::json!({"mesh": {"nodes": nodes}, "time": {"dt": dt}});
+            let v =
+                serde_json::json!({"mesh": {"nodes": nodes}, "time": {"dt": dt, "scheme": scheme}});
             std::fs::write(d.join("summary.json"), v.to_string()).unwrap();
         }
+        let d = tmp.path().join("e");
+        std::fs::create_dir_all(&d).unwrap();
+        let v = serde_json::json!({"mesh": {"nodes": 5}});
+        std::fs::write(d.join("summary.json"), v.to_string()).unwrap();
         assert_eq!(
             resolution(tmp.path(), "none"),
-            "10 nodes, Δt 0.01; 20 nodes, Δt 0.02"
+            "10 nodes, sbdf2 Δt 0.01; 20–30 nodes (2 runs), semi-implicit Δt 0.02; 5 nodes (quasi-static)"
         );
     }
 }

@@ -138,6 +138,8 @@ fn coupling_table_on_a_full_disk_ends_with_a_whole_line() {
             "probe.2.position=[25.0, 30.0]",
             "probe.3.position=[25.0, 40.0]",
             "time.dt=0.2",
+            "time.scheme=\"semi-implicit\"",
+            "mesh.align_to_diffusion=false",
             "time.t_end=1000000",
             "coupling.mechanics_every=0.2",
             "output.vtu_every=0",

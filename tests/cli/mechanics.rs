@@ -228,13 +228,6 @@ fn bad_mechanics_input_is_refused_with_exit_2() {
         (
             vec![
                 "mechanics.formulation=\"mixed-primal\"".into(),
-                "mechanics.reuse_factorization=true".into(),
-            ],
-            "mechanics.reuse_factorization applies to formulation = \"taylor-hood\"",
-        ),
-        (
-            vec![
-                "mechanics.formulation=\"mixed-primal\"".into(),
                 "mechanics.pin=[]".into(),
             ],
             "rigid-body translation in y",
@@ -768,7 +761,7 @@ fn bench_modes_run_and_report() {
         assert!(r[k].as_f64().unwrap() > 0.0, "{k}: {r}");
     }
     assert_eq!(r["newton_iterations"].as_f64(), Some(1.0), "{r}");
-    assert_eq!(r["steps_per_update"].as_f64(), Some(500.0), "{r}");
+    assert_eq!(r["steps_per_update"].as_f64(), Some(200.0), "{r}");
     let json = tmp.path().join("mech.json");
     let o = mefsim(&[
         "bench",
@@ -1143,7 +1136,16 @@ fn bad_sac_input_is_refused_with_the_key_and_exit_2() {
         tmp.path(),
         "sac-unstable",
         &format!("{coupled}\n[sac]\ng_s = 10000.0\n"),
-        &["--set", "mesh.h=5", "--set", "mechanics.mesh_h=12.5"],
+        &[
+            "--set",
+            "mesh.h=5",
+            "--set",
+            "mechanics.mesh_h=12.5",
+            "--set",
+            "time.scheme=\"semi-implicit\"",
+            "--set",
+            "time.dt=0.01",
+        ],
         "time step dt = 0.01 exceeds the stability bound 9.9592e-4 of the explicit reaction with the stretch-activated current",
     );
 }

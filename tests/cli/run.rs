@@ -126,7 +126,11 @@ fn check_and_default_config_work() {
 #[test]
 fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
     let tmp = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(scenario("target-pattern-rest.toml")).unwrap();
+    // The paper's scheme at Δt = 0.01, for the stability messages of docs/bad-input.md.
+    let base = std::fs::read_to_string(scenario("target-pattern-rest.toml"))
+        .unwrap()
+        .replace("scheme = \"sbdf2\"\ndt = 0.025", "dt = 0.01");
+    assert!(base.contains("dt = 0.01"));
     let cases: Vec<(String, Vec<&str>, &str)> = vec![
         (
             base.replace("t_end = 150.0", "t_edn = 150.0"),
@@ -570,7 +574,7 @@ fn batch_runs_log_their_progress() {
         .collect();
     assert_eq!(lines.len(), 10, "{e}");
     assert!(
-        lines[0].contains("t = 1.00 of 10.00 (10.0 %), step 100 of 1000"),
+        lines[0].contains("t = 1.00 of 10.00 (10.0 %), step 40 of 400"),
         "{e}"
     );
     assert!(

@@ -424,6 +424,7 @@ const BUNDLED: [Bundled; 10] = [
     Bundled {
         file: "target-pattern-stretched.toml",
         overrides: &[
+            "mesh.align_to_diffusion=false",
             "mesh.h=5",
             "time.dt=0.02",
             "time.t_end=40",
@@ -459,6 +460,7 @@ const BUNDLED: [Bundled; 10] = [
     Bundled {
         file: "target-pattern-stretched.toml",
         overrides: &[
+            "mesh.align_to_diffusion=false",
             "mesh.size=[100.0, 100.0]",
             "mesh.h=5",
             "mechanics.mesh_h=20",
@@ -475,6 +477,7 @@ const BUNDLED: [Bundled; 10] = [
             "diffusion.d1=0.02",
             "coupling.mode=\"fixed-point\"",
             "coupling.mechanics_every=0.05",
+            "time.scheme=\"semi-implicit\"",
         ],
         tissue_only: &[],
         fibres: "source = \"constant\"\nangle = 0.0",

@@ -414,7 +414,7 @@ fn target_pattern_stretched() {
 
 /// The per-step fixed point on a 100 × 100 slab stretched 20 % with fibre active stress (σ
 /// changes in time), for the cases below.
-const FIXED_POINT_SLAB: [&str; 18] = [
+const FIXED_POINT_SLAB: [&str; 19] = [
     "mesh.size=[100.0, 100.0]",
     "mesh.h=2.5",
     "mechanics.mesh_h=10",
@@ -431,6 +431,7 @@ const FIXED_POINT_SLAB: [&str; 18] = [
     "diffusion.d1=0.02",
     "coupling.mode=\"fixed-point\"",
     "coupling.mechanics_every=0.05",
+    "time.scheme=\"semi-implicit\"",
     "output.vtu_every=5",
     "output.png_every=5",
 ];

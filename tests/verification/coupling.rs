@@ -208,6 +208,7 @@ fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
         .chain([
             format!("coupling.mode=\"{mode}\""),
             format!("coupling.mechanics_every={every}"),
+            "time.scheme=\"semi-implicit\"".to_string(),
         ])
         .collect();
         let summary = run_stretched(&o);

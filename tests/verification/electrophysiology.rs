@@ -699,3 +699,71 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
     }
     Ok(())
 }
+
+/// Goal: SBDF2's order on the spiral period. The verification spiral
+/// (`scenarios/spiral-s1s2.toml`) at h = 2.5 circles a fixed core (the test above), so its
+/// period has no Doppler shift from a drift and converges in Δt alone. Measured (isoline
+/// tips, t = 250–500, 8 rotations): 28.9083, 28.7665, 28.7230, 28.7164 for Δt = 0.1, 0.05,
+/// 0.025, 0.0125; differences 0.1418, 0.0435, 0.0066, orders 1.70 and 2.72 (the last
+/// difference is near the period's resolution by the tip sampling); the paper's first-order
+/// scheme halves its differences (0.107, 0.051 to Δt = 0.001, docs/spirals.md). The test runs
+/// the first three: the order from their two differences lies in [1.4, 2.6], a band that
+/// excludes first order (ratio 2, order 1) and admits the tip-timing scatter of 0.003 in the
+/// smaller difference. The core centre moves by less than 0.1 between the runs (measured
+/// 0.07): the same rotor.
+#[test]
+fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
+    use mefsim::io::config::Scenario;
+    use mefsim::sim::observers::TipsSummary;
+    use mefsim::sim::scenario::{run, RunOptions};
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let mut periods = Vec::new();
+    let mut centres = Vec::new();
+    for dt in [0.1, 0.05, 0.025] {
+        let overrides: Vec<String> = [
+            "mesh.h=2.5".to_string(),
+            "time.scheme=\"sbdf2\"".to_string(),
+            format!("time.dt={dt}"),
+            "output.vtu_every=0".to_string(),
+            "output.png_every=0".to_string(),
+            "output.png_width=64".to_string(),
+            "checkpoint.every=0".to_string(),
+        ]
+        .to_vec();
+        let s = Scenario::load(
+            std::path::Path::new(&format!("{dir}/scenarios/spiral-s1s2.toml")),
+            &overrides,
+        )?;
+        let tmp = tempfile::tempdir()?;
+        let summary = run(
+            &s,
+            &RunOptions {
+                out_dir: tmp.path().to_path_buf(),
+                ..RunOptions::default()
+            },
+        )?;
+        let tips = summary
+            .get::<TipsSummary>("tips")
+            .cloned()
+            .ok_or_else(|| anyhow!("no tips"))?;
+        let iso = tips.isolines.ok_or_else(|| anyhow!("no isoline tips"))?;
+        let st = iso
+            .reference
+            .ok_or_else(|| anyhow!("no rotation statistics at dt = {dt}"))?;
+        println!(
+            "SBDF2 spiral h = 2.5, dt = {dt}: period {:.4}, rotations {}, core {:?}",
+            st.period, st.rotations, st.core_centre
+        );
+        periods.push(st.period);
+        centres.push(st.core_centre);
+    }
+    let (d1, d2) = (periods[0] - periods[1], periods[1] - periods[2]);
+    let order = (d1 / d2).log2();
+    println!("differences {d1:.4}, {d2:.4}: order {order:.2}");
+    assert!((1.4..=2.6).contains(&order), "order {order}: {periods:?}");
+    for c in &centres[1..] {
+        let moved = (c[0] - centres[0][0]).hypot(c[1] - centres[0][1]);
+        assert!(moved < 0.1, "core moved by {moved}: {centres:?}");
+    }
+    Ok(())
+}

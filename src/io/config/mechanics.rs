@@ -225,8 +225,8 @@ pub struct MechanicsConfig {
     pub linear: MechanicsLinearSolver,
     /// Taylor–Hood: solve each Newton step with the last factorisation, refined against the
     /// new Jacobian, and factorise only when the refinement does not converge (mixed-primal
-    /// always does). Off by default: every iteration factorises, as the bundled outputs were
-    /// computed.
+    /// always does, whatever this says). Off by default: every iteration factorises; the
+    /// bundled electromechanics scenarios set it.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub reuse_factorization: bool,
     /// Mixed-primal: interior-penalty constant η of the BDM1 tangential jumps (> 0).
@@ -529,12 +529,6 @@ impl MechanicsConfig {
                     "mechanics.newton_max_iter = {} must lie in 1..=1000",
                     self.newton_max_iter
                 ),
-            ));
-        }
-        if self.reuse_factorization && self.formulation == Formulation::MixedPrimal {
-            return Err(bad(
-                "mechanics.reuse_factorization",
-                "mechanics.reuse_factorization applies to formulation = \"taylor-hood\": the mixed-primal solver always reuses its factorisation".into(),
             ));
         }
         if self.max_step_cuts > 20 {
