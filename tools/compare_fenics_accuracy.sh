@@ -22,7 +22,8 @@ rows=()
 for h in $sizes; do
   start=$(date +%s.%N)
   "$mefsim" run scenarios/target-pattern-rest.toml --out "$out/h$h" --set time.t_end="$t_end" \
-    --set mesh.h="$h" --set output.vtu_every="$t_end" --set output.png_every="$t_end" >/dev/null
+    --set mesh.h="$h" --set output.vtu_every="$t_end" --set output.png_every="$t_end" \
+    --set 'time.scheme="semi-implicit"' --set time.dt=0.01 >/dev/null
   rows+=("$(python3 - "$out/h$h/summary.json" "$h" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))

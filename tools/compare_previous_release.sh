@@ -29,12 +29,22 @@ new=$root/target/release/mefsim
 old=$work/base-$base/target/release/mefsim
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
+# Both binaries do the same work, the paper's scheme at dt = 0.01 on the isotropic mesh with a
+# factorisation per Newton iteration (a base revision may not know SBDF2 or the keys below),
+# so that the ratio is the build's speed: the quick start from a copy with that [time], the
+# coupled bench of the new build with the overrides that give its bundled scenario that work.
+quick_start=$out/quick-start.toml
+sed -e '/^scheme = "sbdf2"$/d' -e 's/^dt = 0.025$/dt = 0.01/' scenarios/target-pattern-rest.toml >"$quick_start"
+grep -q '^dt = 0.01$' "$quick_start" || { echo "the quick start's [time] is not as expected" >&2; exit 1; }
+paper=(--set 'time.scheme="semi-implicit"' --set time.dt=0.01)
 run_quick_start() { # binary label round
-  "$1" run scenarios/target-pattern-rest.toml --out "$out/$2-$3" -q --force >/dev/null 2>&1
+  "$1" run "$quick_start" --out "$out/$2-$3" -q --force >/dev/null 2>&1
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['wall_seconds'])" "$out/$2-$3/summary.json"
 }
-run_coupled() { # binary
-  "$1" bench --coupled --json "$out/coupled.json" >/dev/null 2>&1
+run_coupled() { # binary [overrides of the new build's bundled scenario]
+  local binary=$1
+  shift
+  "$binary" bench --coupled --json "$out/coupled.json" "$@" >/dev/null 2>&1
   python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(r['ep_step_ms'], r['update_ms'])" "$out/coupled.json"
 }
 declare -a qs_new qs_old ep_new ep_old up_new up_old
@@ -42,7 +52,8 @@ for k in $(seq 1 "$rounds"); do
   qs_old+=("$(run_quick_start "$old" old "$k")")
   qs_new+=("$(run_quick_start "$new" new "$k")")
   read -r e u < <(run_coupled "$old"); ep_old+=("$e"); up_old+=("$u")
-  read -r e u < <(run_coupled "$new"); ep_new+=("$e"); up_new+=("$u")
+  read -r e u < <(run_coupled "$new" "${paper[@]}" --set mesh.align_to_diffusion=false \
+    --set mechanics.reuse_factorization=false); ep_new+=("$e"); up_new+=("$u")
   echo "round $k: quick start ${qs_old[-1]} s (base) / ${qs_new[-1]} s (this); coupled EP step ${ep_old[-1]} / ${ep_new[-1]} ms, update ${up_old[-1]} / ${up_new[-1]} ms"
 done
 python3 - "$base" "${qs_old[*]}" "${qs_new[*]}" "${ep_old[*]}" "${ep_new[*]}" "${up_old[*]}" "${up_new[*]}" <<'PY'

@@ -13,13 +13,15 @@
 //! * [`Summary`] ([`summary`]): summary.json from the contributions.
 //! * [`SimError`] ([`error`]): the failure of a run, from every layer, with its
 //!   [`ErrorCategory`].
-//! * [`alignment`]: the stretch of a generated mesh that follows the diffusion tensor.
+//! * [`alignment`]: the stretch of a generated mesh that follows the diffusion tensor;
+//!   [`mechanics_setup`]: the mechanics solver and mesh of a scenario.
 //! * [`scenario`]: a scenario file made into these parts, and run into an output folder.
 
 pub mod alignment;
 pub mod checkpoint;
 pub mod driver;
 pub mod error;
+pub mod mechanics_setup;
 pub mod observer;
 pub mod observers;
 pub mod output_dir;

@@ -6,6 +6,7 @@
 use super::alignment::{mesh_alignment, MeshAlignment};
 use super::checkpoint::Checkpointer;
 use super::error::{InputError, ResumeError, SimError};
+use super::mechanics_setup::{build_mechanics, mechanics_rectangle};
 use super::observer::{Cadence, Observers, RunEnd};
 use super::observers::mechanics::{MechanicsPictures, MechanicsVtu};
 use super::observers::progress::Progress;
@@ -23,16 +24,13 @@ use super::tissue_mechanics;
 use crate::coupling::{CouplingStrategy, FixedPoint, RegionalLaws, Staggered};
 use crate::fem::FibreField;
 use crate::io::checkpoint::fnv1a64;
-use crate::io::config::mechanics::{Formulation, MechanicsConfig, MechanicsLinearSolver};
 use crate::io::config::FibreSource;
 use crate::io::config::{ConfigError, CouplingMode, MeshKind, ModelKind, Scenario};
 use crate::mesh::regions::triangle_origins;
 use crate::mesh::{gmsh, structured_rectangle, unstructured_rectangle_with_vertices, Mesh};
 use crate::physics::IonicKinetics;
-use crate::solvers::mechanics::mixed_primal::{MixedPrimal, MixedPrimalParams, MixedPrimalSolver};
 use crate::solvers::mechanics::Mechanics;
-use crate::solvers::mechanics::{newton_linear_params, TaylorHood, TaylorHoodSolver};
-use crate::solvers::{CgParams, DirectMethod, MonodomainParams};
+use crate::solvers::{CgParams, MonodomainParams};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -59,7 +57,9 @@ pub struct RunOptions {
 /// Builds the mesh of a scenario (generator or Gmsh file), renumbered for locality.
 ///
 /// # Errors
-/// [`InputError`] for unreadable or invalid mesh files or generator failures.
+/// [`InputError`] for unreadable or invalid mesh files or generator failures; with
+/// `mesh.align_to_diffusion` in electromechanics, the load ramp's failure and a loaded tensor
+/// the mesh cannot be aligned with ([`mesh_alignment`]).
 pub fn build_mesh(s: &Scenario) -> Result<(Mesh, String), SimError> {
     build_tissue(s).map(|t| (t.mesh, t.source))
 }
@@ -292,49 +292,6 @@ fn memory_verdict(s: &Scenario, available: Option<u64>) -> Result<(), InputError
     }
 }
 
-/// The mechanics solver of `mechanics.formulation` on `mesh`, boundary conditions resolved and
-/// the symbolic factorisation done.
-///
-/// # Errors
-/// [`InputError::Boundary`] for boundary-condition problems, [`SimError::Symbolic`] if the
-/// symbolic analysis fails.
-pub fn build_mechanics(
-    mesh: &Mesh,
-    m: &MechanicsConfig,
-    physical_names: &[(i32, i32, String)],
-) -> Result<Mechanics, SimError> {
-    let bcs = m.bcs_on(physical_names)?;
-    let model = m.model();
-    let bc_err = InputError::Boundary;
-    let sym_err = SimError::Symbolic;
-    Ok(match m.formulation {
-        Formulation::TaylorHood => {
-            let problem = TaylorHood::new(mesh, &bcs, &model).map_err(bc_err)?;
-            let linear = newton_linear_params(match m.linear {
-                MechanicsLinearSolver::Ldlt => DirectMethod::Ldlt,
-                MechanicsLinearSolver::Lu => DirectMethod::Lu,
-            });
-            let mut solver =
-                TaylorHoodSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?;
-            solver.reuse_factorization = m.reuse_factorization;
-            Mechanics::TaylorHood(solver)
-        }
-        Formulation::MixedPrimal => {
-            let params = MixedPrimalParams {
-                penalty: m.interior_penalty,
-                exact_incompressibility: model.incompressibility
-                    == crate::solvers::mechanics::Incompressibility::Exact,
-                ..MixedPrimalParams::default()
-            };
-            let problem = MixedPrimal::new(mesh, &bcs, params).map_err(bc_err)?;
-            let linear = newton_linear_params(DirectMethod::Lu);
-            Mechanics::MixedPrimal(
-                MixedPrimalSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
-            )
-        }
-    })
-}
-
 /// The monodomain stepper settings of a scenario.
 ///
 /// # Errors
@@ -364,22 +321,6 @@ pub fn initial_ionic_state(s: &Scenario, kinetics: &IonicKinetics) -> Vec<f64> {
         IonicKinetics::AlievPanfilov(_) => vec![s.electro.r_init],
         k => k.resting_state().1,
     }
-}
-
-/// The mechanics mesh of `mechanics.mesh_h = h`: the scenario's rectangle with its pinned
-/// points as vertices, renumbered for locality.
-///
-/// # Errors
-/// [`InputError::MeshGenerator`] naming `mechanics.mesh_h`.
-pub fn mechanics_rectangle(s: &Scenario, h: f64) -> Result<Mesh, InputError> {
-    let pins: Vec<[f64; 2]> = s.mechanics.pin.iter().map(|p| p.position).collect();
-    let mut mesh = unstructured_rectangle_with_vertices(s.mesh.size[0], s.mesh.size[1], h, &pins)
-        .map_err(|source| InputError::MeshGenerator {
-        key: "mechanics.mesh_h",
-        source,
-    })?;
-    mesh.renumber_spatially();
-    Ok(mesh)
 }
 
 /// The coupled mechanics of an electromechanics scenario: the mechanics mesh (the tissue's

@@ -1368,8 +1368,9 @@ fn sbdf2_is_refused_with_the_fixed_point_and_beyond_a_regions_tension_bound() {
 /// count stays about that of the isotropic mesh: the generator meshes the same area, and only
 /// the boundary differs (125 × 500 before the stretch: 25 % longer, about 50 more boundary
 /// nodes at h = 5, measured 4,821 against 4,744; 2.5 % covers that; at h = 2 the counts differ
-/// by 0.03 %). Refused with the key and exit 2: without mechanics.mesh_h, with
-/// regions, and for a clamped body whose D_xx/D_yy varies more than one stretch serves.
+/// by 0.03 %). Refused with the key and exit 2: without mechanics.mesh_h, with regions, with a
+/// time-dependent boundary law, for a clamped body whose D_xx/D_yy varies more than one
+/// stretch serves, and for a body sheared by a fibre active stress at 45°.
 #[test]
 fn a_coupled_mesh_aligns_with_the_loaded_tensor() {
     let tmp = tempfile::tempdir().unwrap();
@@ -1448,6 +1449,24 @@ fn a_coupled_mesh_aligns_with_the_loaded_tensor() {
         p.to_str().unwrap(),
         &["mechanics.mesh_h=12.5"],
         "mesh.align_to_diffusion: D_xx/D_yy of the loaded body varies by a factor",
+    );
+    refused(
+        &pacing,
+        &["mechanics.mesh_h=12.5"],
+        "mesh.align_to_diffusion = true needs a loading constant in time",
+    );
+    // Fibre active stress along 45° at t = 0 shears the loaded body: D's axes turn.
+    refused(
+        &sc,
+        &[
+            "mechanics.mesh_h=12.5",
+            "mechanics.active_stress=\"fibre\"",
+            "mechanics.fibre=[1.0, 1.0]",
+            "electro.ta_init=1.0",
+            "diffusion.d1=-0.25",
+            "diffusion.d2=0.25",
+        ],
+        "principal axes",
     );
     let no_mesh_h = std::fs::read_to_string(&sc)
         .unwrap()

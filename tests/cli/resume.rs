@@ -622,7 +622,13 @@ fn killed_run_with_stretch_activated_current_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario("target-pattern-stretched.toml");
     let mut extra: Vec<&str> = STRETCHED_SAC.to_vec();
-    extra.extend(["--set", "maps.enabled=true"]);
+    // The paper's scheme (the SBDF2 variant is in killed_sbdf2_runs_resume_bitwise).
+    extra.extend([
+        "--set",
+        "maps.enabled=true",
+        "--set",
+        "time.scheme=\"semi-implicit\"",
+    ]);
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     killed_run_resumes_bitwise(&sc, &a, &b, &extra);
     assert!(a.join("maps/beat_001.vtu").is_file());
@@ -687,8 +693,9 @@ fn killed_sbdf2_runs_resume_bitwise() {
 fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario("spiral-pacing.toml");
-    let base = PACING;
-    let mut reuse: Vec<&str> = base.to_vec();
+    let mut base: Vec<&str> = PACING.to_vec();
+    base.extend(["--set", "mechanics.reuse_factorization=false"]);
+    let mut reuse: Vec<&str> = PACING.to_vec();
     reuse.extend(["--set", "mechanics.reuse_factorization=true"]);
     let fresh = tmp.path().join("fresh");
     let o = mefsim(&run_args(&sc, &fresh, &base));

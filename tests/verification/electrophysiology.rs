@@ -701,7 +701,8 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
 }
 
 /// Goal: SBDF2's order on the spiral period. The verification spiral
-/// (`scenarios/spiral-s1s2.toml`) at h = 2.5 circles a fixed core (the test above), so its
+/// (`scenarios/spiral-s1s2.toml`) at h = 2.5 circles a fixed core
+/// (`unstretched_spiral_circles_a_fixed_core`), so its
 /// period has no Doppler shift from a drift and converges in Δt alone. Measured (isoline
 /// tips, t = 250–500, 8 rotations): 28.9083, 28.7665, 28.7230, 28.7164 for Δt = 0.1, 0.05,
 /// 0.025, 0.0125; differences 0.1418, 0.0435, 0.0066, orders 1.70 and 2.72 (the last
@@ -720,7 +721,7 @@ fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
     let mut periods = Vec::new();
     let mut centres = Vec::new();
     for dt in [0.1, 0.05, 0.025] {
-        let overrides: Vec<String> = [
+        let overrides: Vec<String> = vec![
             "mesh.h=2.5".to_string(),
             "time.scheme=\"sbdf2\"".to_string(),
             format!("time.dt={dt}"),
@@ -728,8 +729,7 @@ fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
             "output.png_every=0".to_string(),
             "output.png_width=64".to_string(),
             "checkpoint.every=0".to_string(),
-        ]
-        .to_vec();
+        ];
         let s = Scenario::load(
             std::path::Path::new(&format!("{dir}/scenarios/spiral-s1s2.toml")),
             &overrides,

@@ -4,7 +4,7 @@
 //! | module | source | what |
 //! |---|---|---|
 //! | `diffusion_rates` | `fem`, `solvers::monodomain` | P1 diffusion L²/H¹ rates, backward Euler rate 1 |
-//! | `electrophysiology` | `solvers::monodomain`, `analysis` | McKean front speed, CV ∝ √D, explicit stability, spiral core, SBDF2's second order (manufactured solution, front speed) |
+//! | `electrophysiology` | `solvers::monodomain`, `analysis` | McKean front speed, CV ∝ √D, explicit stability, spiral core, SBDF2's second order (manufactured solution, front speed, spiral period) |
 //! | `hdiv_mixed_poisson` | `fem::hdiv` | RT0/BDM1 mixed Poisson rates |
 //! | `ionic_models` | `physics::ionic`, `solvers::reaction` | every model's action potential against a stiff reference integration, first order in Δt, both gate schemes |
 //! | `ionic_spirals` | `physics::ionic`, `sim::observers::tips` | an S1–S2 spiral of every other model (Mitchell–Schaeffer, minimal model EPI, Fenton–Karma BR): re-entry, its period, a tip |

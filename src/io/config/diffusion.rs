@@ -69,18 +69,20 @@ impl DiffusionConfig {
                 Some("needs the generator: remove mesh.file (a file mesh is used as it is)")
             } else if s.fibres.source != FibreSource::None {
                 Some("needs a constant diffusion tensor: with [fibres] it follows the fibre field")
+            } else if s.scenario.model == ModelKind::Mechanics {
+                Some("is for electrophysiology and electromechanics scenarios")
             } else if s.scenario.model == ModelKind::Electromechanics {
                 if s.mechanics.mesh_h.is_none() {
                     Some("with electromechanics needs mechanics.mesh_h: the mesh follows the loaded body's tensor, from a load ramp solved on the mechanics' own mesh before the EP mesh is made")
                 } else if !s.region.is_empty() {
                     Some("needs one tissue: with [[region]] the tensor differs between regions")
+                } else if s.mechanics.is_time_dependent() {
+                    Some("needs a loading constant in time: with a time-dependent boundary law the tensor after the load ramp at t = 0 is not the one the waves see")
                 } else {
                     None
                 }
             } else if axy != 0.0 {
                 Some("needs a diagonal diffusion.anisotropy [Axx, Ayy, 0]")
-            } else if s.scenario.model != ModelKind::Electrophysiology {
-                Some("is for electrophysiology and electromechanics scenarios")
             } else {
                 None
             };

@@ -111,7 +111,7 @@ impl TimeConfig {
                 "time.scheme = \"sbdf2\" extrapolates every state variable of {} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"", s.electro.model.name())));
         }
         if sbdf2 && s.coupling.mode == CouplingMode::FixedPoint {
-            return Err(invalid("coupling.mode", "time.scheme = \"sbdf2\" takes the staggered coupling: the fixed point repeats each step from its start, which SBDF2's history of the previous step does not allow; set coupling.mode = \"staggered\"".into()));
+            return Err(invalid("coupling.mode", "time.scheme = \"sbdf2\" takes the staggered coupling: the fixed point repeats each step from its start, which SBDF2's history of the previous step does not allow; set coupling.mode = \"staggered\", or time.scheme = \"semi-implicit\" (the paper's scheme) for the fixed point".into()));
         }
         let (factor, name) = self.scheme.explicit_stability();
         let ta_bound = factor / (10.0 * s.electro.epsilon0);

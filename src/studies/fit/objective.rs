@@ -256,7 +256,7 @@ pub fn check_points_in_mesh(
     data: &ObservedMap,
     data_path: &Path,
 ) -> Result<(), StudyError> {
-    let (mesh, _) = crate::sim::scenario::build_mesh(s).map_err(SimError::from)?;
+    let (mesh, _) = crate::sim::scenario::build_mesh(s)?;
     let locator = PointLocator::new(&mesh);
     match data
         .points
