@@ -33,6 +33,9 @@ COARSE = {
     # probes, and a stimulus of two coarse elements' radius, which every front survives.
     "time.t_end": 220.0,
     "stimulus.0.region.radius": 10.0,
+    # The isotropic mesh: at h = 5 the aligned one stretches elements to 8 along y for
+    # D2 < 0, and the stimulus disc then holds too few nodes to start a wave.
+    "mesh.align_to_diffusion": False,
     "coupling.mechanics_every": 25.0,
     "output.vtu_every": 60.0,
     "output.png_every": 0.0,

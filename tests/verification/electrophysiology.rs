@@ -457,32 +457,8 @@ fn nan_in_the_state_is_reported_with_the_node() -> Result<()> {
 /// centroid).
 #[test]
 fn unstretched_spiral_circles_a_fixed_core() -> Result<()> {
-    use mefsim::io::config::Scenario;
     use mefsim::sim::observers::{CvSummary, TipsSummary};
-    use mefsim::sim::scenario::{run, RunOptions};
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let overrides: Vec<String> = [
-        "mesh.h=2.5",
-        "time.dt=0.02",
-        "output.vtu_every=0",
-        "output.png_every=0",
-        "output.png_width=64",
-        "checkpoint.every=0",
-    ]
-    .map(String::from)
-    .to_vec();
-    let s = Scenario::load(
-        std::path::Path::new(&format!("{dir}/scenarios/spiral-s1s2.toml")),
-        &overrides,
-    )?;
-    let tmp = tempfile::tempdir()?;
-    let summary = run(
-        &s,
-        &RunOptions {
-            out_dir: tmp.path().to_path_buf(),
-            ..RunOptions::default()
-        },
-    )?;
+    let summary = run_spiral_s1s2(&["time.dt=0.02".to_string()])?;
     let tips = summary
         .get::<TipsSummary>("tips")
         .cloned()
@@ -700,6 +676,36 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
     Ok(())
 }
 
+/// `scenarios/spiral-s1s2.toml` at h = 2.5 without pictures or checkpoints, with `extra`
+/// overrides (Δt, scheme), run into a temporary folder; its summary.
+fn run_spiral_s1s2(extra: &[String]) -> Result<mefsim::sim::Summary> {
+    use mefsim::io::config::Scenario;
+    use mefsim::sim::scenario::{run, RunOptions};
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let mut overrides: Vec<String> = [
+        "mesh.h=2.5",
+        "output.vtu_every=0",
+        "output.png_every=0",
+        "output.png_width=64",
+        "checkpoint.every=0",
+    ]
+    .map(String::from)
+    .to_vec();
+    overrides.extend_from_slice(extra);
+    let s = Scenario::load(
+        std::path::Path::new(&format!("{dir}/scenarios/spiral-s1s2.toml")),
+        &overrides,
+    )?;
+    let tmp = tempfile::tempdir()?;
+    Ok(run(
+        &s,
+        &RunOptions {
+            out_dir: tmp.path().to_path_buf(),
+            ..RunOptions::default()
+        },
+    )?)
+}
+
 /// Goal: SBDF2's order on the spiral period. The verification spiral
 /// (`scenarios/spiral-s1s2.toml`) at h = 2.5 circles a fixed core
 /// (`unstretched_spiral_circles_a_fixed_core`), so its
@@ -714,34 +720,12 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
 /// 0.07): the same rotor.
 #[test]
 fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
-    use mefsim::io::config::Scenario;
     use mefsim::sim::observers::TipsSummary;
-    use mefsim::sim::scenario::{run, RunOptions};
-    let dir = env!("CARGO_MANIFEST_DIR");
     let mut periods = Vec::new();
     let mut centres = Vec::new();
     for dt in [0.1, 0.05, 0.025] {
-        let overrides: Vec<String> = vec![
-            "mesh.h=2.5".to_string(),
-            "time.scheme=\"sbdf2\"".to_string(),
-            format!("time.dt={dt}"),
-            "output.vtu_every=0".to_string(),
-            "output.png_every=0".to_string(),
-            "output.png_width=64".to_string(),
-            "checkpoint.every=0".to_string(),
-        ];
-        let s = Scenario::load(
-            std::path::Path::new(&format!("{dir}/scenarios/spiral-s1s2.toml")),
-            &overrides,
-        )?;
-        let tmp = tempfile::tempdir()?;
-        let summary = run(
-            &s,
-            &RunOptions {
-                out_dir: tmp.path().to_path_buf(),
-                ..RunOptions::default()
-            },
-        )?;
+        let summary =
+            run_spiral_s1s2(&["time.scheme=\"sbdf2\"".to_string(), format!("time.dt={dt}")])?;
         let tips = summary
             .get::<TipsSummary>("tips")
             .cloned()
