@@ -8,11 +8,12 @@
 //!
 //! * Electrophysiology: D = D0 A, the constant `diffusion.anisotropy`.
 //! * Electromechanics: the EP problem is solved in the reference configuration with the
-//!   pulled-back tensor D = J F⁻¹ d(σ) F⁻ᵀ of the paper's eq. (2.6), d(σ) = D0 (A + D1 σ +
-//!   D2 σσ). It is known once the mechanics load ramp at t = 0 is solved, and that ramp needs
-//!   no EP mesh when the mechanics has its own (`mechanics.mesh_h`). The ramp is solved on that
-//!   mesh, D is averaged over it (area-weighted, one point per element) and the mesh is aligned
-//!   with the mean. A wavefront sees this passive tensor: Tₐ rises behind it.
+//!   pulled-back tensor D = J F⁻¹ d(σ) F⁻ᵀ (Piola pull-back of the flux) of the paper's
+//!   d(σ) = D0 (A + D1 σ + D2 σσ), eq. (2.5). It is known once the mechanics load ramp at
+//!   t = 0 is solved, and that ramp needs no EP mesh when the mechanics has its own
+//!   (`mechanics.mesh_h`). The ramp is solved on that mesh, D is averaged over it
+//!   (area-weighted, one point per element) and the mesh is aligned with the mean. A
+//!   wavefront sees this passive tensor: Tₐ rises behind it.
 
 use super::error::{InputError, SimError};
 use super::mechanics_setup::{build_mechanics, mechanics_rectangle};
