@@ -22,7 +22,8 @@ use super::{tissue, tissue_mechanics};
 use crate::coupling::mechanics::MechanicsParts;
 use crate::coupling::CoupledMechanics;
 use crate::io::config::{ModelKind, Scenario};
-use crate::mesh::{diffusion_aligned_stretch, Mesh};
+use crate::mesh::regions::centroid;
+use crate::mesh::{diffusion_aligned_stretch, signed_area, Mesh};
 use crate::physics::diffusion::symmetric_eigenvalues;
 use nalgebra::Matrix2;
 use std::sync::Arc;
@@ -214,8 +215,7 @@ fn tensor_statistics(mesh: &Mesh, field: &[Matrix2<f64>]) -> Result<TensorStatis
     let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
     let mut worst_angle = (0.0, [0.0; 2]);
     for (t, d) in field.iter().enumerate() {
-        let [a, b, c] = mesh.triangle_points(t);
-        let centroid = [(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0];
+        let centroid = centroid(mesh, t);
         let [e_lo, e_hi] = symmetric_eigenvalues(d);
         if !(e_lo > 0.0 && e_hi.is_finite()) {
             return Err(format!(
@@ -223,7 +223,8 @@ fn tensor_statistics(mesh: &Mesh, field: &[Matrix2<f64>]) -> Result<TensorStatis
                 centroid[0], centroid[1]
             ));
         }
-        let area = 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
+        let [a, b, c] = mesh.triangle_points(t);
+        let area = signed_area(a, b, c).abs();
         sum += d * area;
         area_sum += area;
         let ratio = d[(0, 0)] / d[(1, 1)];
