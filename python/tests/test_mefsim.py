@@ -58,7 +58,15 @@ def files(out):
 
 
 # summary.json's wall-clock entries, at any depth (tests/common/mod.rs WALL_CLOCK_KEYS).
-WALL_CLOCK_KEYS = ("wall_seconds", "timings", "mechanics_seconds", "transfer_seconds")
+WALL_CLOCK_KEYS = (
+    "wall_seconds",
+    "timings",
+    "mechanics_seconds",
+    "transfer_seconds",
+    "assembly_seconds",
+    "factorization_seconds",
+    "linear_solve_seconds",
+)
 
 
 def without_wall_clock(summary):

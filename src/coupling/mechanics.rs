@@ -11,7 +11,7 @@
 //! failed update can be undone.
 
 use super::transfers::{MechanicsState, RegionalLaws, Transfers};
-use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord};
+use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord, NewtonWork};
 use crate::fem::{FibreField, QuadratureRule, TensorField};
 use crate::mesh::Mesh;
 use crate::physics::DiffusionLaw;
@@ -175,6 +175,7 @@ impl CoupledMechanics {
         let mut state = solver.reference_state();
         let start = Instant::now();
         let mut its = 0;
+        let mut newton_work = NewtonWork::default();
         for k in 1..=load_steps {
             let (s0, s1) = (
                 (k - 1) as f64 / load_steps as f64,
@@ -188,6 +189,7 @@ impl CoupledMechanics {
                     source,
                 })?;
             its += infos.iter().map(|i| i.iterations).sum::<usize>();
+            newton_work.add(&infos);
         }
         let mechanics_seconds = start.elapsed().as_secs_f64();
         let mut field = TensorField::constant(ep_mesh, rule, Matrix2::zeros());
@@ -222,6 +224,7 @@ impl CoupledMechanics {
             min_ellipticity: record,
             mechanics_seconds,
             transfer_seconds: start.elapsed().as_secs_f64(),
+            newton_work,
             timings: Default::default(),
             fixed_point_iterations: 0,
             fixed_point_max_iterations: 0,
@@ -334,6 +337,7 @@ impl CoupledMechanics {
         self.summary.mechanics_seconds += (mid - start).as_secs_f64();
         self.summary.mechanics_updates += 1;
         self.summary.newton_iterations += infos.iter().map(|i| i.iterations).sum::<usize>();
+        self.summary.newton_work.add(&infos);
         let view = MechanicsState {
             solver: &self.solver,
             mesh: &self.mesh,

@@ -187,6 +187,9 @@ pub struct CouplingSummary {
     pub mechanics_seconds: f64,
     /// Seconds in the transfers and the reassembly of the diffusion operator.
     pub transfer_seconds: f64,
+    /// What the mechanics solves spent their time on (the ramp included).
+    #[serde(default)]
+    pub newton_work: NewtonWork,
     /// The cost per update, from the totals (filled when the summary is written).
     #[serde(default)]
     pub timings: CouplingTimings,
@@ -196,6 +199,40 @@ pub struct CouplingSummary {
     pub fixed_point_max_iterations: usize,
     /// Fixed-point mode: largest final increment (max ‖ΔD‖_F/‖D‖_F) of any step.
     pub fixed_point_max_final_increment: f64,
+}
+
+/// `summary.json`, `coupling.newton_work`: the parts of the mechanics solves' cost, summed
+/// over the run's Newton iterations (the load ramp included).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct NewtonWork {
+    /// Seconds assembling residuals and Jacobians (line-search trials included).
+    pub assembly_seconds: f64,
+    /// Seconds in numeric factorisations.
+    pub factorization_seconds: f64,
+    /// Seconds in triangular solves and refinement.
+    pub linear_solve_seconds: f64,
+    /// Numeric factorisations.
+    pub factorizations: usize,
+    /// Newton systems solved with a kept factorisation (`mechanics.reuse_factorization`,
+    /// mixed-primal).
+    pub reused_factorizations: usize,
+    /// Refinement steps (a triangular solve and a product each), those of a kept
+    /// factorisation that was then given up included.
+    pub refinement_steps: usize,
+}
+
+impl NewtonWork {
+    /// Adds the work of the Newton solves `infos`.
+    pub fn add(&mut self, infos: &[crate::solvers::newton::NewtonInfo]) {
+        for i in infos {
+            self.assembly_seconds += i.assembly_seconds;
+            self.factorization_seconds += i.factor_seconds;
+            self.linear_solve_seconds += i.solve_seconds;
+            self.factorizations += i.factor_seconds_each.len();
+            self.reused_factorizations += i.reused_factorizations;
+            self.refinement_steps += i.refinement_steps;
+        }
+    }
 }
 
 /// `summary.json`, `coupling.timings`: the cost of a mechanics update on average, in

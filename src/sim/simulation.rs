@@ -646,6 +646,21 @@ fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&Mechani
     e.f64(summary.fixed_point_max_final_increment);
     e.f64(summary.mechanics_seconds);
     e.f64(summary.transfer_seconds);
+    let w = &summary.newton_work;
+    for n in [
+        w.factorizations,
+        w.reused_factorizations,
+        w.refinement_steps,
+    ] {
+        e.u64(n as u64);
+    }
+    for x in [
+        w.assembly_seconds,
+        w.factorization_seconds,
+        w.linear_solve_seconds,
+    ] {
+        e.f64(x);
+    }
 }
 
 fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), CheckpointError> {
@@ -679,6 +694,21 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
     s.fixed_point_max_final_increment = d.f64()?;
     s.mechanics_seconds = d.f64()?;
     s.transfer_seconds = d.f64()?;
+    let w = &mut s.newton_work;
+    for slot in [
+        &mut w.factorizations,
+        &mut w.reused_factorizations,
+        &mut w.refinement_steps,
+    ] {
+        *slot = d.u64()? as usize;
+    }
+    for slot in [
+        &mut w.assembly_seconds,
+        &mut w.factorization_seconds,
+        &mut w.linear_solve_seconds,
+    ] {
+        *slot = d.f64()?;
+    }
     Ok(())
 }
 

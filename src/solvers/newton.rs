@@ -54,8 +54,11 @@ pub struct NewtonInfo {
     /// Seconds spent in triangular solves (with iterative refinement).
     pub solve_seconds: f64,
     /// Iterations whose linear system was solved with an earlier factorisation, refined against
-    /// the new matrix, instead of a new one (mixed-primal mechanics).
+    /// the new matrix, instead of a new one.
     pub reused_factorizations: usize,
+    /// Refinement steps of all linear solves, those of a kept factorisation that was then given
+    /// up included (each a triangular solve and a matrix product).
+    pub refinement_steps: usize,
 }
 
 /// Observed convergence order estimated from the last three residuals before convergence,

@@ -894,18 +894,39 @@ impl SparseDirectSolver {
     /// ‖b − A x‖₂ ≤ `refinement_rel_tol` ‖b‖₂.
     ///
     /// # Errors
-    /// [`SparseDirectError::NotFactorized`] without a successful [`Self::factorize`];
-    /// [`SparseDirectError::NonFiniteRhs`] for a NaN or infinite entry of b;
-    /// [`SparseDirectError::Singular`] when the solve produces non-finite values;
-    /// [`SparseDirectError::NotConverged`] when the tolerance is not met within
-    /// `refinement_max_iter` steps or the residual stops decreasing (`rhs` then holds the
-    /// iterate of smallest residual).
+    /// As [`Self::solve_in_place_to`].
     ///
     /// # Panics
     /// If `rhs.len()` differs from the matrix size.
     pub fn solve_in_place(
         &mut self,
         rhs: &mut [f64],
+    ) -> Result<DirectSolveInfo, SparseDirectError> {
+        let tol = self.params.refinement_rel_tol;
+        self.solve_in_place_to(rhs, tol, None)
+    }
+
+    /// [`Self::solve_in_place`] to the relative residual `rel_tol` (not below
+    /// `refinement_rel_tol`), giving up early with `step_limit`: after each refinement step the
+    /// contraction ρ = rₖ/rₖ₋₁ predicts the steps still needed, ln(tol/rₖ)/ln ρ, and the solve
+    /// stops with [`SparseDirectError::NotConverged`] once the total would exceed the limit (a
+    /// kept factorisation too far from the matrix, for which a new one is cheaper).
+    ///
+    /// # Errors
+    /// [`SparseDirectError::NotFactorized`] without a successful [`Self::factorize`];
+    /// [`SparseDirectError::NonFiniteRhs`] for a NaN or infinite entry of b;
+    /// [`SparseDirectError::Singular`] when the solve produces non-finite values;
+    /// [`SparseDirectError::NotConverged`] when the tolerance is not met within
+    /// `refinement_max_iter` steps (or the predicted `step_limit`) or the residual stops
+    /// decreasing (`rhs` then holds the iterate of smallest residual).
+    ///
+    /// # Panics
+    /// If `rhs.len()` differs from the matrix size.
+    pub fn solve_in_place_to(
+        &mut self,
+        rhs: &mut [f64],
+        rel_tol: f64,
+        step_limit: Option<usize>,
     ) -> Result<DirectSolveInfo, SparseDirectError> {
         assert_eq!(rhs.len(), self.n, "right-hand side length");
         if !self.factorized {
@@ -937,7 +958,7 @@ impl SparseDirectSolver {
         if self.y.iter().any(|v| !v.is_finite()) {
             return Err(SparseDirectError::Singular { pivot: None });
         }
-        let tol = self.params.refinement_rel_tol;
+        let tol = rel_tol.max(self.params.refinement_rel_tol);
         let mut best = (f64::INFINITY, f64::INFINITY);
         let mut iterations = 0;
         let result = loop {
@@ -950,8 +971,18 @@ impl SparseDirectSolver {
                     relative_residual: best.0,
                 });
             }
+            let previous = best.0;
             best = (rel, rel_s);
             self.y_best.copy_from_slice(&self.y);
+            if rel > tol && iterations >= 1 {
+                let needed = (tol / rel).ln() / (rel / previous).ln();
+                if step_limit.is_some_and(|limit| iterations as f64 + needed > limit as f64) {
+                    break Err(SparseDirectError::NotConverged {
+                        iterations,
+                        relative_residual: rel,
+                    });
+                }
+            }
             if rel <= tol {
                 break Ok(DirectSolveInfo {
                     refinement_iterations: iterations,
@@ -1379,6 +1410,57 @@ mod tests {
                     "{method:?}: {info:?} {err:e}"
                 );
             }
+        }
+    }
+
+    // (f) A kept factorisation refined against a nearby matrix (K with μ 2 % higher, as a
+    // Newton Jacobian of a nearby state): the refinement contracts the residual by about 0.02
+    // per step, so the solver's own tolerance (1e-12) takes several steps, a looser one fewer.
+    // With a step limit below what the contraction predicts, the solve gives up early
+    // (NotConverged after fewer steps than the limit), and with a limit above it, it converges
+    // exactly as without one.
+    #[test]
+    fn a_kept_factorisation_refines_to_the_asked_tolerance_or_gives_up_early() {
+        let old = stokes(24, Opts::default());
+        let new = stokes(
+            24,
+            Opts {
+                mu: 1.02,
+                ..Default::default()
+            },
+        );
+        for method in METHODS {
+            let mut s = old.solver(params(method));
+            s.factorize(&old.values).unwrap();
+            s.update_values_keep_factor(&new.values).unwrap();
+            let b = new.mul(&manufactured(new.n(), 5));
+            let mut tight_x = b.clone();
+            let tight = s.solve_in_place(&mut tight_x).unwrap();
+            let steps = tight.refinement_iterations;
+            assert!(
+                tight.relative_residual <= 1e-12 && steps >= 4,
+                "{method:?}: {tight:?}"
+            );
+            let mut x = b.clone();
+            let loose = s.solve_in_place_to(&mut x, 1e-4, None).unwrap();
+            assert!(
+                loose.relative_residual <= 1e-4 && loose.refinement_iterations < steps,
+                "{method:?}: {loose:?} against {tight:?}"
+            );
+            let mut x = b.clone();
+            match s.solve_in_place_to(&mut x, 0.0, Some(steps - 2)) {
+                Err(SparseDirectError::NotConverged { iterations, .. }) => {
+                    assert!(
+                        (1..steps - 2).contains(&iterations),
+                        "{method:?}: {iterations}"
+                    )
+                }
+                other => panic!("{method:?}: {other:?}"),
+            }
+            let mut x = b.clone();
+            let limited = s.solve_in_place_to(&mut x, 0.0, Some(steps + 1)).unwrap();
+            assert_eq!(limited, tight, "{method:?}");
+            assert_eq!(x, tight_x, "{method:?}");
         }
     }
 

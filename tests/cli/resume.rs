@@ -329,8 +329,8 @@ fn damaged_or_foreign_checkpoints_and_previous_runs_are_handled() {
     );
 }
 
-/// Goal: a checkpoint written by another checkpoint format (here the previous layout,
-/// version 1, whose payload is one unframed record) is never misread: `--resume` refuses it
+/// Goal: a checkpoint written by another checkpoint format (here version 2, the layout
+/// before the mechanics' Newton work was counted) is never misread: `--resume` refuses it
 /// naming both format versions and exits 2, and the outputs of the run stay as they were.
 #[test]
 fn checkpoints_of_another_format_are_refused_naming_both_versions() {
@@ -351,11 +351,11 @@ fn checkpoints_of_another_format_are_refused_naming_both_versions() {
     ];
     let o = mefsim(&run_args(&sc, &a, &short));
     assert!(o.status.success(), "{}", stderr(&o));
-    // Every checkpoint of the run made a version-1 file: bytes 8..12 hold the format.
+    // Every checkpoint of the run made a version-2 file: bytes 8..12 hold the format.
     let ck = a.join("checkpoints");
     for e in std::fs::read_dir(&ck).unwrap().flatten() {
         let mut b = std::fs::read(e.path()).unwrap();
-        b[8..12].copy_from_slice(&1u32.to_le_bytes());
+        b[8..12].copy_from_slice(&2u32.to_le_bytes());
         std::fs::write(e.path(), b).unwrap();
     }
     let before = snapshot(&a);
@@ -365,7 +365,7 @@ fn checkpoints_of_another_format_are_refused_naming_both_versions() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("format version 1, this mefsim reads version 2"),
+        err.contains("format version 2, this mefsim reads version 3"),
         "{err}"
     );
     assert!(err.contains("run without --resume"), "{err}");
@@ -684,10 +684,11 @@ fn killed_sbdf2_runs_resume_bitwise() {
 }
 
 /// Goal: with the Taylor–Hood factorisation reused across Newton iterations and updates
-/// (`mechanics.reuse_factorization`), mechanical pacing gives the outputs of the default
-/// (a new factorisation per iteration) to round-off, the refinement solving each Newton
-/// system to its tolerance: probes within 1e-10 (measured 4e-14 at EP h = 2.5), the same
-/// Newton iterations; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
+/// (`mechanics.reuse_factorization`: each Newton system refined with the kept factor to the
+/// inexact-Newton forcing term), mechanical pacing gives the outputs of the default (a new
+/// factorisation and an exact solve per iteration) to round-off, since both converge to the
+/// same Newton tolerance: probes within 1e-10, the same Newton iterations on this coarse
+/// mechanics mesh; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
 /// one (a checkpoint drops the kept factorisation, as a resume starts without one).
 #[test]
 fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {

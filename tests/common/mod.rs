@@ -35,11 +35,14 @@ pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 }
 
 /// Keys of summary.json that measure wall-clock time: they vary between runs by nature.
-pub const WALL_CLOCK_KEYS: [&str; 4] = [
+pub const WALL_CLOCK_KEYS: [&str; 7] = [
     "wall_seconds",
     "timings",
     "mechanics_seconds",
     "transfer_seconds",
+    "assembly_seconds",
+    "factorization_seconds",
+    "linear_solve_seconds",
 ];
 
 /// Removes [`WALL_CLOCK_KEYS`] at every depth of a parsed summary.

@@ -1033,6 +1033,8 @@ const CHUNK: usize = 4096;
 /// rounding.
 const POLICY: NewtonPolicy = NewtonPolicy {
     reuse_factorization: true,
+    refinement_step_limit: None,
+    forcing: None,
     stall: Some(StallRule {
         factor: 100.0,
         reduction: 0.5,

@@ -7,8 +7,9 @@
 //! J δ = −(R + K_fc g) (δ = g on constrained rows), and take x ← x + αδ with α from the
 //! backtracking [`line_search`] (α = 1, ½, ¼, … until the Armijo decrease (1 − cα) and no
 //! inversion). [`NewtonPolicy`] holds what the formulations do differently: whether the last
-//! factorisation is tried first (refined against the new matrix), and a stall rule for a
-//! residual at its rounding floor. [`increment_with_cuts`] halves a failing load or time
+//! factorisation is tried first (refined against the new matrix), how accurately each Newton
+//! system is then solved ([`Forcing`]: inexact Newton, ‖J δ + R‖ ≤ ηₖ ‖R‖), and a stall rule
+//! for a residual at its rounding floor. [`increment_with_cuts`] halves a failing load or time
 //! increment.
 
 use super::{Inversion, MechanicsError};
@@ -64,13 +65,55 @@ pub struct StallRule {
     pub reduction: f64,
 }
 
+/// The forcing term of inexact Newton (Eisenstat & Walker, SIAM J. Sci. Comput. 17 (1996)
+/// 16–32, their choice 2 with γ = 0.9, α = 2): the Newton system of iteration k is solved to
+/// the relative linear residual
+///
+/// ηₖ = min(η_max, max(γ (ρₖ/ρₖ₋₁)², γ ηₖ₋₁² if that exceeds 0.1, ½ τ/ρₖ)),
+///
+/// with ρ the scaled residual and τ the Newton tolerance; η₀ = η_max. Far from the solution
+/// the system is solved loosely; as ρ falls quadratically so does η, which keeps Newton's
+/// local convergence superlinear with the consistent tangent (their Theorem 2.2); and the last
+/// term stops solving more accurately than the tolerance asks. The converged state meets the
+/// same nonlinear tolerance as with exact solves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Forcing {
+    /// η_max: the loosest relative linear residual.
+    pub max: f64,
+}
+
+impl Forcing {
+    const GAMMA: f64 = 0.9;
+
+    /// ηₖ for the residual `rho` after `previous` = (ρₖ₋₁, ηₖ₋₁) (None at the first
+    /// iteration) and the Newton tolerance `tol`.
+    pub fn eta(&self, rho: f64, previous: Option<(f64, f64)>, tol: f64) -> f64 {
+        let Some((rho_prev, eta_prev)) = previous else {
+            return self.max;
+        };
+        let mut eta = Self::GAMMA * (rho / rho_prev).powi(2);
+        let safeguard = Self::GAMMA * eta_prev * eta_prev;
+        if safeguard > 0.1 {
+            eta = eta.max(safeguard);
+        }
+        eta.max(0.5 * tol / rho).min(self.max)
+    }
+}
+
 /// What the two formulations' Newton iterations do differently.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct NewtonPolicy {
     /// Try the last factorisation first (refined against the new matrix), and factorise only
-    /// when that refinement does not converge. The step still solves the new Newton system
-    /// to the refinement tolerance, so Newton stays exact.
+    /// when that refinement does not converge, or is predicted to need more than
+    /// `refinement_step_limit` steps.
     pub reuse_factorization: bool,
+    /// With `reuse_factorization`, give up refining the kept factorisation once the refinement's
+    /// contraction predicts more steps than this (a refinement step costs a triangular solve
+    /// and a product, a fraction of a factorisation); `None`: only when it fails to converge.
+    pub refinement_step_limit: Option<usize>,
+    /// Inexact Newton: solve each Newton system to the forcing term's relative residual
+    /// instead of the linear solver's own tolerance (`None`: that tolerance).
+    pub forcing: Option<Forcing>,
     /// Accept a stalled residual near the tolerance.
     pub stall: Option<StallRule>,
 }
@@ -119,27 +162,32 @@ impl<S> NewtonSystem<S> {
         self.factorized = false;
     }
 
-    /// Solves the Newton system in `rhs` in place: with the kept factorisation when `reuse`
-    /// and its refinement converges, else with a new one.
+    /// Solves the Newton system in `rhs` in place to the relative residual `eta` (at least the
+    /// linear solver's tolerance): with the kept factorisation when the policy reuses it and
+    /// its refinement converges, else with a new one.
     fn solve_step(
         &mut self,
-        reuse: bool,
+        policy: &NewtonPolicy,
+        eta: f64,
         t: f64,
         info: &mut NewtonInfo,
     ) -> Result<(), MechanicsError> {
         let linear_err = |source: SparseDirectError| MechanicsError::Linear { time: t, source };
-        if reuse && self.factorized {
+        if policy.reuse_factorization && self.factorized {
             let t2 = Instant::now();
             self.saved_rhs.copy_from_slice(&self.rhs);
             self.linear
                 .update_values_keep_factor(&self.values)
                 .map_err(linear_err)?;
-            let solved = match self.linear.solve_in_place(&mut self.rhs) {
-                Ok(_) => {
+            let limit = policy.refinement_step_limit;
+            let solved = match self.linear.solve_in_place_to(&mut self.rhs, eta, limit) {
+                Ok(solve) => {
                     info.reused_factorizations += 1;
+                    info.refinement_steps += solve.refinement_iterations;
                     true
                 }
-                Err(SparseDirectError::NotConverged { .. }) => {
+                Err(SparseDirectError::NotConverged { iterations, .. }) => {
+                    info.refinement_steps += iterations;
                     self.rhs.copy_from_slice(&self.saved_rhs);
                     false
                 }
@@ -157,9 +205,11 @@ impl<S> NewtonSystem<S> {
         let t2 = Instant::now();
         info.factor_seconds += (t2 - t1).as_secs_f64();
         info.factor_seconds_each.push((t2 - t1).as_secs_f64());
-        self.linear
-            .solve_in_place(&mut self.rhs)
+        let solve = self
+            .linear
+            .solve_in_place_to(&mut self.rhs, eta, None)
             .map_err(linear_err)?;
+        info.refinement_steps += solve.refinement_iterations;
         info.solve_seconds += t2.elapsed().as_secs_f64();
         Ok(())
     }
@@ -200,6 +250,8 @@ pub fn solve<P: NewtonProblem>(
     // Reference of the relative test: the first residual with the boundary data in place
     // (never raised later, so a diverging excursion cannot loosen the tolerance).
     let mut rho_ref: Option<f64> = None;
+    // (ρ, η) of the last iteration, for the forcing term.
+    let mut last_forcing: Option<(f64, f64)> = None;
     for it in 0..=params.max_iter {
         let has_gap = problem.constraint_gap(x, t, s, &mut sys.gap);
         let t0 = Instant::now();
@@ -242,7 +294,15 @@ pub fn solve<P: NewtonProblem>(
         for (i, v) in sys.rhs.iter_mut().enumerate() {
             *v = if problem.is_free(i) { -*v } else { sys.gap[i] };
         }
-        sys.solve_step(policy.reuse_factorization, t, &mut info)?;
+        let eta = match policy.forcing {
+            Some(forcing) => {
+                let eta = forcing.eta(rho, last_forcing, tol);
+                last_forcing = Some((rho, eta));
+                eta
+            }
+            None => 0.0,
+        };
+        sys.solve_step(&policy, eta, t, &mut info)?;
         let alpha = line_search(
             params,
             (x, &sys.rhs, &mut sys.trial),
@@ -395,5 +455,34 @@ fn with_cuts(e: MechanicsError, n: usize) -> MechanicsError {
             cuts: n,
         },
         other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // The forcing term of Eisenstat & Walker's choice 2 (γ = 0.9, α = 2) with its two
+    // safeguards, on residual sequences whose value follows by hand.
+    #[test]
+    fn the_forcing_term_follows_the_residual_and_its_safeguards() {
+        let f = Forcing { max: 1e-3 };
+        let tol = 1e-12;
+        // First iteration: the loosest.
+        assert_eq!(f.eta(0.3, None, tol), 1e-3);
+        // Quadratic phase: ρ fell by 10⁻³, so η = 0.9 · 10⁻⁶.
+        let eta = f.eta(3e-4, Some((0.3, 1e-3)), tol);
+        assert!((eta - 0.9e-6).abs() < 1e-18, "{eta:e}");
+        // Near the tolerance: no more accurate than ½ τ/ρ (here 5·10⁻³, capped at η_max).
+        assert_eq!(f.eta(1e-10, Some((1e-4, 1e-3)), tol), 1e-3);
+        let eta = f.eta(1e-7, Some((1e-4, 1e-3)), tol);
+        assert!((eta - 5e-6).abs() < 1e-18, "{eta:e}");
+        // A large previous η keeps η from dropping abruptly: γ η₋₁² = 0.225 > 0.1.
+        let loose = Forcing { max: 0.9 };
+        let eta = loose.eta(1e-2, Some((1.0, 0.5)), tol);
+        assert!((eta - 0.225).abs() < 1e-15, "{eta:e}");
+        // … but not once it is small: γ η₋₁² = 0.081 ≤ 0.1, so η = 0.9 · 10⁻⁴.
+        let eta = loose.eta(1e-2, Some((1.0, 0.3)), tol);
+        assert!((eta - 0.9e-4).abs() < 1e-18, "{eta:e}");
     }
 }

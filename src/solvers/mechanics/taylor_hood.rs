@@ -22,7 +22,9 @@
 //! Dof layout: u_x, u_y of P2 node k at 2k, 2k+1; pressure of vertex v at 2·n_nodes + v.
 
 use super::element_law::{element_law, ElementLaw, TissueMechanics};
-use super::newton::{self, increment_with_cuts, NewtonPolicy, NewtonProblem, NewtonSystem};
+use super::newton::{
+    self, increment_with_cuts, Forcing, NewtonPolicy, NewtonProblem, NewtonSystem,
+};
 use super::rigid::RigidMotions;
 use super::{
     element_means_with, project_to_vertices, BcError, BodyForce, Component, DisplacementLaw,
@@ -538,6 +540,21 @@ fn scaled_norm(problem: &TaylorHood, model: &MechanicsModel, r: &[f64]) -> f64 {
     (su / (mu * l).powi(2) + sp / problem.area.powi(2)).sqrt()
 }
 
+/// The Newton policy with [`TaylorHoodSolver::reuse_factorization`]: the kept LDLᵀ factor is
+/// refined against the new Jacobian and given up once its contraction predicts more than 6
+/// refinement steps (one step, a triangular solve and a product, costs about a seventh of a
+/// factorisation: 0.02 s against 0.14 s on the 42,168 dofs of Figure 6's mechanics mesh, 2
+/// cores); each Newton system is solved to the inexact-Newton forcing term with η_max = 10⁻³.
+/// Under mechanical pacing a single solve with a factor of the previous update reaches about
+/// 4·10⁻³, so the first iteration of an update costs one or two steps, and the forcing term
+/// tightens quadratically after it (docs/performance.md has the measured gain).
+const REUSE_POLICY: NewtonPolicy = NewtonPolicy {
+    reuse_factorization: true,
+    refinement_step_limit: Some(6),
+    forcing: Some(Forcing { max: 1e-3 }),
+    stall: None,
+};
+
 /// Newton solver of the Taylor–Hood problem with a reusable saddle-point factorisation.
 pub struct TaylorHoodSolver {
     /// The discrete problem.
@@ -551,8 +568,10 @@ pub struct TaylorHoodSolver {
     /// The law of every element, if the body is not one material.
     pub tissue: Option<Arc<TissueMechanics>>,
     /// Solve a Newton step with the last factorisation refined against the new Jacobian,
-    /// factorising only when that refinement does not converge (off: factorise every
-    /// iteration).
+    /// factorising only when that refinement does not converge or would take too many steps,
+    /// and each Newton system only as accurately as inexact Newton needs (off: factorise and
+    /// solve to the linear tolerance at every iteration). The converged state meets the same
+    /// Newton tolerance either way.
     pub reuse_factorization: bool,
     system: NewtonSystem<Vec<ElementOut>>,
 }
@@ -806,9 +825,10 @@ impl TaylorHoodSolver {
             tissue: self.tissue.as_deref(),
             body: self.body_force.as_ref(),
         };
-        let policy = NewtonPolicy {
-            reuse_factorization: self.reuse_factorization,
-            stall: None,
+        let policy = if self.reuse_factorization {
+            REUSE_POLICY
+        } else {
+            NewtonPolicy::default()
         };
         newton::solve(&eq, &mut self.system, &self.params, policy, x, ta, t, s)
     }
