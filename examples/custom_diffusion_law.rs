@@ -93,6 +93,7 @@ fn planar_cv(gamma: f64, axis: usize) -> Result<f64, SimError> {
                 mechanics_every: 5.0,
                 beyond_excitable_tissue: false,
                 stretch_activated: None,
+                solved_ramp: None,
             },
             strategy: Box::new(Staggered::new((5.0 / dt) as u64)),
             policy: EllipticityPolicy::Stop,

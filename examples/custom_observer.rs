@@ -172,6 +172,7 @@ fn run(out: &Path, side: f64, t_end: f64) -> Result<Outcome, SimError> {
             mechanics_every: 1.0,
             beyond_excitable_tissue: false,
             stretch_activated: None,
+            solved_ramp: None,
         },
         strategy: Box::new(Staggered::new((1.0 / dt) as u64)),
         policy: EllipticityPolicy::Stop,

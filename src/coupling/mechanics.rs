@@ -3,8 +3,8 @@
 //! diffusion tensor D at the EP quadrature points, the displacement at the EP nodes, and the
 //! counters of summary.json.
 //!
-//! [`CoupledMechanics::new`] solves the load ramp at t = 0 with a uniform Tₐ and fills D by
-//! the stress → diffusion transfer. [`CoupledMechanics::update`] is one mechanics update at
+//! [`CoupledMechanics::new`] solves the load ramp at t = 0 with a uniform Tₐ (or starts from
+//! a [`RampState`] solved before) and fills D by the stress → diffusion transfer. [`CoupledMechanics::update`] is one mechanics update at
 //! time t: potential → tension, Newton solve from the last update's time, stress → diffusion,
 //! displacement at the EP nodes, and (with the stretch-activated current) the fibre stretch at
 //! the EP nodes, which [`CoupledMechanics::apply_stretch`] hands to the EP stepper. [`MechanicsSnapshot`] keeps what an update changes, so that a
@@ -117,6 +117,22 @@ pub struct MechanicsSnapshot {
     pub summary: Option<CouplingSummary>,
 }
 
+/// A load ramp at t = 0 already solved on the mechanics mesh (by the mesh alignment, which
+/// needs the loaded tensor before the EP mesh exists): the state, and the ramp's counters for
+/// summary.json. [`CoupledMechanics::new`] then starts from it instead of solving again, with
+/// the solver that solved it (its kept factorisation included).
+#[derive(Debug, Clone)]
+pub struct RampState {
+    /// The converged state at t = 0.
+    pub state: Vec<f64>,
+    /// Newton iterations of the ramp.
+    pub newton_iterations: usize,
+    /// What the ramp's solves spent their time on.
+    pub newton_work: NewtonWork,
+    /// Seconds of the ramp.
+    pub seconds: f64,
+}
+
 /// The parts of the coupled mechanics.
 pub struct MechanicsParts {
     /// The solver, boundary conditions resolved and the symbolic factorisation done.
@@ -141,10 +157,47 @@ pub struct MechanicsParts {
     /// The stretch-activated current and the fibre of elements without a fibre field, if the
     /// run has one.
     pub stretch_activated: Option<(StretchActivatedCurrent, Vector2<f64>)>,
+    /// The load ramp, if `solver` has already solved it (same mesh, laws and tension).
+    pub solved_ramp: Option<RampState>,
+}
+
+/// The load ramp at t = 0 in `load_steps` increments of the load factor, with the uniform
+/// tension `tension` (`initial_tension` names it in the error).
+fn solve_ramp(
+    solver: &mut Mechanics,
+    tension: &[f64],
+    load_steps: usize,
+    initial_tension: f64,
+) -> Result<RampState, CouplingError> {
+    let mut state = solver.reference_state();
+    let start = Instant::now();
+    let mut newton_iterations = 0;
+    let mut newton_work = NewtonWork::default();
+    for k in 1..=load_steps {
+        let (s0, s1) = (
+            (k - 1) as f64 / load_steps as f64,
+            k as f64 / load_steps as f64,
+        );
+        let infos = solver
+            .solve_increment(&mut state, tension, (0.0, s0), (0.0, s1))
+            .map_err(|source| CouplingError::Ramp {
+                load_steps,
+                initial_tension,
+                source,
+            })?;
+        newton_iterations += infos.iter().map(|i| i.iterations).sum::<usize>();
+        newton_work.add(&infos);
+    }
+    Ok(RampState {
+        state,
+        newton_iterations,
+        newton_work,
+        seconds: start.elapsed().as_secs_f64(),
+    })
 }
 
 impl CoupledMechanics {
-    /// Solves the load ramp of `parts` at t = 0 and the initial D on `ep_mesh` (one-point
+    /// Solves the load ramp of `parts` at t = 0 (unless it is given solved) and the initial D on `ep_mesh` (one-point
     /// quadrature, as the EP assembly), for a coupling by the strategy named `strategy`. The
     /// caller checks the returned state's [`Self::last_record`] for ellipticity.
     ///
@@ -167,31 +220,22 @@ impl CoupledMechanics {
             mechanics_every,
             beyond_excitable_tissue,
             stretch_activated,
+            solved_ramp,
         } = parts;
         let rule = QuadratureRule::triangle(1);
         let transfers = Transfers::new(ep_mesh, &mesh, rule.clone(), beyond_excitable_tissue)?;
         let mut tension = vec![0.0; mesh.n_nodes()];
         transfers.uniform_tension(initial_tension, &mut tension);
-        let mut state = solver.reference_state();
-        let start = Instant::now();
-        let mut its = 0;
-        let mut newton_work = NewtonWork::default();
-        for k in 1..=load_steps {
-            let (s0, s1) = (
-                (k - 1) as f64 / load_steps as f64,
-                k as f64 / load_steps as f64,
-            );
-            let infos = solver
-                .solve_increment(&mut state, &tension, (0.0, s0), (0.0, s1))
-                .map_err(|source| CouplingError::Ramp {
-                    load_steps,
-                    initial_tension,
-                    source,
-                })?;
-            its += infos.iter().map(|i| i.iterations).sum::<usize>();
-            newton_work.add(&infos);
-        }
-        let mechanics_seconds = start.elapsed().as_secs_f64();
+        let ramp = match solved_ramp {
+            Some(ramp) => ramp,
+            None => solve_ramp(&mut solver, &tension, load_steps, initial_tension)?,
+        };
+        let RampState {
+            state,
+            newton_iterations: its,
+            newton_work,
+            seconds: mechanics_seconds,
+        } = ramp;
         let mut field = TensorField::constant(ep_mesh, rule, Matrix2::zeros());
         let start = Instant::now();
         let view = MechanicsState {
@@ -249,6 +293,18 @@ impl CoupledMechanics {
         };
         this.refresh_stretch(ep_mesh)?;
         Ok(this)
+    }
+
+    /// The solver and the load ramp it solved, for a [`MechanicsParts::solved_ramp`] (the
+    /// counters are those of the ramp: call before any update).
+    pub fn into_ramp(self) -> (Mechanics, RampState) {
+        let ramp = RampState {
+            state: self.state,
+            newton_iterations: self.summary.initial_newton_iterations,
+            newton_work: self.summary.newton_work,
+            seconds: self.summary.mechanics_seconds,
+        };
+        (self.solver, ramp)
     }
 
     /// Recomputes the fibre stretch at the EP nodes from the mechanics state (a no-op

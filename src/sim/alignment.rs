@@ -19,12 +19,13 @@ use super::error::{InputError, SimError};
 use super::mechanics_setup::{build_mechanics, mechanics_rectangle};
 use super::regions::BodyView;
 use super::{tissue, tissue_mechanics};
-use crate::coupling::mechanics::MechanicsParts;
+use crate::coupling::mechanics::{MechanicsParts, RampState};
 use crate::coupling::CoupledMechanics;
 use crate::io::config::{ModelKind, Scenario};
 use crate::mesh::regions::centroid;
 use crate::mesh::{diffusion_aligned_stretch, signed_area, Mesh};
 use crate::physics::diffusion::symmetric_eigenvalues;
+use crate::solvers::mechanics::Mechanics;
 use nalgebra::Matrix2;
 use std::sync::Arc;
 
@@ -48,6 +49,27 @@ const MAX_STRETCH: f64 = 10.0;
 
 fn refuse(message: impl Into<String>) -> SimError {
     SimError::Input(InputError::Alignment(message.into()))
+}
+
+/// The loaded body that an electromechanical alignment solved: the mechanics mesh
+/// (`mechanics.mesh_h`), the solver and its load ramp. The run's mechanics is the same
+/// problem, so it starts from this ramp instead of solving it again.
+pub struct LoadedBody {
+    /// The mechanics mesh.
+    pub mesh: Mesh,
+    /// The solver, its kept factorisation included.
+    pub solver: Mechanics,
+    /// The ramp it solved.
+    pub ramp: RampState,
+}
+
+impl std::fmt::Debug for LoadedBody {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LoadedBody")
+            .field("mechanics_vertices", &self.mesh.n_nodes())
+            .field("ramp_newton_iterations", &self.ramp.newton_iterations)
+            .finish()
+    }
 }
 
 /// How the mesh is aligned: the tensor it follows and the stretch.
@@ -91,41 +113,51 @@ impl MeshAlignment {
     }
 }
 
-/// The alignment of `s`'s generated mesh, or `None` without `mesh.align_to_diffusion`.
+/// The alignment of `s`'s generated mesh, or `None` without `mesh.align_to_diffusion`; in
+/// electromechanics also the loaded body it solved.
 ///
 /// # Errors
 /// The load ramp's failure; a loaded tensor whose axes are not x and y somewhere, whose
 /// anisotropy varies over the body by more than one stretch serves, or whose stretch exceeds
 /// [`MAX_STRETCH`] ([`InputError::Alignment`]).
-pub fn mesh_alignment(s: &Scenario) -> Result<Option<MeshAlignment>, SimError> {
+pub fn mesh_alignment(
+    s: &Scenario,
+) -> Result<Option<(MeshAlignment, Option<LoadedBody>)>, SimError> {
     if !s.mesh.align_to_diffusion {
         return Ok(None);
     }
     if s.scenario.model != ModelKind::Electromechanics {
         let [axx, ayy, _] = s.diffusion.anisotropy;
-        return Ok(Some(MeshAlignment {
-            tensor: Matrix2::new(axx, 0.0, 0.0, ayy) * s.diffusion.d0,
-            stretch: diffusion_aligned_stretch(axx, ayy),
-            ratio_spread: 1.0,
-            loaded: false,
-            skipped: None,
-        }));
+        return Ok(Some((
+            MeshAlignment {
+                tensor: Matrix2::new(axx, 0.0, 0.0, ayy) * s.diffusion.d0,
+                stretch: diffusion_aligned_stretch(axx, ayy),
+                ratio_spread: 1.0,
+                loaded: false,
+                skipped: None,
+            },
+            None,
+        )));
     }
     let Some(h) = s.mechanics.mesh_h else {
         return Err(refuse("needs mechanics.mesh_h with electromechanics"));
     };
     let mesh = mechanics_rectangle(s, h)?;
-    let field = loaded_tensors(s, &mesh)?;
-    let stats = match tensor_statistics(&mesh, &field) {
+    let (field, body) = loaded_tensors(s, mesh)?;
+    let stats = tensor_statistics(&body.mesh, &field);
+    let stats = match stats {
         Ok(stats) => stats,
         Err(why) => {
-            return Ok(Some(MeshAlignment {
-                tensor: Matrix2::identity(),
-                stretch: [1.0, 1.0],
-                ratio_spread: f64::NAN,
-                loaded: true,
-                skipped: Some(why),
-            }))
+            return Ok(Some((
+                MeshAlignment {
+                    tensor: Matrix2::identity(),
+                    stretch: [1.0, 1.0],
+                    ratio_spread: f64::NAN,
+                    loaded: true,
+                    skipped: Some(why),
+                },
+                Some(body),
+            )))
         }
     };
     check_alignable(&stats)?;
@@ -133,13 +165,16 @@ pub fn mesh_alignment(s: &Scenario) -> Result<Option<MeshAlignment>, SimError> {
     // (a last-bit change of the stretch moves boundary nodes and the node count).
     let [sx, _] = diffusion_aligned_stretch(stats.mean[(0, 0)], stats.mean[(1, 1)]);
     let sx = (sx * 1e6).round() / 1e6;
-    Ok(Some(MeshAlignment {
-        tensor: stats.mean,
-        stretch: [sx, 1.0 / sx],
-        ratio_spread: stats.ratio_spread,
-        loaded: true,
-        skipped: None,
-    }))
+    Ok(Some((
+        MeshAlignment {
+            tensor: stats.mean,
+            stretch: [sx, 1.0 / sx],
+            ratio_spread: stats.ratio_spread,
+            loaded: true,
+            skipped: None,
+        },
+        Some(body),
+    )))
 }
 
 /// The loaded tensor over the mechanics elements.
@@ -180,16 +215,17 @@ fn check_alignable(st: &TensorStatistics) -> Result<(), SimError> {
 }
 
 /// The reference-frame D of every mechanics element (one point each) after the load ramp,
-/// with the mechanics law of every element as the run has it.
-fn loaded_tensors(s: &Scenario, mesh: &Mesh) -> Result<Vec<Matrix2<f64>>, SimError> {
+/// with the mechanics law of every element as the run has it; and the solver with the ramp
+/// it solved, which the run starts from.
+fn loaded_tensors(s: &Scenario, mesh: Mesh) -> Result<(Vec<Matrix2<f64>>, LoadedBody), SimError> {
     let m = &s.mechanics;
-    let mut solver = build_mechanics(mesh, m, &[])?;
+    let mut solver = build_mechanics(&mesh, m, &[])?;
     let body = BodyView {
-        mesh,
+        mesh: &mesh,
         labels: None,
         fibres: None,
     };
-    let laws = tissue_mechanics::mechanics_laws(s, solver.model(), body, mesh)?;
+    let laws = tissue_mechanics::mechanics_laws(s, solver.model(), body, &mesh)?;
     solver.set_tissue(laws.map(Arc::new));
     let parts = MechanicsParts {
         solver,
@@ -202,9 +238,12 @@ fn loaded_tensors(s: &Scenario, mesh: &Mesh) -> Result<Vec<Matrix2<f64>>, SimErr
         mechanics_every: s.coupling.mechanics_every,
         beyond_excitable_tissue: false,
         stretch_activated: None,
+        solved_ramp: None,
     };
-    let coupled = CoupledMechanics::new(parts, mesh, "alignment")?;
-    Ok(coupled.field.values)
+    let mut coupled = CoupledMechanics::new(parts, &mesh, "alignment")?;
+    let field = std::mem::take(&mut coupled.field.values);
+    let (solver, ramp) = coupled.into_ramp();
+    Ok((field, LoadedBody { mesh, solver, ramp }))
 }
 
 /// The statistics of `field` (one tensor per triangle of `mesh`); the reason, if a tensor is

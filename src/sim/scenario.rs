@@ -3,7 +3,7 @@
 //! observers of `mefsim run`, and runs it into an output folder with checkpoints, resume and
 //! summary.json.
 
-use super::alignment::{mesh_alignment, MeshAlignment};
+use super::alignment::{mesh_alignment, LoadedBody, MeshAlignment};
 use super::checkpoint::Checkpointer;
 use super::error::{InputError, ResumeError, SimError};
 use super::mechanics_setup::{build_mechanics, mechanics_rectangle};
@@ -80,6 +80,8 @@ pub struct Tissue {
     pub physical_names: Vec<(i32, i32, String)>,
     /// The whole body, if non-conducting regions were removed from `mesh`.
     pub body: Option<regions::Body>,
+    /// The mechanics' loaded body, if the mesh alignment solved it.
+    pub loaded: Option<LoadedBody>,
 }
 
 impl Tissue {
@@ -107,7 +109,7 @@ impl Tissue {
 /// placed; with `mesh.align_to_diffusion` in electromechanics, the load ramp's failure and a
 /// loaded tensor the mesh cannot be aligned with ([`mesh_alignment`]).
 pub fn build_tissue(s: &Scenario) -> Result<Tissue, SimError> {
-    let alignment = mesh_alignment(s)?;
+    let (alignment, loaded) = mesh_alignment(s)?.unzip();
     let (mesh, source, file_data) = build_mesh_and_file_data(s, alignment.as_ref())?;
     let (fibres, labels, physical_names) = match file_data {
         Some(d) => (d.fibres, d.labels, d.physical_names),
@@ -125,6 +127,7 @@ pub fn build_tissue(s: &Scenario) -> Result<Tissue, SimError> {
         labels,
         physical_names,
         body,
+        loaded: loaded.flatten(),
     })
 }
 
@@ -333,19 +336,27 @@ pub fn initial_ionic_state(s: &Scenario, kinetics: &IonicKinetics) -> Vec<f64> {
 /// tissue.
 pub fn coupling_parts(
     s: &Scenario,
-    tissue: &Tissue,
+    tissue: &mut Tissue,
     fibres: Option<Arc<FibreField>>,
     regional: Option<RegionalLaws>,
 ) -> Result<CouplingParts, SimError> {
     let m = &s.mechanics;
-    let body = tissue.body();
-    let mesh = match m.mesh_h {
-        None => body.mesh.clone(),
-        Some(h) => mechanics_rectangle(s, h)?,
+    let (mesh, solver, solved_ramp) = match tissue.loaded.take() {
+        // The alignment solved this very problem: the mechanics rectangle, and (regions and
+        // fibres being refused with it) one law over the body.
+        Some(LoadedBody { mesh, solver, ramp }) => (mesh, solver, Some(ramp)),
+        None => {
+            let body = tissue.body();
+            let mesh = match m.mesh_h {
+                None => body.mesh.clone(),
+                Some(h) => mechanics_rectangle(s, h)?,
+            };
+            let mut solver = build_mechanics(&mesh, m, &tissue.physical_names)?;
+            let laws = tissue_mechanics::mechanics_laws(s, solver.model(), body, &mesh)?;
+            solver.set_tissue(laws.map(Arc::new));
+            (mesh, solver, None)
+        }
     };
-    let mut solver = build_mechanics(&mesh, m, &tissue.physical_names)?;
-    let laws = tissue_mechanics::mechanics_laws(s, solver.model(), body, &mesh)?;
-    solver.set_tissue(laws.map(Arc::new));
     let c = &s.coupling;
     let strategy: Box<dyn CouplingStrategy> = match c.mode {
         CouplingMode::Staggered => Box::new(Staggered::new(
@@ -369,6 +380,7 @@ pub fn coupling_parts(
             mechanics_every: c.mechanics_every,
             beyond_excitable_tissue: tissue.body.is_some(),
             stretch_activated: s.sac.current().map(|c| (c, m.constant_fibre())),
+            solved_ramp,
         },
         strategy,
         policy: c.ellipticity,
@@ -381,19 +393,17 @@ pub fn coupling_parts(
 /// # Errors
 /// Mesh, mechanics, stimulus and probe problems, an unstable Δt, a failing factorisation.
 pub fn build_simulation(s: &Scenario) -> Result<Simulation, SimError> {
-    let tissue = build_tissue(s)?;
+    let mut tissue = build_tissue(s)?;
     let fibres = tissue.fibres.clone().map(Arc::new);
     let laws = regions::laws(s);
     let coupling = match s.scenario.model {
-        ModelKind::Electromechanics => Some(coupling_parts(
-            s,
-            &tissue,
-            fibres.clone(),
-            tissue.labels.as_ref().map(|l| RegionalLaws {
+        ModelKind::Electromechanics => {
+            let regional = tissue.labels.as_ref().map(|l| RegionalLaws {
                 laws: laws.clone(),
                 of_element: l.clone(),
-            }),
-        )?),
+            });
+            Some(coupling_parts(s, &mut tissue, fibres.clone(), regional)?)
+        }
         _ => None,
     };
     let Tissue {
