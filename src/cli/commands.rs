@@ -228,7 +228,7 @@ pub fn cell(
     let c = mefsim::studies::cell::run_cell(&s, protocol, &out)?;
     let ap = c.action_potential;
     println!(
-        "{}: rest {:.6}, peak {:.6} at t = {:.4}, APD50 {:.4}, APD90 {:.4} (dt = {}) -> {}/cell.csv, cell.json",
+        "{}: rest {:.6}, peak {:.6} at t = {:.4}, APD50 {:.4}, APD90 {:.4} (dt = {}, {}) -> {}/cell.csv, cell.json",
         c.model,
         ap.rest,
         ap.peak,
@@ -236,6 +236,7 @@ pub fn cell(
         ap.apd50,
         ap.apd90,
         c.dt,
+        c.scheme,
         out.display()
     );
     Ok(())

@@ -151,12 +151,12 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// The action potential of one cell of a scenario's kinetics (`[electro]`, `time.dt`),
-    /// without diffusion: from rest, a stimulus current, then cell.csv (t, V, every state
-    /// variable, Ta) and cell.json (rest, peak, APD50, APD90), e.g. `mefsim cell
-    /// scenarios/spiral-fenton-karma.toml --set electro.parameters.tau_d=0.2`.
+    /// The action potential of one cell of a scenario's kinetics (`[electro]`, `time.dt`,
+    /// `time.scheme`), without diffusion: from rest, a stimulus current, then cell.csv (t, V,
+    /// every state variable, Ta) and cell.json (rest, peak, APD50, APD90, the scheme), e.g.
+    /// `mefsim cell scenarios/spiral-fenton-karma.toml --set electro.parameters.tau_d=0.2`.
     Cell {
-        /// Scenario file (its `[electro]` and `time.dt`).
+        /// Scenario file (its `[electro]`, `time.dt` and `time.scheme`).
         scenario: PathBuf,
         /// Output folder [default: out/<scenario name>-cell].
         #[arg(long)]

@@ -412,6 +412,46 @@ impl Sbdf2Nodes<'_> {
     }
 }
 
+/// One SBDF2 reaction step of a single cell: the tissue's SBDF2 node update without diffusion
+/// (whose implicit part is then the identity, V^{n+1} = W*): returns V at the end of the step
+/// and advances `ionic` and `ta`. `history` is the cell's SBDF2 history
+/// ([`super::monodomain::sbdf2_stride`] entries, any values before the first step), and
+/// `started` false for the first step (forward Euler).
+///
+/// # Panics
+/// If `ionic` does not hold the kinetics' variables or `history` does not fit them.
+#[allow(clippy::too_many_arguments)]
+pub fn react_cell_sbdf2(
+    kinetics: &IonicKinetics,
+    tension: &ActiveTension,
+    dt: f64,
+    started: bool,
+    v: f64,
+    ionic: &mut [f64],
+    ta: &mut f64,
+    stim: f64,
+    history: &mut [f64],
+) -> f64 {
+    assert_eq!(ionic.len(), kinetics.variables().len());
+    let mut vs = [0.0];
+    let mut slots: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
+    for (slot, y) in slots.iter_mut().zip(ionic.chunks_mut(1)) {
+        *slot = y;
+    }
+    let off = StretchActivatedCurrent { g_s: 0.0, e_s: 0.0 };
+    let ta = std::slice::from_mut(ta);
+    let nodes = Sbdf2Nodes {
+        dt,
+        stride: history.len(),
+        started,
+        v: &[v],
+        stim: &[stim],
+    };
+    with_model!(kinetics, m => nodes.react::<_, false>(
+        m, tension, &off, &[], &mut vs, ta, &mut slots, history));
+    vs[0]
+}
+
 /// One reaction step of a single cell (the tissue's node update without diffusion): returns
 /// V at the end of the step and advances `ionic` (the kinetics' variables, in order) and `ta`.
 /// The same arithmetic as a node of [`ReactionSweep`], so a 0D integration verifies the

@@ -1,8 +1,10 @@
 //! `mefsim cell`: the action potential of one cell of a scenario's kinetics, without
 //! diffusion. From the model's resting state (Aliev–Panfilov: `electro.v_init`, `r_init`), a
 //! stimulus current of `amplitude` during [start, start + duration) is added to dV/dt, and the
-//! node update of the tissue ([`react_cell`]: the same arithmetic) advances V, the state
-//! variables and Tₐ with the scenario's Δt and gate scheme. Writes `cell.csv` (t, V, every
+//! node update of the tissue ([`react_cell`], [`react_cell_sbdf2`]: the same arithmetic)
+//! advances V, the state variables and Tₐ with the scenario's Δt, time scheme (the paper's:
+//! forward Euler; SBDF2: y^{n+1} = (4yⁿ − yⁿ⁻¹)/3 + (2Δt/3)(2gⁿ − gⁿ⁻¹) after a forward-Euler
+//! start) and gate scheme. Writes `cell.csv` (t, V, every
 //! state variable by name, Ta) and `cell.json` (the model, the protocol and the action
 //! potential's rest, peak, APD50 and APD90, [`crate::analysis::action_potential`]).
 
@@ -10,8 +12,11 @@ use super::StudyError;
 use crate::analysis::action_potential::{measure, ActionPotential};
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
+use crate::physics::ionic::GateScheme;
 use crate::sim::scenario::{initial_ionic_state, monodomain_params};
-use crate::solvers::reaction::react_cell;
+use crate::solvers::monodomain::sbdf2_stride;
+use crate::solvers::reaction::{react_cell, react_cell_sbdf2};
+use crate::solvers::TimeScheme;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -38,6 +43,10 @@ pub struct CellSummary {
     pub parameters: serde_json::Map<String, serde_json::Value>,
     /// The time step.
     pub dt: f64,
+    /// The scenario's `time.scheme`: `semi-implicit` and `explicit` advance a cell by the
+    /// explicit step (forward Euler, gates as `electro.gate_scheme`), `sbdf2` by its
+    /// extrapolated second-order explicit part.
+    pub scheme: &'static str,
     /// The stimulus and the run's end.
     pub protocol: CellProtocol,
     /// The action potential's measures.
@@ -82,14 +91,23 @@ pub fn run_cell(
             });
         }
     }
-    let bound = 2.0 / p.kinetics.reaction_rate_bound(p.gates);
+    let sbdf2 = p.scheme == TimeScheme::Sbdf2;
+    let names = p.kinetics.variables();
+    let gated = names.iter().any(|v| v.gate);
+    if sbdf2 && p.gates == GateScheme::RushLarsen && gated {
+        return Err(StudyError::Parameter {
+            what: "time.scheme",
+            message: format!("\"sbdf2\" extrapolates every state variable of {} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"", p.kinetics.name()),
+        });
+    }
+    let (factor, printed) = p.scheme.explicit_stability();
+    let bound = factor / p.kinetics.reaction_rate_bound(p.gates);
     if p.dt > bound {
         return Err(StudyError::Parameter {
             what: "time.dt",
-            message: format!("time.dt = {} exceeds the stability bound {bound:.4e} of the explicit reaction of {}", p.dt, p.kinetics.name()),
+            message: format!("time.dt = {} exceeds the stability bound {bound:.4e} ({printed} over the largest rate) of the explicit reaction of {}", p.dt, p.kinetics.name()),
         });
     }
-    let names = p.kinetics.variables();
     let mut header = String::from("t,V");
     for n in names {
         write!(header, ",{}", n.name).ok();
@@ -98,6 +116,7 @@ pub fn run_cell(
     let mut y = initial_ionic_state(s, &p.kinetics);
     let (mut v, mut ta) = (s.electro.v_init, s.electro.ta_init);
     let steps = (t_end / p.dt).round() as u64;
+    let mut history = vec![0.0; sbdf2_stride(names.len())];
     let (mut ts, mut vs) = (Vec::new(), Vec::new());
     for n in 0..=steps {
         let t = n as f64 * p.dt;
@@ -116,16 +135,32 @@ pub fn run_cell(
         } else {
             0.0
         };
-        v = react_cell(
-            &p.kinetics,
-            &p.tension,
-            p.gates,
-            p.dt,
-            v,
-            &mut y,
-            &mut ta,
-            stim,
-        );
+        v = if sbdf2 {
+            let started = n > 0;
+            let h = &mut history;
+            react_cell_sbdf2(
+                &p.kinetics,
+                &p.tension,
+                p.dt,
+                started,
+                v,
+                &mut y,
+                &mut ta,
+                stim,
+                h,
+            )
+        } else {
+            react_cell(
+                &p.kinetics,
+                &p.tension,
+                p.gates,
+                p.dt,
+                v,
+                &mut y,
+                &mut ta,
+                stim,
+            )
+        };
         if !(v.is_finite() && ta.is_finite() && y.iter().all(|x| x.is_finite())) {
             return Err(StudyError::Parameter {
                 what: "[electro]",
@@ -140,6 +175,11 @@ pub fn run_cell(
         model: p.kinetics.name(),
         parameters: p.kinetics.parameters(),
         dt: p.dt,
+        scheme: match p.scheme {
+            TimeScheme::SemiImplicit => "semi-implicit",
+            TimeScheme::Explicit => "explicit",
+            TimeScheme::Sbdf2 => "sbdf2",
+        },
         protocol,
         action_potential: measure(&ts, &vs).ok_or_else(|| StudyError::Parameter {
             what: "--t-end",

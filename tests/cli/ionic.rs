@@ -136,6 +136,70 @@ fn bad_model_input_is_refused_with_the_key_and_exit_2() {
     }
 }
 
+/// APD90 of the Aliev–Panfilov cell of the quick-start scenario, by `mefsim cell` at `dt`
+/// with `scheme`, from rest (V = r = 0) and 0.5 per unit during [1, 2) as
+/// tests/data/ionic/reference.json's protocol; with the scheme cell.json reports.
+fn aliev_panfilov_apd90(dir: &std::path::Path, scheme: &str, dt: f64) -> (f64, String) {
+    let out = dir.join(format!("{scheme}-{dt}"));
+    let sc = scenario("target-pattern-rest.toml");
+    let (scheme_key, dt_key) = (format!("time.scheme=\"{scheme}\""), format!("time.dt={dt}"));
+    let o = crate::common::mefsim(&[
+        "cell",
+        &sc,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        &scheme_key,
+        "--set",
+        &dt_key,
+        "--set",
+        "electro.r_init=0",
+        "--amplitude",
+        "0.5",
+        "--start",
+        "1",
+        "--duration",
+        "1",
+        "--t-end",
+        "100",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("cell.json")).unwrap()).unwrap();
+    let apd90 = c["action_potential"]["apd90"].as_f64().unwrap();
+    (apd90, c["scheme"].as_str().unwrap().to_string())
+}
+
+/// Goal: `mefsim cell` advances the cell with the scenario's time scheme, the tissue's node
+/// update without diffusion. Against the stiff reference APD90 = 47.0753152916 (Radau at
+/// rtol 1e-10, tests/data/ionic/reference.json), the error at Δt = 0.02, 0.01, 0.005 falls
+/// with order 2 under SBDF2 and order 1 under the paper's scheme (forward Euler for a cell).
+/// The bands [1.6, 2.4] and [0.8, 1.2] leave room for the crossing times' linear
+/// interpolation between samples and the stimulus edges, which both schemes see at step
+/// boundaries.
+#[test]
+fn cell_follows_the_time_scheme_with_its_order() {
+    const REFERENCE_APD90: f64 = 47.07531529160993;
+    let tmp = tempfile::tempdir().unwrap();
+    for (scheme, band) in [("sbdf2", 1.6..=2.4), ("semi-implicit", 0.8..=1.2)] {
+        let errors: Vec<f64> = [0.02, 0.01, 0.005]
+            .iter()
+            .map(|&dt| {
+                let (apd90, reported) = aliev_panfilov_apd90(tmp.path(), scheme, dt);
+                assert_eq!(reported, scheme);
+                (apd90 - REFERENCE_APD90).abs()
+            })
+            .collect();
+        for w in errors.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(
+                band.contains(&order),
+                "{scheme}: errors {errors:?}, order {order}"
+            );
+        }
+    }
+}
+
 /// Goal: `mefsim cell` gives a model's action potential as the 0D verification computes it:
 /// Fenton–Karma MLR-I at Δt = 0.0025 from rest with 0.2 per ms during [1, 2) has APD90 within
 /// 0.03 ms of the stiff reference (244.7837 ms, tests/data/ionic/reference.json; measured
