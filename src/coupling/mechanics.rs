@@ -197,9 +197,10 @@ fn solve_ramp(
 }
 
 impl CoupledMechanics {
-    /// Solves the load ramp of `parts` at t = 0 (unless it is given solved) and the initial D on `ep_mesh` (one-point
-    /// quadrature, as the EP assembly), for a coupling by the strategy named `strategy`. The
-    /// caller checks the returned state's [`Self::last_record`] for ellipticity.
+    /// Solves the load ramp of `parts` at t = 0 (unless it is given solved) and the initial D
+    /// on `ep_mesh` (one-point quadrature, as the EP assembly), for a coupling by the strategy
+    /// named `strategy`. The caller checks the returned state's [`Self::last_record`] for
+    /// ellipticity.
     ///
     /// # Errors
     /// [`CouplingError::Ramp`] for a failing ramp; [`CouplingError::Outside`] for meshes that do not

@@ -202,7 +202,9 @@ pub struct CouplingSummary {
 }
 
 /// `summary.json`, `coupling.newton_work`: the parts of the mechanics solves' cost, summed
-/// over the run's Newton iterations (the load ramp included).
+/// over the Newton iterations of the converged solves (the load ramp included). A solve that
+/// fails and is retried with a halved increment counts in `mechanics_seconds` only, so the
+/// parts may add up to less than it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct NewtonWork {
     /// Seconds assembling residuals and Jacobians (line-search trials included).

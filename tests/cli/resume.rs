@@ -686,9 +686,9 @@ fn killed_sbdf2_runs_resume_bitwise() {
 /// Goal: with the Taylor–Hood factorisation reused across Newton iterations and updates
 /// (`mechanics.reuse_factorization`: each Newton system refined with the kept factor to the
 /// inexact-Newton forcing term), mechanical pacing gives the outputs of the default (a new
-/// factorisation and an exact solve per iteration) to round-off, since both converge to the
-/// same Newton tolerance: probes within 1e-10, the same Newton iterations on this coarse
-/// mechanics mesh; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
+/// factorisation and a solve to 10⁻¹⁰ per iteration) within the Newton tolerance both
+/// converge to: probes within 1e-10, the same Newton iterations on this coarse mechanics
+/// mesh; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
 /// one (a checkpoint drops the kept factorisation, as a resume starts without one).
 #[test]
 fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {

@@ -224,9 +224,10 @@ pub struct MechanicsConfig {
     /// always uses LU).
     pub linear: MechanicsLinearSolver,
     /// Taylor–Hood: solve each Newton step with the last factorisation, refined against the
-    /// new Jacobian, and factorise only when the refinement does not converge (mixed-primal
-    /// always does, whatever this says). Off by default: every iteration factorises; the
-    /// bundled electromechanics scenarios set it.
+    /// new Jacobian to the inexact-Newton forcing term, and factorise only when the refinement
+    /// does not converge or would take more than 6 steps (mixed-primal always reuses, whatever
+    /// this says). Off by default: every iteration factorises and solves to 10⁻¹⁰; the bundled
+    /// electromechanics scenarios set it.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub reuse_factorization: bool,
     /// Mixed-primal: interior-penalty constant η of the BDM1 tangential jumps (> 0).
