@@ -412,6 +412,15 @@ impl Sbdf2Nodes<'_> {
     }
 }
 
+/// A cell's state variables as the one-node slices of a sweep's slots.
+fn cell_slots(ionic: &mut [f64]) -> [&mut [f64]; MAX_STATE_VARIABLES] {
+    let mut slots: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
+    for (slot, y) in slots.iter_mut().zip(ionic.chunks_mut(1)) {
+        *slot = y;
+    }
+    slots
+}
+
 /// One SBDF2 reaction step of a single cell: the tissue's SBDF2 node update without diffusion
 /// (whose implicit part is then the identity, V^{n+1} = W*): returns V at the end of the step
 /// and advances `ionic` and `ta`. `history` is the cell's SBDF2 history
@@ -434,10 +443,7 @@ pub fn react_cell_sbdf2(
 ) -> f64 {
     assert_eq!(ionic.len(), kinetics.variables().len());
     let mut vs = [0.0];
-    let mut slots: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
-    for (slot, y) in slots.iter_mut().zip(ionic.chunks_mut(1)) {
-        *slot = y;
-    }
+    let mut slots = cell_slots(ionic);
     let off = StretchActivatedCurrent { g_s: 0.0, e_s: 0.0 };
     let ta = std::slice::from_mut(ta);
     let nodes = Sbdf2Nodes {
@@ -472,10 +478,7 @@ pub fn react_cell(
 ) -> f64 {
     assert_eq!(ionic.len(), kinetics.variables().len());
     let mut vs = [0.0];
-    let mut slots: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
-    for (slot, y) in slots.iter_mut().zip(ionic.chunks_mut(1)) {
-        *slot = y;
-    }
+    let mut slots = cell_slots(ionic);
     let off = StretchActivatedCurrent { g_s: 0.0, e_s: 0.0 };
     let ta = std::slice::from_mut(ta);
     with_model!(kinetics, m => react_nodes::<_, false>(

@@ -727,9 +727,11 @@ fn reproduce_fig2c_shards_merge_and_resume() {
 }
 
 /// `mefsim bench` runs in its three modes on small problems and writes its JSON: the coupled
-/// bench times every stage of an update and the EP step baseline (all positive), one Newton
-/// iteration per update (isotropic Tₐ only shifts the pressure), and the mechanics bench
-/// reproduces the homogeneous stress.
+/// bench times every stage of an update and the EP step baseline (all positive), two Newton
+/// iterations per update (isotropic Tₐ only shifts the pressure, so one exact solve would
+/// converge, but with the kept factorisation the bundled scenario solves the first system only
+/// to the inexact-Newton forcing term η_max = 10⁻³ and the second iteration finishes), and the
+/// mechanics bench reproduces the homogeneous stress.
 #[test]
 fn bench_modes_run_and_report() {
     let tmp = tempfile::tempdir().unwrap();
@@ -760,7 +762,7 @@ fn bench_modes_run_and_report() {
     ] {
         assert!(r[k].as_f64().unwrap() > 0.0, "{k}: {r}");
     }
-    assert_eq!(r["newton_iterations"].as_f64(), Some(1.0), "{r}");
+    assert_eq!(r["newton_iterations"].as_f64(), Some(2.0), "{r}");
     assert_eq!(r["steps_per_update"].as_f64(), Some(200.0), "{r}");
     let json = tmp.path().join("mech.json");
     let o = mefsim(&[

@@ -12,9 +12,9 @@
 
 use crate::common::{
     assert_no_temporaries, assert_same_outputs, bin, mefsim, scenario, snapshot, stderr,
-    RUN_OUTPUT_FOLDERS,
+    strip_wall_clock, RUN_OUTPUT_FOLDERS,
 };
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -455,7 +455,10 @@ fn run_or_resume_continues_or_starts_afresh() {
 /// in the mechanics update after a time step: the run stops with exit 6, naming time, element
 /// and J, and writes a checkpoint of the state before that step (t = 110.95, mechanics as last
 /// converged). `--resume` from it repeats that one step and meets the same fault with the
-/// same message, and the outputs it leaves are bitwise those of the first attempt.
+/// same message, and the outputs it leaves are bitwise those of the first attempt, but for
+/// `coupling.newton_work`: the first attempt had the factorisation kept from the updates before
+/// it, the repeated one starts without (as every resume does), so the two count their
+/// factorisations and refinement steps differently (the Newton iterations are the same).
 #[test]
 fn a_fault_leaves_the_last_converged_state_checkpointed() {
     let tmp = tempfile::tempdir().unwrap();
@@ -514,7 +517,24 @@ fn a_fault_leaves_the_last_converged_state_checkpointed() {
             .map(str::to_owned)
     };
     assert_eq!(msg(&first), msg(&again));
-    assert_same_outputs(&a, &b);
+    let others = |d: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        let mut s = snapshot(d);
+        s.retain(|(p, _)| p != Path::new("summary.json"));
+        s
+    };
+    assert!(
+        others(&a) == others(&b),
+        "outputs other than summary.json differ"
+    );
+    let summary = |d: &Path| {
+        let text = std::fs::read_to_string(d.join("summary.json")).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        strip_wall_clock(&mut v);
+        let work = v["coupling"].as_object_mut().unwrap().remove("newton_work");
+        assert!(work.is_some(), "{text}");
+        v
+    };
+    assert_eq!(summary(&a), summary(&b));
 }
 
 /// Goal: the mixed-primal mechanics keeps a factorisation across coupled updates; the runner
