@@ -12,7 +12,6 @@ use super::StudyError;
 use crate::analysis::action_potential::{measure, ActionPotential};
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
-use crate::physics::ionic::GateScheme;
 use crate::sim::scenario::{initial_ionic_state, monodomain_params};
 use crate::solvers::monodomain::sbdf2_stride;
 use crate::solvers::reaction::{react_cell, react_cell_sbdf2};
@@ -91,15 +90,9 @@ pub fn run_cell(
             });
         }
     }
+    // SBDF2 with Rush–Larsen gates is refused when the scenario is read (config::time).
     let sbdf2 = p.scheme == TimeScheme::Sbdf2;
     let names = p.kinetics.variables();
-    let gated = names.iter().any(|v| v.gate);
-    if sbdf2 && p.gates == GateScheme::RushLarsen && gated {
-        return Err(StudyError::Parameter {
-            what: "time.scheme",
-            message: format!("\"sbdf2\" extrapolates every state variable of {} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"", p.kinetics.name()),
-        });
-    }
     let (factor, printed) = p.scheme.explicit_stability();
     let bound = factor / p.kinetics.reaction_rate_bound(p.gates);
     if p.dt > bound {
