@@ -33,6 +33,7 @@ fn speed(h: f64, dt: f64, mass: MassKind, fast: bool, scheme: TimeScheme) -> f64
         kinetics: kin.into(),
         gates: Default::default(),
         tension: ActiveTension::default(),
+        adaptive: None,
     };
     let mut st = MonodomainStepper::new(&mesh, &d, params).unwrap();
     let mut s = EpState::uniform(mesh.n_nodes(), 0.0, &[0.0], 0.0);

@@ -319,6 +319,8 @@ pub struct EpStep<'a> {
     pub stimulus: &'a [f64],
     /// Time at the start of the step.
     pub t: f64,
+    /// Adaptive steps: the bounds on the step after this one.
+    pub plan: crate::solvers::step_control::StepPlan,
     /// Set once the EP step of this time step has completed.
     pub ep_done: bool,
     /// Set when the mechanics failed after a completed EP step.
@@ -353,6 +355,12 @@ pub trait CouplingStrategy: Send {
     /// mechanics, so that a failure checkpoint of the last converged state needs the state
     /// from before the step.
     fn may_fail_after_ep_step(&self, step_after: u64) -> bool;
+
+    /// The first step after `step` that ends with a mechanics update (an adaptive step does
+    /// not pass over it).
+    fn next_update_after(&self, step: u64) -> u64 {
+        step + 1
+    }
 }
 
 /// The mechanics, the strategy that steps it with the EP, and the ellipticity policy.
@@ -404,6 +412,12 @@ impl Coupling {
     /// mechanics ([`CouplingStrategy::may_fail_after_ep_step`]).
     pub fn may_fail_after_ep_step(&self, step_after: u64) -> bool {
         self.strategy.may_fail_after_ep_step(step_after)
+    }
+
+    /// The first step after `step` that ends with a mechanics update
+    /// ([`CouplingStrategy::next_update_after`]).
+    pub fn next_update_after(&self, step: u64) -> u64 {
+        self.strategy.next_update_after(step)
     }
 
     /// One coupled step: the strategy's EP step and mechanics, then the ellipticity policy on

@@ -34,7 +34,7 @@ impl CouplingStrategy for Staggered {
         t_next: f64,
     ) -> Result<Option<CouplingUpdate>, CouplingError> {
         ep.stepper
-            .step(ep.state, ep.stimulus)
+            .step_planned(ep.state, ep.stimulus, ep.plan)
             .map_err(|e| e.at(ep.t, ep.mesh))?;
         ep.ep_done = true;
         if !step_after.is_multiple_of(self.every_steps) {
@@ -55,5 +55,9 @@ impl CouplingStrategy for Staggered {
 
     fn may_fail_after_ep_step(&self, step_after: u64) -> bool {
         step_after.is_multiple_of(self.every_steps)
+    }
+
+    fn next_update_after(&self, step: u64) -> u64 {
+        (step / self.every_steps + 1) * self.every_steps
     }
 }

@@ -94,6 +94,15 @@ impl Checkpointer {
         self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
+    /// The first step after `step` at which a checkpoint is due (`u64::MAX`: none).
+    pub fn next_due_after(&self, step: u64) -> u64 {
+        if self.is_enabled() {
+            self.cadence.next_after(step).unwrap_or(u64::MAX)
+        } else {
+            u64::MAX
+        }
+    }
+
     /// Whether a checkpoint is due after `step` (never after the last step: the run's outputs
     /// are complete then).
     pub fn is_due(&self, step: u64, last: bool) -> bool {

@@ -20,7 +20,8 @@ impl Simulation {
         self.keep_rollback(checkpoints.as_ref().is_some_and(|c| c.is_enabled()));
         while self.step_count() < final_step {
             observers.before_step(self);
-            let outcome = self.step();
+            let horizon = self.horizon(final_step, observers, checkpoints.as_deref());
+            let outcome = self.step_within(horizon);
             if let Err(e) = observers.after_attempt(self) {
                 return RunEnd::Failed(e);
             }
@@ -58,6 +59,28 @@ impl Simulation {
         RunEnd::Completed
     }
 
+    /// Where an adaptive step after the coming one may end at the latest: the next step an
+    /// observer or a checkpoint needs, or the final step (a step after the final one stays
+    /// one Δt).
+    fn horizon(
+        &self,
+        final_step: u64,
+        observers: &Observers,
+        checkpoints: Option<&Checkpointer>,
+    ) -> u64 {
+        if self.stepper().step_control().is_none() {
+            return 0;
+        }
+        let following = self.step_count() + u64::from(self.stepper().coming_multiplier());
+        if following >= final_step {
+            return following + 1;
+        }
+        let checkpoint = checkpoints.map_or(u64::MAX, |c| c.next_due_after(following));
+        final_step
+            .min(observers.next_event_after(following))
+            .min(checkpoint)
+    }
+
     /// Starts `observers` and runs to `t_end` without checkpoints: the loop of a program
     /// that uses the library.
     pub fn run_until(&mut self, t_end: f64, observers: &mut Observers) -> RunEnd {
@@ -90,6 +113,16 @@ impl Simulation {
                 mass: p.mass,
                 cg_iterations_per_step: timings.cg_iterations as f64
                     / (timings.steps.max(1)) as f64,
+                adaptive: self.stepper().step_control().map(|c| {
+                    let s = c.sizes();
+                    AdaptiveSummary {
+                        tolerance: c.params().tolerance,
+                        max_dt: f64::from(c.longest_allowed()) * p.dt,
+                        steps_taken: timings.steps,
+                        long_steps: s.long_steps,
+                        longest_dt: f64::from(s.longest) * p.dt,
+                    }
+                }),
             },
         );
         if let Some(c) = self.coupling() {
@@ -123,8 +156,26 @@ pub struct TimeSummary {
     pub linear_solver: crate::solvers::LinearSolverKind,
     /// Mass matrix.
     pub mass: crate::solvers::MassKind,
-    /// Mean CG iterations per step (0 for Cholesky).
+    /// Mean CG iterations per step taken (0 for Cholesky).
     pub cg_iterations_per_step: f64,
+    /// Adaptive steps (absent when every step is Δt).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<AdaptiveSummary>,
+}
+
+/// `summary.json`, `time.adaptive`: the steps of an adaptive run (`time.steps` counts Δt).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AdaptiveSummary {
+    /// Bound on the error estimate τ³ max|V'''|/6 of a step longer than Δt.
+    pub tolerance: f64,
+    /// The longest step allowed at the end (the stability bound and `time.adaptive_max_dt`).
+    pub max_dt: f64,
+    /// Steps taken.
+    pub steps_taken: u64,
+    /// Of these, steps longer than Δt.
+    pub long_steps: u64,
+    /// The longest step taken.
+    pub longest_dt: f64,
 }
 
 /// `summary.json`, wall-clock split (seconds; varies between runs).

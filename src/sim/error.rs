@@ -369,7 +369,8 @@ fn step_category(e: &StepError) -> ErrorCategory {
         | StepError::Operator { .. }
         | StepError::Regions { .. }
         | StepError::MixedModels { .. }
-        | StepError::Sbdf2Gates { .. } => ErrorCategory::Input,
+        | StepError::Sbdf2Gates { .. }
+        | StepError::Adaptive { .. } => ErrorCategory::Input,
         StepError::Direct(_) | StepError::Iterative(_) => ErrorCategory::LinearSolver,
     }
 }

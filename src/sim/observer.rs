@@ -78,6 +78,14 @@ impl Cadence {
         self.every_steps.is_some_and(|k| step.is_multiple_of(k))
     }
 
+    /// The first step after `step` at which the event is due; `None` when it never is or is
+    /// due at every step (then at every step taken, whatever its length).
+    pub fn next_after(&self, step: u64) -> Option<u64> {
+        self.every_steps
+            .filter(|&k| k > 1)
+            .map(|k| (step / k + 1) * k)
+    }
+
     /// Whether the cadence ever fires.
     pub fn is_set(&self) -> bool {
         self.every_steps.is_some()
@@ -105,6 +113,12 @@ pub trait Observer<S = super::Simulation>: Send {
     /// A section that does not fit, outputs that cannot be reopened.
     fn resume(&mut self, _sim: &S, _d: &mut Decoder) -> Result<(), SimError> {
         Ok(())
+    }
+
+    /// The first step after `step` at which it must see the state, so that an adaptive step
+    /// does not pass over it (`None`: any step will do).
+    fn next_event_after(&self, _step: u64) -> Option<u64> {
+        None
     }
 
     /// Before each step.
@@ -201,6 +215,16 @@ impl<S> Observers<S> {
     /// The first failure.
     pub fn start(&mut self, sim: &S) -> Result<(), SimError> {
         self.each(|o| o.start(sim))
+    }
+
+    /// The first step after `step` that some observer must see ([`Observer::next_event_after`];
+    /// `u64::MAX` when none must).
+    pub fn next_event_after(&self, step: u64) -> u64 {
+        self.list
+            .iter()
+            .filter_map(|o| o.next_event_after(step))
+            .min()
+            .unwrap_or(u64::MAX)
     }
 
     /// [`Observer::before_step`] of each.

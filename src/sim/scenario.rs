@@ -314,6 +314,7 @@ pub fn monodomain_params(s: &Scenario) -> Result<MonodomainParams, ConfigError> 
         kinetics: s.electro.kinetics()?,
         gates: s.electro.gate_scheme,
         tension: s.electro.tension(),
+        adaptive: s.time.adaptive_params(),
     })
 }
 

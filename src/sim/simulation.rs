@@ -17,6 +17,7 @@ use crate::fem::{FibreField, QuadratureRule, TensorField};
 use crate::io::checkpoint::{CheckpointError, Decoder, Encoder};
 use crate::mesh::{Mesh, PointLocator};
 use crate::physics::Stimulus;
+use crate::solvers::step_control::{StepControl, StepPlan, StepSizes};
 use crate::solvers::{EpState, MonodomainParams, MonodomainStepper, RegionalKinetics, StepTimings};
 use nalgebra::Matrix2;
 use std::sync::Arc;
@@ -44,6 +45,7 @@ struct Rollback {
     state: Option<EpState>,
     history: [Vec<f64>; 4],
     timings: StepTimings,
+    control: Option<StepControl>,
     mechanics: MechanicsSnapshot,
 }
 
@@ -382,9 +384,16 @@ impl Simulation {
         self.step as f64 * self.dt()
     }
 
-    /// The time at the start of the last step, (n − 1)·Δt.
+    /// The step at which the last step started: n − 1, or n − m after an adaptive step of
+    /// m Δt.
+    pub fn previous_step(&self) -> u64 {
+        self.step
+            .saturating_sub(u64::from(self.stepper.last_multiplier()))
+    }
+
+    /// The time at the start of the last step, (n − 1)·Δt (adaptive steps: (n − m)·Δt).
     pub fn previous_time(&self) -> f64 {
-        self.step.saturating_sub(1) as f64 * self.dt()
+        self.previous_step() as f64 * self.dt()
     }
 
     /// Seconds spent building the simulation.
@@ -512,6 +521,10 @@ impl Simulation {
             dst.extend_from_slice(src);
         }
         r.timings = self.stepper.timings();
+        match (&mut r.control, self.stepper.step_control()) {
+            (Some(kept), Some(c)) => kept.clone_from(c),
+            (kept, c) => *kept = c.cloned(),
+        }
         r.step = self.step;
         c.mechanics.save_to(&mut r.mechanics);
         r.valid = true;
@@ -519,22 +532,35 @@ impl Simulation {
 
     /// Advances one step: the stimulus current, then the EP step (with the coupling strategy
     /// and the ellipticity policy when coupled). The step count advances once the EP step is
-    /// done, also when the mechanics then fails.
+    /// done, also when the mechanics then fails. With adaptive steps the step is the one
+    /// chosen before (m Δt, the count advances by m) and the step after it stays one Δt.
     ///
     /// # Errors
     /// The EP step ([`SimError::Step`]) or the coupling ([`SimError::Coupling`]).
     pub fn step(&mut self) -> Result<StepOutcome, SimError> {
+        self.step_within(0)
+    }
+
+    /// [`Self::step`], letting an adaptive step after this one end as late as step `horizon`
+    /// (the next output, checkpoint or the end of the run: the driver's events); the
+    /// simulation adds its own (stimuli, mechanics updates).
+    ///
+    /// # Errors
+    /// As [`Self::step`].
+    pub fn step_within(&mut self, horizon: u64) -> Result<StepOutcome, SimError> {
         let n = self.step;
+        let m = u64::from(self.stepper.coming_multiplier());
         let dt = self.dt();
-        let (t, t_next) = (n as f64 * dt, (n + 1) as f64 * dt);
+        let (t, t_next) = (n as f64 * dt, (n + m) as f64 * dt);
         self.last_update = None;
-        self.keep_state_before_step(n + 1);
+        self.keep_state_before_step(n + m);
         self.stimuli.update(t);
+        let plan = self.plan(n, m, horizon);
         let Some(c) = self.coupling.as_mut() else {
             self.stepper
-                .step(&mut self.state, self.stimuli.current())
+                .step_planned(&mut self.state, self.stimuli.current(), plan)
                 .map_err(|e| e.at(t, &self.mesh))?;
-            self.step += 1;
+            self.step += m;
             return Ok(StepOutcome::Completed);
         };
         let mut ep = EpStep {
@@ -543,13 +569,14 @@ impl Simulation {
             state: &mut self.state,
             stimulus: self.stimuli.current(),
             t,
+            plan,
             ep_done: false,
             mechanics_failed: false,
         };
-        let result = c.advance(&mut ep, n + 1, t_next, &mut self.last_update);
+        let result = c.advance(&mut ep, n + m, t_next, &mut self.last_update);
         let (ep_done, mechanics_failed) = (ep.ep_done, ep.mechanics_failed);
         if ep_done {
-            self.step += 1;
+            self.step += m;
         }
         match result {
             Ok(CoupledStep::Completed) => Ok(StepOutcome::Completed),
@@ -561,6 +588,29 @@ impl Simulation {
                 }
                 Err(e.into())
             }
+        }
+    }
+}
+
+impl Simulation {
+    /// The bounds on the step after the coming one (of `m` Δt from step `start`): `horizon`,
+    /// the next mechanics update and the next stimulus.
+    fn plan(&self, start: u64, m: u64, horizon: u64) -> StepPlan {
+        let Some(control) = self.stepper.step_control() else {
+            return StepPlan {
+                start,
+                following_limit: 0,
+            };
+        };
+        let following = start + m;
+        let span = u64::from(control.longest_allowed());
+        let mut limit = horizon.min(self.stimuli.next_on_after(following, span, self.dt()));
+        if let Some(c) = &self.coupling {
+            limit = limit.min(c.next_update_after(following));
+        }
+        StepPlan {
+            start,
+            following_limit: limit,
         }
     }
 }
@@ -580,6 +630,55 @@ fn decode_timings(d: &mut Decoder, t: &mut StepTimings) -> Result<(), Checkpoint
         *slot = std::time::Duration::from_secs_f64(d.f64()?.max(0.0));
     }
     Ok(())
+}
+
+/// The adaptive controller's sizes and kept potentials.
+fn encode_step_control(e: &mut Encoder, c: &StepControl) {
+    let s = c.sizes();
+    for m in s.taken {
+        e.u64(u64::from(m));
+    }
+    e.u64(u64::from(s.next));
+    e.u64(u64::from(s.following));
+    e.f64(s.estimate);
+    e.u64(s.long_steps);
+    e.u64(u64::from(s.longest));
+    for v in c.potentials() {
+        e.f64s(v);
+    }
+}
+
+fn decode_step_control(
+    d: &mut Decoder,
+    n: usize,
+) -> Result<(StepSizes, Vec<f64>, Vec<f64>), CheckpointError> {
+    // A step is a power of two of Δt (0 for a step not taken yet).
+    let multiplier = |x: u64| -> Result<u32, CheckpointError> {
+        u32::try_from(x)
+            .ok()
+            .filter(|&m| m == 0 || m.is_power_of_two())
+            .ok_or_else(|| CheckpointError::Payload(format!("adaptive step of {x} dt")))
+    };
+    let taken = [
+        multiplier(d.u64()?)?,
+        multiplier(d.u64()?)?,
+        multiplier(d.u64()?)?,
+    ];
+    let (next, following) = (multiplier(d.u64()?)?.max(1), multiplier(d.u64()?)?.max(1));
+    let estimate = d.f64()?;
+    let long_steps = d.u64()?;
+    let longest = multiplier(d.u64()?)?;
+    let sizes = StepSizes {
+        taken,
+        next,
+        following,
+        estimate,
+        long_steps,
+        longest,
+    };
+    let old = d.f64s_len(n, "adaptive V history")?;
+    let older = d.f64s_len(n, "adaptive V history")?;
+    Ok((sizes, old, older))
 }
 
 fn encode_record(e: &mut Encoder, r: &crate::coupling::EllipticityRecord) {
@@ -754,6 +853,14 @@ impl Simulation {
                 e.f64s(h);
             }
             encode_timings(e, &timings);
+            let control = if rollback {
+                r.control.as_ref()
+            } else {
+                self.stepper.step_control()
+            };
+            if let Some(c) = control {
+                encode_step_control(e, c);
+            }
             if let Some(c) = &self.coupling {
                 encode_mechanics(e, &c.mechanics, rollback.then_some(&r.mechanics));
             }
@@ -828,6 +935,10 @@ impl Simulation {
         decode_timings(d, &mut t)?;
         self.stepper
             .restore_history([&h[0], &h[1], &h[2], &h[3]], t);
+        if self.stepper.step_control().is_some() {
+            let (sizes, old, older) = decode_step_control(d, n)?;
+            self.stepper.restore_step_control(sizes, [&old, &older]);
+        }
         if let Some(c) = self.coupling.as_mut() {
             // The factorisation kept from the set-up's solve belongs to another state: the
             // run that wrote the checkpoint had dropped its own there.

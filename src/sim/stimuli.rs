@@ -110,6 +110,19 @@ impl StimulusCurrents {
         }
     }
 
+    /// The first step after `from` at which a current stimulus is on, among the `span` steps
+    /// of length `dt` from `from` on (`from + 1` when one is on at `from`: a step with a
+    /// stimulus is one Δt long; `u64::MAX` when none is on).
+    pub fn next_on_after(&self, from: u64, span: u64, dt: f64) -> u64 {
+        for k in 0..span {
+            let t = (from + k) as f64 * dt;
+            if self.stimuli.iter().any(|(st, _)| st.is_on(t)) {
+                return from + k.max(1);
+            }
+        }
+        u64::MAX
+    }
+
     /// I_stim at the nodes for the present step.
     pub fn current(&self) -> &[f64] {
         &self.current

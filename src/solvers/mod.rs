@@ -8,6 +8,8 @@
 //! * [`monodomain`]: the paper's semi-implicit backward-Euler step of the excitable medium
 //!   (diffusion implicit, reaction explicit) and an explicit variant with an enforced stability
 //!   bound.
+//! * [`step_control`]: adaptive SBDF2 steps for quiescent phases (variable-step coefficients,
+//!   the local error estimate, the choice of the next step).
 //! * [`newton`]: Newton parameters and report.
 //! * [`sparse_direct`]: sparse direct solver (regularised LDLᵀ or LU, reusable symbolic
 //!   analysis, iterative refinement) for the Newton systems of both mechanics formulations:
@@ -24,6 +26,7 @@ pub mod monodomain;
 pub mod newton;
 pub mod reaction;
 pub mod sparse_direct;
+pub mod step_control;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{

@@ -31,11 +31,16 @@
 //! extrapolated explicit part is stable for Δt |∂R/∂V| ≤ 4/3 on the negative real axis
 //! (against 2 for forward Euler), so the reaction bound shrinks by a third; Rush–Larsen gates
 //! are not combined with it (they are first order).
+//!
+//! With adaptive steps (SBDF2 with CG, [`super::step_control`]), quiescent phases take steps of
+//! 2, 4, … Δt with the variable-step coefficients, the operator M + c K formed again whenever
+//! the step's c changes.
 
 use super::increment_cg::IncrementCg;
 use super::linear::{CgError, CgParams, LinearSolverError, SparseCholesky};
 use super::reaction::{ReactionSlices, ReactionSweep, CHUNK};
 pub use super::reaction::{RegionalKinetics, StretchCoupling};
+use super::step_control::{AdaptiveParams, StepControl, StepPlan, StepSizes};
 use crate::fem::assembly::p1_elements;
 use crate::fem::{
     assemble_consistent_mass, assemble_stiffness, lumped_mass, P1Triangle, SparsityPattern,
@@ -131,6 +136,8 @@ pub struct MonodomainParams {
     pub gates: GateScheme,
     /// Active tension.
     pub tension: ActiveTension,
+    /// Adaptive steps for quiescent phases (SBDF2 with CG only; `None`: every step is Δt).
+    pub adaptive: Option<AdaptiveParams>,
 }
 
 impl MonodomainParams {
@@ -157,6 +164,7 @@ impl MonodomainParams {
             kinetics: IonicKinetics::default(),
             gates: GateScheme::default(),
             tension: ActiveTension::default(),
+            adaptive: None,
         }
     }
 }
@@ -236,6 +244,12 @@ pub enum StepError {
         bound: f64,
         /// Which part limits it.
         what: &'static str,
+    },
+    /// Adaptive steps asked for where they cannot be taken.
+    #[error("adaptive steps (time.adaptive = true) {reason}")]
+    Adaptive {
+        /// Why not.
+        reason: String,
     },
     /// The assembled diffusion operator overflows (a diffusion tensor far out of range).
     #[error("the assembled diffusion operator has an entry of magnitude {max:e} (not finite, or beyond 1e150): the diffusion tensor is out of range (diffusion.d0, diffusion.anisotropy; coupled, also diffusion.d1, diffusion.d2 and the stress)")]
@@ -355,6 +369,10 @@ pub struct MonodomainStepper {
     /// SBDF2: per node, the previous step's value and rate of every variable (empty for the
     /// other schemes); see [`Sbdf2History`].
     sbdf2: Sbdf2History,
+    /// Adaptive steps: the controller and the potentials it keeps.
+    control: Option<StepControl>,
+    /// The implicit coefficient of the formed operator M + c K.
+    system_dt: f64,
 }
 
 /// The history of SBDF2 at the nodes: for node i, `values[i * stride ..][..stride]` holds,
@@ -366,6 +384,15 @@ struct Sbdf2History {
     stride: usize,
     /// Whether a step has filled `values` (the next step is then SBDF2, not the start).
     started: bool,
+}
+
+/// The largest power of two ≤ `x` (1 for x < 2).
+fn largest_power_of_two(x: f64) -> u32 {
+    let mut m = 1u32;
+    while f64::from(m) * 2.0 <= x && m < (1 << 20) {
+        m *= 2;
+    }
+    m
 }
 
 /// Entries per node of [`Sbdf2History`] for a kinetics with `variables` state variables.
@@ -433,6 +460,8 @@ impl MonodomainStepper {
             regional: None,
             sac: None,
             sbdf2: Sbdf2History::default(),
+            control: None,
+            system_dt: 0.0,
         };
         if params.scheme == TimeScheme::Sbdf2 {
             let variables = params.kinetics.variables();
@@ -459,8 +488,54 @@ impl MonodomainStepper {
                 ),
             });
         }
+        if let Some(a) = params.adaptive {
+            s.control = Some(StepControl::new(n, a));
+            s.limit_steps(0.0)?;
+        }
         s.set_diffusion(mesh, d)?;
         Ok(s)
+    }
+
+    /// Adaptive steps: checks that they can be taken and caps the longest at the explicit
+    /// reaction's stability bound with `extra_rate` (the stretch-activated current's G_s (λ − 1))
+    /// added to the kinetics' and the tension ODE's largest rates.
+    fn limit_steps(&mut self, extra_rate: f64) -> Result<(), StepError> {
+        let Some(control) = &self.control else {
+            return Ok(());
+        };
+        let reason = match (self.params.scheme, &self.solver) {
+            (TimeScheme::Sbdf2, Solver::Cg32(_) | Solver::Cg64(_)) => None,
+            (TimeScheme::Sbdf2, _) => Some("need solver.linear = \"cg\": every change of the step forms M + c K again, which CG takes in one pass and a direct solver would refactorise"),
+            _ => Some("need time.scheme = \"sbdf2\": the error estimate and the variable-step coefficients are those of the second-order scheme"),
+        };
+        if let Some(reason) = reason {
+            return Err(StepError::Adaptive {
+                reason: reason.into(),
+            });
+        }
+        let tension = match &self.regional {
+            None => self.params.tension.epsilon0,
+            Some(k) => k.sets.iter().map(|(_, t)| t.epsilon0).fold(0.0, f64::max),
+        };
+        let rate = self.largest_reaction_rate().max(10.0 * tension) + extra_rate;
+        let bound = self.reaction_stability() / rate;
+        let dt = self.params.dt;
+        let stable = largest_power_of_two((bound / dt).floor());
+        let asked = control.params().max_multiplier;
+        if let Some(asked) = asked.filter(|&m| m > stable) {
+            return Err(StepError::Unstable {
+                dt: f64::from(asked) * dt,
+                bound,
+                what: "explicit reaction of SBDF2 at time.adaptive_max_dt (4/3 / max rate of the kinetics and of the tension ODE)",
+            });
+        }
+        if stable < 2 && extra_rate == 0.0 {
+            return Err(StepError::Adaptive { reason: format!("find no stable step of 2 dt = {}: the explicit reaction's bound is {bound:.4e}", 2.0 * dt) });
+        }
+        if let Some(c) = &mut self.control {
+            c.cap(asked.unwrap_or(stable).min(stable).max(1));
+        }
+        Ok(())
     }
 
     /// Gives the nodes their own kinetics (`params.kinetics` and `params.tension` are then
@@ -500,7 +575,7 @@ impl MonodomainStepper {
             }
         }
         self.regional = Some(k);
-        Ok(())
+        self.limit_steps(0.0)
     }
 
     /// Adds the stretch-activated current at the node stretches `stretch` (from the current
@@ -537,6 +612,7 @@ impl MonodomainStepper {
                 ),
             });
         }
+        self.limit_steps(g_max)?;
         match &mut self.sac {
             Some(s) => {
                 s.current = current;
@@ -702,9 +778,12 @@ impl MonodomainStepper {
         result
     }
 
-    /// The Δt of the implicit diffusion: Δt, or ⅔Δt once SBDF2 has its history.
+    /// The Δt of the implicit diffusion: Δt, or ⅔Δt once SBDF2 has its history (adaptive
+    /// steps: the coefficient of the coming step).
     fn implicit_dt(&self) -> f64 {
-        if self.sbdf2.started {
+        if let Some(c) = &self.control {
+            c.implicit_dt(self.params.dt, self.sbdf2.started)
+        } else if self.sbdf2.started {
             2.0 / 3.0 * self.params.dt
         } else {
             self.params.dt
@@ -716,6 +795,7 @@ impl MonodomainStepper {
     /// bound.
     fn form_system(&mut self) -> Result<(), StepError> {
         let dt = self.implicit_dt();
+        self.system_dt = dt;
         match &mut self.solver {
             Solver::Explicit => {
                 // λ_max(M_L⁻¹K) ≤ max_i Σ_j |K_ij| / m_i (Gershgorin).
@@ -770,23 +850,130 @@ impl MonodomainStepper {
         }
     }
 
-    /// One step from t_n to t_n + Δt; `i_stim` is the nodal stimulus current at t_n.
+    /// One step from t_n to t_n + Δt; `i_stim` is the nodal stimulus current at t_n. With
+    /// adaptive steps, a step of [`Self::coming_multiplier`] Δt after which every step is Δt
+    /// ([`Self::step_planned`] lets the steps grow).
     ///
     /// # Errors
     /// [`StepError::NonFinite`] when NaN/Inf appears (the state is then partially updated and
     /// must not be used); linear-solver errors.
     pub fn step(&mut self, state: &mut EpState, i_stim: &[f64]) -> Result<(), StepError> {
+        let plan = StepPlan {
+            start: 0,
+            following_limit: 0,
+        };
+        self.step_planned(state, i_stim, plan)
+    }
+
+    /// The length of the coming step in multiples of Δt (1 without adaptive steps).
+    pub fn coming_multiplier(&self) -> u32 {
+        self.control.as_ref().map_or(1, StepControl::coming)
+    }
+
+    /// The length of the last step taken in multiples of Δt (1 without adaptive steps, and
+    /// before the first step).
+    pub fn last_multiplier(&self) -> u32 {
+        self.control
+            .as_ref()
+            .map_or(1, |c| c.sizes().taken[0].max(1))
+    }
+
+    /// The adaptive controller, when steps are adaptive.
+    pub fn step_control(&self) -> Option<&StepControl> {
+        self.control.as_ref()
+    }
+
+    /// Restores the adaptive controller's sizes and kept potentials (after
+    /// [`Self::restore_history`]).
+    ///
+    /// # Panics
+    /// If the steps are not adaptive or a length differs from the mesh's (the caller checks).
+    pub fn restore_step_control(&mut self, sizes: StepSizes, potentials: [&[f64]; 2]) {
+        self.control
+            .as_mut()
+            .expect("adaptive steps")
+            .restore(sizes, potentials);
+    }
+
+    /// One step as [`Self::step`]; with adaptive steps the coming step is the one chosen
+    /// before, and `plan` (its start and where the step after it may end) bounds the choice of
+    /// the step after it (module [`super::step_control`]).
+    ///
+    /// # Errors
+    /// As [`Self::step`].
+    pub fn step_planned(
+        &mut self,
+        state: &mut EpState,
+        i_stim: &[f64],
+        plan: StepPlan,
+    ) -> Result<(), StepError> {
         let t0 = Instant::now();
-        let dt = self.params.dt;
-        let implicit_dt = self.implicit_dt();
+        let variable = self.control.as_mut().map(|c| {
+            c.choose_following(plan);
+            c.coefficients()
+        });
+        let dt = self.params.dt * f64::from(self.coming_multiplier());
+        self.react(state, i_stim, dt, variable);
+        let finite = self.partials.iter().all(|p| p.0);
+        let t1 = Instant::now();
+        self.timings.reaction += t1 - t0;
+        if !finite {
+            let names = self.params.kinetics.variables();
+            return Err(first_non_finite(&self.v_star, state, names));
+        }
+        if self.control.is_some() && self.implicit_dt() != self.system_dt {
+            self.form_system()?;
+        }
+        let t2 = Instant::now();
+        self.timings.assembly += t2 - t1;
+        let v_finite = self.diffuse(state, dt)?;
+        self.timings.solve += t2.elapsed();
+        self.timings.steps += 1;
+        if self.params.scheme == TimeScheme::Sbdf2 && !self.sbdf2.started {
+            // The start is done and the history filled: from now on M + ⅔Δt K (adaptive
+            // steps form their operator when the coming step needs it).
+            self.sbdf2.started = true;
+            if self.control.is_none() {
+                let t3 = Instant::now();
+                self.form_system()?;
+                self.timings.assembly += t3.elapsed();
+            }
+        }
+        let finite = v_finite.unwrap_or_else(|| {
+            state
+                .v
+                .par_chunks(CHUNK)
+                .all(|c| c.iter().all(|x| x.is_finite()))
+        });
+        if let Some(node) = (!finite)
+            .then(|| state.v.iter().position(|x| !x.is_finite()))
+            .flatten()
+        {
+            return Err(StepError::NonFinite {
+                variable: "V",
+                node,
+                value: state.v[node],
+            });
+        }
+        Ok(())
+    }
+
+    /// The reaction sweep of a step of length `dt` at the nodes into V* and the state
+    /// variables; for CG in the same sweep the first iterate of the increment,
+    /// x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ (quadratic extrapolation of the last three increments
+    /// dᵏ = Vᵏ⁺¹ − V*ᵏ), and ‖M_L V*‖² for the CG tolerance. Measured (mefsim bench, 114k
+    /// nodes, first iterates of Vⁿ⁺¹): 5.2 CG iterations per step from Vⁿ, 2.9 from V* plus
+    /// the linear extrapolation, 1.5 from V* + x; the solution still meets the CG
+    /// tolerance, only the cost changes.
+    fn react(
+        &mut self,
+        state: &mut EpState,
+        i_stim: &[f64],
+        dt: f64,
+        variable: Option<super::step_control::VariableSbdf2>,
+    ) {
         let sbdf2 = self.params.scheme == TimeScheme::Sbdf2;
         let cg = matches!(self.solver, Solver::Cg32(_) | Solver::Cg64(_));
-        // The reaction at the nodes; for CG in the same sweep the first iterate of the increment,
-        // x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ (quadratic extrapolation of the last three increments
-        // dᵏ = Vᵏ⁺¹ − V*ᵏ), and ‖M_L V*‖² for the CG tolerance. Measured (mefsim bench, 114k
-        // nodes, first iterates of Vⁿ⁺¹): 5.2 CG iterations per step from Vⁿ, 2.9 from V* plus
-        // the linear extrapolation, 1.5 from V* + x; the solution still meets the CG
-        // tolerance, only the cost changes.
         let sweep = ReactionSweep {
             kinetics: &self.params.kinetics,
             tension: &self.params.tension,
@@ -800,6 +987,7 @@ impl MonodomainStepper {
             history: [&self.increment, &self.increment_old, &self.increment_older],
             lumped: &self.lumped,
             sbdf2: sbdf2.then_some((self.sbdf2.stride, self.sbdf2.started)),
+            variable,
         };
         let mut ionic: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
         for (slot, y) in ionic.iter_mut().zip(state.ionic.iter_mut()) {
@@ -816,13 +1004,12 @@ impl MonodomainStepper {
             partials: &mut self.partials,
             sbdf2: &mut self.sbdf2.values,
         });
-        let finite = self.partials.iter().all(|p| p.0);
-        let t1 = Instant::now();
-        self.timings.reaction += t1 - t0;
-        if !finite {
-            let names = self.params.kinetics.variables();
-            return Err(first_non_finite(&self.v_star, state, names));
-        }
+    }
+
+    /// The diffusion of a step of length `dt` from V* into V; whether V is finite when the
+    /// last pass checked it (CG), `None` otherwise.
+    fn diffuse(&mut self, state: &mut EpState, dt: f64) -> Result<Option<bool>, StepError> {
+        let implicit_dt = self.implicit_dt();
         let scale = self.partials.iter().map(|p| p.1).sum::<f64>().sqrt();
         let (pattern, v_star, guess) = (&self.pattern, &self.v_star, &mut self.guess);
         let cg_info = match &mut self.solver {
@@ -848,58 +1035,47 @@ impl MonodomainStepper {
             Solver::Cg32(cg) => Some(cg.solve(pattern, implicit_dt, v_star, scale, guess)?),
             Solver::Cg64(cg) => Some(cg.solve(pattern, implicit_dt, v_star, scale, guess)?),
         };
-        // The CG path checks V for NaN/Inf in its last pass; the others below.
-        let mut v_finite = None;
-        if let Some(info) = cg_info {
-            self.timings.cg_iterations += info.iterations as u64;
-            // History: dⁿ ← x, the older ones shift, and the oldest buffer becomes the next
-            // first iterate's storage.
-            std::mem::swap(&mut self.increment_old, &mut self.increment_older);
-            std::mem::swap(&mut self.increment, &mut self.increment_old);
-            std::mem::swap(&mut self.increment, &mut self.guess);
-            v_finite = Some(
-                state
-                    .v
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.v_star.par_chunks(CHUNK))
-                    .zip(self.increment.par_chunks(CHUNK))
-                    .map(|((v, vs), d)| {
-                        let mut ok = true;
-                        for ((v, vs), d) in v.iter_mut().zip(vs).zip(d) {
-                            *v = vs + d;
-                            ok &= v.is_finite();
-                        }
-                        ok
-                    })
-                    .reduce(|| true, |a, b| a & b),
-            );
+        // The CG path checks V for NaN/Inf in its last pass; the others in the caller.
+        let Some(info) = cg_info else {
+            return Ok(None);
+        };
+        self.timings.cg_iterations += info.iterations as u64;
+        // History: dⁿ ← x, the older ones shift, and the oldest buffer becomes the next
+        // first iterate's storage.
+        std::mem::swap(&mut self.increment_old, &mut self.increment_older);
+        std::mem::swap(&mut self.increment, &mut self.increment_old);
+        std::mem::swap(&mut self.increment, &mut self.guess);
+        if let Some(control) = &mut self.control {
+            let (old, older, weights) = control.pass();
+            let (finite, miss) = state
+                .v
+                .par_chunks_mut(CHUNK)
+                .zip(self.v_star.par_chunks(CHUNK))
+                .zip(self.increment.par_chunks(CHUNK))
+                .zip(old.par_chunks_mut(CHUNK).zip(older.par_chunks_mut(CHUNK)))
+                .map(|(((v, vs), d), (o1, o2))| {
+                    StepControl::finish_chunk(v, vs, d, [o1, o2], weights)
+                })
+                .reduce(|| (true, 0.0), |a, b| (a.0 & b.0, a.1.max(b.1)));
+            control.taken(miss);
+            return Ok(Some(finite));
         }
-        self.timings.solve += t1.elapsed();
-        self.timings.steps += 1;
-        if sbdf2 && !self.sbdf2.started {
-            // The start is done and the history filled: from now on M + ⅔Δt K.
-            self.sbdf2.started = true;
-            let t2 = Instant::now();
-            self.form_system()?;
-            self.timings.assembly += t2.elapsed();
-        }
-        let finite = v_finite.unwrap_or_else(|| {
+        Ok(Some(
             state
                 .v
-                .par_chunks(CHUNK)
-                .all(|c| c.iter().all(|x| x.is_finite()))
-        });
-        if let Some(node) = (!finite)
-            .then(|| state.v.iter().position(|x| !x.is_finite()))
-            .flatten()
-        {
-            return Err(StepError::NonFinite {
-                variable: "V",
-                node,
-                value: state.v[node],
-            });
-        }
-        Ok(())
+                .par_chunks_mut(CHUNK)
+                .zip(self.v_star.par_chunks(CHUNK))
+                .zip(self.increment.par_chunks(CHUNK))
+                .map(|((v, vs), d)| {
+                    let mut ok = true;
+                    for ((v, vs), d) in v.iter_mut().zip(vs).zip(d) {
+                        *v = vs + d;
+                        ok &= v.is_finite();
+                    }
+                    ok
+                })
+                .reduce(|| true, |a, b| a & b),
+        ))
     }
 }
 

@@ -13,6 +13,7 @@
 //! [`super::MonodomainStepper::step`]); every array is split, not copied, so the sweep does not
 //! allocate.
 
+use super::step_control::VariableSbdf2;
 use crate::physics::ionic::{with_model, MAX_STATE_VARIABLES};
 use crate::physics::{
     ActiveTension, GateScheme, IonicKinetics, IonicModel, StretchActivatedCurrent,
@@ -66,6 +67,8 @@ pub struct ReactionSweep<'a> {
     /// SBDF2: the history's entries per node and whether it holds a previous step (`None`:
     /// the paper's scheme).
     pub sbdf2: Option<(usize, bool)>,
+    /// SBDF2 with adaptive steps: the coefficients of this step (`None`: equal steps).
+    pub variable: Option<VariableSbdf2>,
 }
 
 /// What the sweep writes, for the nodes from `first` on.
@@ -243,6 +246,7 @@ impl ReactionSweep<'_> {
                 dt,
                 stride,
                 started,
+                variable: self.variable,
                 v,
                 stim,
             };
@@ -327,6 +331,7 @@ struct Sbdf2Nodes<'a> {
     dt: f64,
     stride: usize,
     started: bool,
+    variable: Option<VariableSbdf2>,
     v: &'a [f64],
     stim: &'a [f64],
 }
@@ -336,7 +341,8 @@ impl Sbdf2Nodes<'_> {
     /// rates gⁿ at step n (the kinetics' by one forward-Euler step, whose increment is Δt gⁿ),
     /// then y ← (4yⁿ − yⁿ⁻¹)/3 + ⅔(2Δt gⁿ − Δt gⁿ⁻¹) once `started`, else the forward-Euler
     /// start. The history keeps, per variable, the one combination of step n that step n + 1
-    /// needs, qⁿ = −yⁿ/3 − ⅔Δt gⁿ, so that y ← 4yⁿ/3 + (4/3)Δt gⁿ + qⁿ⁻¹. Whether every value
+    /// needs, qⁿ = −yⁿ/3 − ⅔Δt gⁿ, so that y ← 4yⁿ/3 + (4/3)Δt gⁿ + qⁿ⁻¹; with adaptive steps
+    /// the variable-step coefficients of [`super::step_control`] instead. Whether every value
     /// stayed finite.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -367,15 +373,28 @@ impl Sbdf2Nodes<'_> {
             assert_eq!(y.len(), n, "a state variable does not fit the nodes");
         }
         // y_new from yⁿ, its increment Δt gⁿ and the history entry qⁿ⁻¹, which becomes qⁿ.
-        let started = self.started;
+        let (started, variable) = (self.started, self.variable);
         let bdf2 = |y: f64, inc: f64, q: &mut f64| -> f64 {
-            let next = if started {
-                4.0 / 3.0 * y + 4.0 / 3.0 * inc + *q
-            } else {
-                y + inc
-            };
-            *q = -y / 3.0 - 2.0 / 3.0 * inc;
-            next
+            match variable {
+                None => {
+                    let next = if started {
+                        4.0 / 3.0 * y + 4.0 / 3.0 * inc + *q
+                    } else {
+                        y + inc
+                    };
+                    *q = -y / 3.0 - 2.0 / 3.0 * inc;
+                    next
+                }
+                Some(c) => {
+                    let next = if started {
+                        c.a * (y + inc) + *q
+                    } else {
+                        y + inc
+                    };
+                    *q = c.q_y * y + c.q_inc * inc;
+                    next
+                }
+            }
         };
         let mut ok = true;
         for (i, (h, (vs, ta))) in history
@@ -450,6 +469,7 @@ pub fn react_cell_sbdf2(
         dt,
         stride: history.len(),
         started,
+        variable: None,
         v: &[v],
         stim: &[stim],
     };

@@ -3,6 +3,7 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | `adaptive` | adaptive steps: long steps in the quiescent phase, fronts unchanged, bad adaptive input (exit 2) |
 //! | `run` | the quick start's outputs, `check`, `config`, bad input (exit 2), Gmsh meshes, NaN (exit 3) |
 //! | `mechanics` | mechanics runs and their failures, `reproduce`, fig2c sweep shards and merges, `bench` |
 //! | `sweep` | a sweep over other keys than (D1, D2), the GNU parallel recipe, `--shard slurm`, bad sweep input (exit 2) |
@@ -18,6 +19,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod adaptive;
 mod fit;
 mod full_disk;
 mod interop;

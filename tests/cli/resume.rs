@@ -747,3 +747,42 @@ fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {
     };
     assert_eq!(newton(&fresh), newton(&a));
 }
+
+/// Goal: with adaptive steps (`time.adaptive`: the sizes of the last steps, the chosen next
+/// ones and the kept potentials Vⁿ⁻¹, Vⁿ⁻² in the checkpoint) a SIGKILLed and resumed run is
+/// bitwise identical to the uninterrupted one: a target pattern whose quiescent phase (after
+/// t ≈ 200 on this small mesh) takes long steps, killed after the checkpoints at t = 100 and
+/// 200, and a coupled run under mechanical pacing.
+#[test]
+fn killed_adaptive_runs_resume_bitwise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("target-pattern-rest.toml");
+    let extra = [
+        "--set",
+        "mesh.h=5",
+        "--set",
+        "time.t_end=400",
+        "--set",
+        "time.adaptive=true",
+        "--set",
+        "checkpoint.every=100",
+        "--set",
+        "output.png_every=0",
+        "--set",
+        "output.vtu_every=50",
+    ];
+    let a = tmp.path().join("a");
+    killed_run_resumes_bitwise(&sc, &a, &tmp.path().join("b"), &extra);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    let adaptive = &s["time"]["adaptive"];
+    assert!(
+        adaptive["long_steps"].as_u64().unwrap() > 1000,
+        "{adaptive}"
+    );
+    assert_eq!(s["time"]["steps"], 16000, "time.steps counts steps of dt");
+    let sc = scenario("spiral-pacing.toml");
+    let mut extra: Vec<&str> = PACING.to_vec();
+    extra.extend(["--set", "time.adaptive=true"]);
+    killed_run_resumes_bitwise(&sc, &tmp.path().join("c"), &tmp.path().join("d"), &extra);
+}

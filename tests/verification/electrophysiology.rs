@@ -18,6 +18,7 @@ use mefsim::mesh::{
     diffusion_aligned_stretch, unstructured_rectangle, Mesh, PointLocation, PointLocator,
 };
 use mefsim::physics::AlievPanfilov;
+use mefsim::solvers::step_control::{AdaptiveParams, StepPlan};
 use mefsim::solvers::{
     EpState, MassKind, MonodomainParams, MonodomainStepper, StepError, TimeScheme,
 };
@@ -580,10 +581,17 @@ fn sbdf2_is_second_order_on_the_front_speed() -> Result<()> {
 }
 
 /// The time error at t = 10 of the manufactured solution of
-/// [`sbdf2_is_second_order_on_a_manufactured_solution`] at step `dt` with `scheme`.
-fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
+/// [`sbdf2_is_second_order_on_a_manufactured_solution`] at step `dt` with `scheme`; with
+/// `adaptive`, SBDF2 in the steps of
+/// [`variable_step_sbdf2_is_second_order_on_a_manufactured_solution`] (CG, lumped mass).
+fn manufactured_error_with(
+    mesh: &Mesh,
+    scheme: TimeScheme,
+    dt: f64,
+    adaptive: bool,
+) -> Result<(f64, u64)> {
     let kinetics = fast_subsystem();
-    let params = MonodomainParams {
+    let mut params = MonodomainParams {
         scheme,
         mass: MassKind::Lumped,
         solver: mefsim::solvers::LinearSolverKind::Cholesky,
@@ -592,6 +600,14 @@ fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
             ..default_params(kinetics)
         }
     };
+    if adaptive {
+        params.solver = mefsim::solvers::LinearSolverKind::Cg;
+        params.cg.rel_tol = 1e-13;
+        params.adaptive = Some(AdaptiveParams {
+            tolerance: 1e3,
+            max_multiplier: Some(2),
+        });
+    }
     let mut stepper = MonodomainStepper::new(mesh, &isotropic(mesh, 1.0), params)?;
     let (lx, ly) = (40.0, 20.0);
     let shape: Vec<f64> = mesh
@@ -619,22 +635,43 @@ fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
     exact(0.0, &mut state.v);
     let (mut v_e, mut forcing) = (vec![0.0; n], vec![0.0; n]);
     let steps = (10.0 / dt).round() as u64;
-    for step in 0..steps {
+    let mut step = 0;
+    while step < steps {
         let t = step as f64 * dt;
         exact(t, &mut v_e);
         let (a, da) = (0.1 * (0.2 * t).sin(), 0.02 * (0.2 * t).cos());
         for i in 0..n {
             forcing[i] = da * shape[i] + a * k_shape[i] - kinetics.ionic_current(v_e[i], 0.0);
         }
-        stepper.step(&mut state, &forcing)?;
+        // The step after the coming one ends by the next multiple of 5 steps.
+        let m = u64::from(stepper.coming_multiplier());
+        let following = step + m;
+        let following_limit = if following >= steps {
+            following + 1
+        } else {
+            ((following / 5 + 1) * 5).min(steps)
+        };
+        let plan = StepPlan {
+            start: step,
+            following_limit,
+        };
+        stepper.step_planned(&mut state, &forcing, plan)?;
+        step += m;
     }
     exact(steps as f64 * dt, &mut v_e);
-    Ok(state
+    let error = state
         .v
         .iter()
         .zip(&v_e)
         .map(|(v, e)| (v - e).abs())
-        .fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    let long = stepper.step_control().map_or(0, |c| c.sizes().long_steps);
+    Ok((error, long))
+}
+
+/// [`manufactured_error_with`] at fixed steps.
+fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
+    Ok(manufactured_error_with(mesh, scheme, dt, false)?.0)
 }
 
 /// # SBDF2 and the paper's scheme on a manufactured solution: orders 2 and 1
@@ -673,6 +710,47 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
         println!("{scheme:?}: max errors at dt = {dts:?}: {errors:?}, fitted order {order:.3}");
         assert!(band.contains(&order), "{scheme:?}: order {order:.3}");
     }
+    Ok(())
+}
+
+/// # Variable-step SBDF2 on the manufactured solution: order 2
+///
+/// * Reference: Wang & Ruuth, J. Comput. Math. 26 (2008) 838: variable-step SBDF2 is second
+///   order for step ratios bounded away from its zero-stability limit 1 + √2. The manufactured
+///   solution of [`sbdf2_is_second_order_on_a_manufactured_solution`] isolates the time error.
+/// * Goal: with the steps of the adaptive controller forced into a pattern that changes
+///   length every few steps (the following step ends by the next multiple of 5 Δt, the longest
+///   is 2 Δt: after the start 1, 1, 1, 1, 1, 2, 2, 2, 2, 1, 1, 2, ..., ratios 2 and ½), the same
+///   pattern in units of Δt at every Δt, the fitted order over Δt = 0.05 … 0.003125 lies in
+///   [1.85, 2.1], and long steps were taken (at least 40 % of the steps, measured 78 of 200
+///   at Δt = 0.05).
+/// * Mesh, ICs, BCs, parameters: as the fixed-step test, with CG at 1e-13 (adaptive steps take
+///   CG; its error stays far below the smallest time error, about 1e-9) and an estimate
+///   tolerance of 1e3 (the pattern alone decides).
+/// * Tolerance: the band of the fixed-step test. Measured: 1.51e-7 … 7.7e-10, error ratios
+///   per halving 3.52, 3.73, 3.80, 3.91 (fitted order 1.905), approaching 4 from below as in
+///   the fixed-step test (3.73, 3.81, 3.91); a first-order defect in the variable-step
+///   coefficients would give ratios near 2.
+#[test]
+fn variable_step_sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
+    let mesh = unstructured_rectangle(40.0, 20.0, 2.0)?;
+    let dts = [0.05, 0.025, 0.0125, 0.00625, 0.003125];
+    let mut errors = Vec::new();
+    for &dt in &dts {
+        let (error, long) = manufactured_error_with(&mesh, TimeScheme::Sbdf2, dt, true)?;
+        println!("variable-step SBDF2, dt = {dt}: max error {error:.3e}, {long} steps of 2 dt");
+        assert!(
+            long as f64 > 0.4 * 10.0 / dt / 2.0,
+            "{long} long steps at dt = {dt}"
+        );
+        errors.push(error);
+    }
+    let order = fitted_order(&dts, &errors);
+    println!("variable-step SBDF2: fitted order {order:.3}");
+    assert!(
+        (1.85..=2.1).contains(&order),
+        "order {order:.3}: {errors:?}"
+    );
     Ok(())
 }
 

@@ -17,6 +17,14 @@ pub struct TimeConfig {
     pub t_end: f64,
     /// `semi-implicit` (the paper's), `explicit` or `sbdf2` (second order).
     pub scheme: TimeScheme,
+    /// Adaptive steps for quiescent phases (SBDF2 with CG): whole multiples of `dt` chosen by
+    /// the local error estimate.
+    pub adaptive: bool,
+    /// Adaptive: bound on the estimate τ³ max|V'''|/6 of a step longer than `dt`, > 0.
+    pub adaptive_tolerance: f64,
+    /// Adaptive: the longest step, a power-of-two multiple of `dt` (0: the longest the explicit
+    /// reaction's stability bound allows).
+    pub adaptive_max_dt: f64,
 }
 
 impl Default for TimeConfig {
@@ -25,9 +33,15 @@ impl Default for TimeConfig {
             dt: 0.02,
             t_end: 150.0,
             scheme: TimeScheme::SemiImplicit,
+            adaptive: false,
+            adaptive_tolerance: ADAPTIVE_TOLERANCE,
+            adaptive_max_dt: 0.0,
         }
     }
 }
+
+/// The default of `time.adaptive_tolerance` (docs/verification.md, section 2c).
+pub const ADAPTIVE_TOLERANCE: f64 = 1e-6;
 
 /// `[solver]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,6 +72,42 @@ impl Default for SolverConfig {
 }
 
 impl TimeConfig {
+    /// The stepper's adaptive settings, `None` when the steps are fixed.
+    pub fn adaptive_params(&self) -> Option<crate::solvers::step_control::AdaptiveParams> {
+        self.adaptive
+            .then(|| crate::solvers::step_control::AdaptiveParams {
+                tolerance: self.adaptive_tolerance,
+                max_multiplier: (self.adaptive_max_dt > 0.0)
+                    .then(|| (self.adaptive_max_dt / self.dt).round() as u32),
+            })
+    }
+
+    /// The adaptive keys: SBDF2 with CG; a positive tolerance; a longest step of 0 or a
+    /// power-of-two multiple (≥ 2) of Δt.
+    fn validate_adaptive(&self, s: &Scenario) -> Result<(), ConfigError> {
+        if !self.adaptive {
+            return Ok(());
+        }
+        if self.scheme != TimeScheme::Sbdf2 {
+            return Err(invalid("time.adaptive", "time.adaptive = true needs time.scheme = \"sbdf2\": the error estimate and the variable-step coefficients are those of the second-order scheme".into()));
+        }
+        if s.solver.linear != LinearSolverKind::Cg {
+            return Err(invalid("solver.linear", "time.adaptive = true needs solver.linear = \"cg\": every change of the step forms M + c K again, which CG takes in one pass and a direct solver would refactorise".into()));
+        }
+        positive(
+            "time.adaptive_tolerance",
+            self.adaptive_tolerance,
+            "error estimate bound",
+        )?;
+        let m = self.adaptive_max_dt / self.dt;
+        let power = m.round() >= 2.0 && (m.round() as u64).is_power_of_two();
+        if self.adaptive_max_dt != 0.0 && !(whole_steps(self.adaptive_max_dt, self.dt) && power) {
+            return Err(invalid("time.adaptive_max_dt", format!(
+                "time.adaptive_max_dt = {:?} must be 0 (the stability bound) or 2, 4, 8, ... times time.dt = {:?}", self.adaptive_max_dt, self.dt)));
+        }
+        Ok(())
+    }
+
     /// Δt and t_end > 0, at most 1e9 steps, t_end at least one and a whole number of steps
     /// (a shorter t_end would silently run one step); the explicit scheme
     /// with the lumped mass; SBDF2 with forward-Euler gates; and (electrophysiology) Δt below
@@ -113,6 +163,7 @@ impl TimeConfig {
         if sbdf2 && s.coupling.mode == CouplingMode::FixedPoint {
             return Err(invalid("coupling.mode", "time.scheme = \"sbdf2\" takes the staggered coupling: the fixed point repeats each step from its start, which SBDF2's history of the previous step does not allow; set coupling.mode = \"staggered\", or time.scheme = \"semi-implicit\" (the paper's scheme) for the fixed point".into()));
         }
+        self.validate_adaptive(s)?;
         let (factor, name) = self.scheme.explicit_stability();
         let ta_bound = factor / (10.0 * s.electro.epsilon0);
         if s.scenario.model == ModelKind::Electrophysiology && self.dt >= ta_bound {

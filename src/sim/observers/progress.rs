@@ -123,14 +123,16 @@ impl Observer for ProgressObserver {
     }
 
     fn after_step(&mut self, sim: &Simulation, last: bool) -> Result<(), SimError> {
-        let n = sim.step_count();
-        if n.is_multiple_of(64) || last {
+        // Adaptive steps may pass over a multiple: an event is due when one was crossed.
+        let (n, before) = (sim.step_count(), sim.previous_step());
+        let crossed = |k: u64| n / k > before / k;
+        if crossed(64) || last {
             self.bar.set_position(n);
             self.bar.set_message(format!("{:.2}", sim.time()));
         }
         if let Some(l) = &mut self.log {
-            let overdue = n.is_multiple_of(64) && l.last_line.elapsed() >= LOG_INTERVAL;
-            if n.is_multiple_of(l.every) || last || overdue {
+            let overdue = crossed(64) && l.last_line.elapsed() >= LOG_INTERVAL;
+            if crossed(l.every) || last || overdue {
                 let t_end = l.final_step as f64 * sim.dt();
                 eprintln!("{}", l.line(n, sim.time(), t_end));
                 l.last_line = Instant::now();

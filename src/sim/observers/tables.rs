@@ -125,6 +125,10 @@ impl Observer for ProbeTable {
         self.table.resume("probes-csv", d)
     }
 
+    fn next_event_after(&self, step: u64) -> Option<u64> {
+        self.cadence.next_after(step)
+    }
+
     fn after_step(&mut self, sim: &Simulation, last: bool) -> Result<(), SimError> {
         if self.cadence.is_due(sim.step_count()) || last {
             self.row(sim)?;

@@ -455,6 +455,19 @@ impl Observer for TipsObserver {
         Ok(())
     }
 
+    /// The step before the next sample (then the sample itself), so that the step into a
+    /// sample is one Δt long, the Δt of ∂V/∂t.
+    fn next_event_after(&self, step: u64) -> Option<u64> {
+        let k = self.every_steps;
+        let sample = (step / k + 1) * k;
+        let sample = sample.max(self.from_step.div_ceil(k) * k);
+        Some(if sample - 1 > step {
+            sample - 1
+        } else {
+            sample
+        })
+    }
+
     /// Keeps Vⁿ for ∂V/∂t when the coming step ends at a sample.
     fn before_step(&mut self, sim: &Simulation) {
         let step_after = sim.step_count() + 1;
