@@ -150,11 +150,15 @@ fn report_electrophysiology(summary: &Summary) {
         .cloned()
         .unwrap_or_default();
     let time = summary.get::<TimeSummary>("time");
+    // Adaptive runs count steps of Δt and name the steps taken.
+    let taken = time
+        .and_then(|t| t.adaptive.as_ref())
+        .map_or(String::new(), |a| format!(" ({} taken)", a.steps_taken));
     eprintln!(
-        "done: {} nodes, {} steps to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
+        "done: {} nodes, {} steps{taken} to t = {}, {:.1} s wall; CV x = {}, y = {}, ratio = {}",
         nodes,
         time.map_or(0, |t| t.steps),
-        time.map_or(0.0, |t| t.t_end),
+        time.map_or(0.0, |t| (t.t_end * 1e9).round() / 1e9),
         wall,
         fmt_opt(cv.x),
         fmt_opt(cv.y),

@@ -10,7 +10,9 @@ use super::summary::Summary;
 
 impl Simulation {
     /// Runs to step `final_step` with `observers` watching and, if given, `checkpoints`
-    /// written. The observers must have been started ([`Observers::start`]) or resumed.
+    /// written, or until an observer says the run is complete
+    /// ([`super::observer::Observer::completes_run`]). The observers must have been started
+    /// ([`Observers::start`]) or resumed.
     pub fn run_to_step(
         &mut self,
         final_step: u64,
@@ -37,7 +39,7 @@ impl Simulation {
                     return RunEnd::Failed(e);
                 }
             }
-            let last = self.step_count() == final_step;
+            let last = self.step_count() == final_step || observers.completes_run(self);
             if let Err(e) = observers.after_step(self, last) {
                 return RunEnd::Failed(e);
             }
@@ -54,6 +56,9 @@ impl Simulation {
                         checkpoint: c.last_written().map(|p| p.to_path_buf()),
                     });
                 }
+            }
+            if last {
+                break;
             }
         }
         RunEnd::Completed

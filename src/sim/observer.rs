@@ -121,6 +121,12 @@ pub trait Observer<S = super::Simulation>: Send {
         None
     }
 
+    /// Whether the state after the step just taken completes what the run is for (asked before
+    /// [`Self::after_step`], which then sees that step as the last).
+    fn completes_run(&self, _sim: &S) -> bool {
+        false
+    }
+
     /// Before each step.
     fn before_step(&mut self, _sim: &S) {}
 
@@ -225,6 +231,11 @@ impl<S> Observers<S> {
             .filter_map(|o| o.next_event_after(step))
             .min()
             .unwrap_or(u64::MAX)
+    }
+
+    /// Whether some observer's [`Observer::completes_run`] holds.
+    pub fn completes_run(&self, sim: &S) -> bool {
+        self.list.iter().any(|o| o.completes_run(sim))
     }
 
     /// [`Observer::before_step`] of each.

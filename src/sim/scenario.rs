@@ -520,7 +520,8 @@ pub fn scenario_observers(
         s.analysis.activation_threshold,
         Some((dir.to_path_buf(), out.png_width)),
     )
-    .coloured(out.colormap);
+    .coloured(out.colormap)
+    .stopping_when_probes_activated(s.analysis.stop_when_probes_activated);
     let nodal = activation.nodal_times();
     obs.push(activation);
     obs.push(ConductionObserver::new(

@@ -589,3 +589,68 @@ fn batch_runs_log_their_progress() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("mefsim: t = "), "{}", stderr(&o));
 }
+
+/// Goal: `analysis.stop_when_probes_activated` ends the run at the step in which the last
+/// probe activates: the probes' activation times and the CVs are bitwise those of the run to
+/// t_end (an activation time is final once the crossing is seen), time.t_end is the time
+/// reached (within one step of the last probe's activation), the probe table ends there; and
+/// without probes the key is refused (exit 2).
+#[test]
+fn a_run_stops_when_every_probe_has_activated() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("target-pattern-rest.toml");
+    let run = |name: &str, stop: bool| -> serde_json::Value {
+        let out = tmp.path().join(name);
+        let key = format!("analysis.stop_when_probes_activated={stop}");
+        let o = mefsim(&[
+            "run",
+            &sc,
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+            "--set",
+            "mesh.h=4",
+            "--set",
+            "output.png_every=0",
+            "--set",
+            "output.vtu_every=0",
+            "--set",
+            &key,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    };
+    let (full, stopped) = (run("full", false), run("stopped", true));
+    assert_eq!(full["probes"], stopped["probes"]);
+    assert_eq!(full["conduction_velocity"], stopped["conduction_velocity"]);
+    let last = ["X0", "X1", "Y0", "Y1"]
+        .map(|p| stopped["probes"][p]["activation_time"].as_f64().unwrap())
+        .into_iter()
+        .fold(0.0, f64::max);
+    let t_end = stopped["time"]["t_end"].as_f64().unwrap();
+    assert!(
+        t_end >= last && t_end < last + 0.025 + 1e-9,
+        "{t_end} after {last}"
+    );
+    assert_eq!(full["time"]["t_end"].as_f64(), Some(150.0));
+    let rows = std::fs::read_to_string(tmp.path().join("stopped/probes.csv")).unwrap();
+    let t_last: f64 = rows
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (t_last - t_end).abs() < 1e-9,
+        "probe table ends at {t_last}, run at {t_end}"
+    );
+    crate::common::assert_refused(
+        tmp.path(),
+        "no-probes",
+        "[time]\ndt = 0.05\nt_end = 10.0\n[analysis]\nstop_when_probes_activated = true\n",
+        "analysis.stop_when_probes_activated = true needs at least one [[probe]]",
+    );
+}

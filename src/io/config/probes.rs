@@ -28,6 +28,8 @@ pub struct AnalysisConfig {
     pub cv_x: Option<[String; 2]>,
     /// Probe pair [from, to] for the y conduction velocity.
     pub cv_y: Option<[String; 2]>,
+    /// End the run at the step in which the last probe activates (before `time.t_end`).
+    pub stop_when_probes_activated: bool,
 }
 
 impl Default for AnalysisConfig {
@@ -36,6 +38,7 @@ impl Default for AnalysisConfig {
             activation_threshold: 0.5,
             cv_x: None,
             cv_y: None,
+            stop_when_probes_activated: false,
         }
     }
 }
@@ -192,12 +195,19 @@ pub fn validate_probes(probes: &[ProbeConfig]) -> Result<Vec<&str>, ConfigError>
 }
 
 impl AnalysisConfig {
-    /// The threshold in (0, 1) and CV pairs of two different defined probes (`names`).
+    /// The threshold in (0, 1), CV pairs of two different defined probes (`names`), and
+    /// probes to wait for when the run stops at their activation.
     ///
     /// # Errors
     /// The first invalid value.
     pub fn validate(&self, names: &[&str]) -> Result<(), ConfigError> {
         in_unit_interval("analysis.activation_threshold", self.activation_threshold)?;
+        if self.stop_when_probes_activated && names.is_empty() {
+            return Err(invalid(
+                "analysis.stop_when_probes_activated",
+                "analysis.stop_when_probes_activated = true needs at least one [[probe]]: the run ends when every probe has activated".into(),
+            ));
+        }
         for (key, pair) in [("analysis.cv_x", &self.cv_x), ("analysis.cv_y", &self.cv_y)] {
             if let Some([a, b]) = pair {
                 if a == b {

@@ -50,6 +50,8 @@ pub struct ActivationObserver {
     colormap: Colormap,
     /// Deformed node positions after the last completed step (coupled runs).
     body: Option<Vec<[f64; 2]>>,
+    /// Whether the run ends once every probe has activated.
+    stop_when_probes_activated: bool,
 }
 
 impl ActivationObserver {
@@ -64,7 +66,15 @@ impl ActivationObserver {
             picture,
             colormap: Colormap::default(),
             body: None,
+            stop_when_probes_activated: false,
         }
+    }
+
+    /// Ends the run at the step in which the last probe activates, when `on`.
+    #[must_use]
+    pub fn stopping_when_probes_activated(mut self, on: bool) -> Self {
+        self.stop_when_probes_activated = on;
+        self
     }
 
     /// The picture in `colormap` (default: [`Colormap::default`]).
@@ -131,6 +141,21 @@ impl Observer for ActivationObserver {
         self.probes = decode(d, self.threshold, sim.probes().len()).map_err(bad)?;
         self.body = sim.deformed_positions();
         Ok(())
+    }
+
+    /// Every probe has activated, or crosses the threshold in the step just taken (the test
+    /// of [`ActivationTimes::update`]).
+    fn completes_run(&self, sim: &Simulation) -> bool {
+        if !self.stop_when_probes_activated || sim.probes().is_empty() {
+            return false;
+        }
+        let (th, v) = (self.threshold, &sim.state().v);
+        sim.probes().iter().enumerate().all(|(k, p)| {
+            self.probes.get(k).is_some() || {
+                let (before, now) = (self.probes.previous()[k], p.value(sim.mesh(), v));
+                before < th && now >= th
+            }
+        })
     }
 
     fn after_step(&mut self, sim: &Simulation, _last: bool) -> Result<(), SimError> {
