@@ -288,6 +288,23 @@ fn target_pattern_rest() {
     );
 }
 
+/// The quick-start target pattern with adaptive steps to t = 300 (h = 4, Δt = 0.025): the
+/// fronts at Δt, the quiescent phase after t ≈ 230 in steps of 4 Δt.
+#[test]
+fn target_pattern_rest_adaptive() {
+    check(
+        "target-pattern-rest-adaptive",
+        "target-pattern-rest.toml",
+        &[
+            "mesh.h=4",
+            "time.t_end=300",
+            "time.adaptive=true",
+            "output.vtu_every=50",
+            "output.png_every=150",
+        ],
+    );
+}
+
 /// The S1–S2 spiral, tips from t = 100, checkpoints every 50 (h = 2.5, Δt = 0.02).
 #[test]
 fn spiral_s1s2() {
