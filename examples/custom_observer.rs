@@ -79,6 +79,11 @@ impl Observer for MeanFields {
         Ok(())
     }
 
+    /// The next sample, so that an adaptive step (`time.adaptive`) ends there.
+    fn next_event_after(&self, step: u64) -> Option<u64> {
+        Some((step / self.every_steps + 1) * self.every_steps)
+    }
+
     fn after_step(&mut self, sim: &Simulation, last: bool) -> Result<(), SimError> {
         if sim.step_count().is_multiple_of(self.every_steps) || last {
             self.sample(sim);

@@ -291,6 +291,7 @@ impl std::fmt::Display for StepFailure {
                 self.position
             ),
             e @ StepError::Unstable { .. } => write!(f, "time.dt: {e}"),
+            e @ StepError::Adaptive { .. } => write!(f, "time.adaptive: {e}"),
             e @ StepError::Operator { .. } => write!(f, "diffusion at t = {t}: {e}"),
             other => write!(f, "linear solver failed at t = {t}: {other}"),
         }
@@ -373,6 +374,9 @@ pub struct MonodomainStepper {
     control: Option<StepControl>,
     /// The implicit coefficient of the formed operator M + c K.
     system_dt: f64,
+    /// The stretch-activated current's largest conductance G_s (λ − 1)⁺ at the last update (a
+    /// rate added to the reaction's in the adaptive steps' stability cap).
+    sac_rate: f64,
 }
 
 /// The history of SBDF2 at the nodes: for node i, `values[i * stride ..][..stride]` holds,
@@ -462,6 +466,7 @@ impl MonodomainStepper {
             sbdf2: Sbdf2History::default(),
             control: None,
             system_dt: 0.0,
+            sac_rate: 0.0,
         };
         if params.scheme == TimeScheme::Sbdf2 {
             let variables = params.kinetics.variables();
@@ -490,16 +495,19 @@ impl MonodomainStepper {
         }
         if let Some(a) = params.adaptive {
             s.control = Some(StepControl::new(n, a));
-            s.limit_steps(0.0)?;
+            s.limit_steps()?;
         }
         s.set_diffusion(mesh, d)?;
         Ok(s)
     }
 
     /// Adaptive steps: checks that they can be taken and caps the longest at the explicit
-    /// reaction's stability bound with `extra_rate` (the stretch-activated current's G_s (λ − 1))
-    /// added to the kinetics' and the tension ODE's largest rates.
-    fn limit_steps(&mut self, extra_rate: f64) -> Result<(), StepError> {
+    /// reaction's stability bound, 4/3 over the kinetics' and the tension ODE's largest rates
+    /// plus the stretch-activated current's G_s (λ − 1)⁺ at the last update. A longest step set
+    /// above the bound without that current is refused; the current then only lowers the cap
+    /// (a step chosen before an update keeps its length, one step).
+    fn limit_steps(&mut self) -> Result<(), StepError> {
+        let extra_rate = self.sac_rate;
         let Some(control) = &self.control else {
             return Ok(());
         };
@@ -522,11 +530,12 @@ impl MonodomainStepper {
         let dt = self.params.dt;
         let stable = largest_power_of_two((bound / dt).floor());
         let asked = control.params().max_multiplier;
-        if let Some(asked) = asked.filter(|&m| m > stable) {
-            return Err(StepError::Unstable {
-                dt: f64::from(asked) * dt,
-                bound,
-                what: "explicit reaction of SBDF2 at time.adaptive_max_dt (4/3 / max rate of the kinetics and of the tension ODE)",
+        if let Some(asked) = asked.filter(|&m| m > stable && extra_rate == 0.0) {
+            return Err(StepError::Adaptive {
+                reason: format!(
+                    "need time.adaptive_max_dt = {} at most the explicit reaction's stability bound {bound:.4e} (4/3 / max rate of the kinetics and of the tension ODE)",
+                    f64::from(asked) * dt
+                ),
             });
         }
         if stable < 2 && extra_rate == 0.0 {
@@ -575,7 +584,7 @@ impl MonodomainStepper {
             }
         }
         self.regional = Some(k);
-        self.limit_steps(0.0)
+        self.limit_steps()
     }
 
     /// Adds the stretch-activated current at the node stretches `stretch` (from the current
@@ -612,7 +621,8 @@ impl MonodomainStepper {
                 ),
             });
         }
-        self.limit_steps(g_max)?;
+        self.sac_rate = g_max;
+        self.limit_steps()?;
         match &mut self.sac {
             Some(s) => {
                 s.current = current;

@@ -62,11 +62,11 @@ fn accuracy(name: &str, quick: bool) -> &'static str {
     match name {
         "fig2a" => "closed form on a grid (spacing 0.01, `--quick` 0.05): exact at every grid point",
         "fig2b" => "the homogeneous stretch: stresses exact to rounding on any mesh (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
-        "fig2c" => "h = 2 on meshes aligned with each point's loaded tensor, SBDF2 Δt = 0.05: ratio −0.3 % for (0, 0) (exact: 1), −0.6 % for (−0.01, 0.01) and +0.4 % for the stronger (−0.25, 0.25) against aligned h = 0.5 runs (that case 8 % low on an isotropic h = 2 mesh; docs/coupling.md)",
+        "fig2c" => "h = 2 on meshes aligned with each point's loaded tensor, SBDF2 Δt = 0.05: ratio −0.3 % for (0, 0) (exact: 1), −0.6 % for (−0.01, 0.01) and +0.4 % for the stronger (−0.25, 0.25) against aligned h = 0.5 runs (that case 8 % low on an isotropic h = 2 mesh; docs/coupling.md); each point ends when its last probe activates, which leaves its CVs unchanged",
         "fig3" => "h = 1 aligned with the loaded tensor, SBDF2 Δt = 0.025: the slow CV_y of (−0.25, 0.25) 0.03 % from its Richardson limit (5.3 % above it on the isotropic mesh), CV_x and ratios within 0.1 % of h = 0.5 (docs/coupling.md)",
         "fig4" => "h = 1, SBDF2 Δt = 0.05: period 0.4 % above its mesh limit 25.60, +0.18 % from Δt (docs/spirals.md)",
         "fig5" => "glyphs of the fig4 and fig6 states: their resolution (docs/spirals.md)",
-        "fig6" => "SBDF2 Δt = 0.025 against the paper's scheme at Δt = 0.001 (EP h = 2.5): activation at P1 within 0.04 %, tips over t = 400–427 within 0.89, a third of an element (docs/spirals.md)",
+        "fig6" => "SBDF2 Δt = 0.025 against the paper's scheme at Δt = 0.001 (EP h = 2.5): activation at P1 within 0.04 %, tips over t = 400–427 within 0.89, a third of an element (docs/spirals.md); where the tissue is at rest (the (−0.5, 0.5) case after t ≈ 350) adaptive steps of up to 4 Δt (docs/verification.md, section 2c)",
         _ => "",
     }
 }
@@ -177,7 +177,7 @@ fn write_record(path: &Path, job: &JobRecord) -> Result<(), StudyError> {
 }
 
 /// The distinct resolutions of the runs under `dir` (their summary.json: EP nodes, scheme and
-/// Δt), e.g. "113958 nodes, sbdf2 Δt 0.025"; runs of one scheme and Δt on meshes of several
+/// Δt, and for adaptive steps the longest allowed), e.g. "113958 nodes, sbdf2 Δt 0.025"; runs of one scheme and Δt on meshes of several
 /// sizes (a sweep's aligned meshes) as a node range, "28630–28904 nodes (441 runs), …";
 /// `none` where no run summary is found.
 fn resolution(dir: &Path, none: &str) -> String {
@@ -193,8 +193,11 @@ fn resolution(dir: &Path, none: &str) -> String {
         let Some(n) = v["mesh"]["nodes"].as_u64() else {
             continue;
         };
+        let adaptive = v["time"]["adaptive"]["max_dt"]
+            .as_f64()
+            .map_or(String::new(), |m| format!(", adaptive up to {m}"));
         let time = match (v["time"]["scheme"].as_str(), v["time"]["dt"].as_f64()) {
-            (Some(scheme), Some(dt)) => format!("{scheme} Δt {dt}"),
+            (Some(scheme), Some(dt)) => format!("{scheme} Δt {dt}{adaptive}"),
             (None, Some(dt)) => format!("Δt {dt}"),
             _ => "quasi-static".to_string(),
         };

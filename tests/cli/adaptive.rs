@@ -5,7 +5,8 @@ use crate::common::{assert_refused, mefsim, scenario, stderr};
 
 /// Goal: bad adaptive input is refused before anything is written, naming the key (exit 2):
 /// the paper's scheme, a direct solver, a longest step that is no power-of-two multiple of Δt
-/// or beyond the explicit reaction's stability bound, a tolerance ≤ 0.
+/// or beyond the explicit reaction's stability bound, a Δt whose double is beyond it, a
+/// tolerance ≤ 0.
 #[test]
 fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
@@ -20,7 +21,8 @@ fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
         (time("").replace("scheme = \"sbdf2\"\ndt = 0.025", "dt = 0.01"), "time.adaptive = true needs time.scheme = \"sbdf2\""),
         (time("").replace("linear = \"cg\"", "linear = \"cholesky\""), "time.adaptive = true needs solver.linear = \"cg\""),
         (time("adaptive_max_dt = 0.075"), "time.adaptive_max_dt = 0.075 must be 0 (the stability bound) or 2, 4, 8, ... times time.dt = 0.025"),
-        (time("adaptive_max_dt = 0.8"), "time step dt = 0.8 exceeds the stability bound 1.6260e-1 of the explicit reaction of SBDF2 at time.adaptive_max_dt"),
+        (time("adaptive_max_dt = 0.8"), "time.adaptive: adaptive steps (time.adaptive = true) need time.adaptive_max_dt = 0.8 at most the explicit reaction's stability bound 1.6260e-1"),
+        (time("").replace("dt = 0.025", "dt = 0.1"), "time.adaptive: adaptive steps (time.adaptive = true) find no stable step of 2 dt = 0.2: the explicit reaction's bound is 1.6260e-1"),
         (time("adaptive_tolerance = 0.0"), "time.adaptive_tolerance"),
     ];
     for (k, (text, want)) in cases.into_iter().enumerate() {
@@ -29,7 +31,7 @@ fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
 }
 
 /// The summary of the quick-start target pattern at h = 4 on the paper's domain to t = 300
-/// (waves gone and the tissue back at rest from t ≈ 230), with `extra` overrides.
+/// (the last node activates at t ≈ 120), with `extra` overrides.
 fn target_pattern(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_json::Value {
     let out = dir.join(name);
     let sc = scenario("target-pattern-rest.toml");
@@ -58,10 +60,11 @@ fn target_pattern(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_js
 
 /// Goal: adaptive steps take the quiescent phase in long steps and change nothing a front
 /// decides. The target pattern's fronts keep Δt (their estimate, about 1e-5, is above the
-/// tolerance 1e-6), so activation times and CVs agree with the fixed-step run to round-off
-/// (the variable-step coefficients are evaluated in another order: measured 1e-14); after the
-/// tissue is back at rest the steps reach the stability bound's 4 Δt. Tolerance of the
-/// activation times: 1e-9, far below their discretisation error (about 1e-2 at this Δt).
+/// tolerance 1e-6), so the probes' activation times agree with the fixed-step run to
+/// round-off (the variable-step coefficients are evaluated in another order); later the
+/// steps reach the stability bound's 4 Δt (measured: 8,149 steps instead of 12,000, of which
+/// 1,277 of 4 Δt and 20 of 2 Δt, from t ≈ 170 on). Tolerance of the activation times: 1e-9,
+/// far below their discretisation error (about 1e-2 at this Δt).
 #[test]
 fn adaptive_steps_take_the_quiescent_phase_in_long_steps_and_keep_the_fronts() {
     let tmp = tempfile::tempdir().unwrap();

@@ -750,9 +750,12 @@ fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {
 
 /// Goal: with adaptive steps (`time.adaptive`: the sizes of the last steps, the chosen next
 /// ones and the kept potentials Vⁿ⁻¹, Vⁿ⁻² in the checkpoint) a SIGKILLed and resumed run is
-/// bitwise identical to the uninterrupted one: a target pattern whose quiescent phase (after
-/// t ≈ 200 on this small mesh) takes long steps, killed after the checkpoints at t = 100 and
-/// 200, and a coupled run under mechanical pacing.
+/// bitwise identical to the uninterrupted one: a target pattern whose quiescent phase takes
+/// long steps (from t ≈ 170), killed after the checkpoints at t = 100 and 200, and a coupled
+/// run on the stretched slab with the stretch-activated current (the stability cap follows
+/// the stretch at every update; at G_s = 0.5 the current excites the whole stretched slab at
+/// once, at t ≈ 4.6, which then recovers to rest), killed and resumed in the middle of its
+/// long steps.
 #[test]
 fn killed_adaptive_runs_resume_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
@@ -781,8 +784,31 @@ fn killed_adaptive_runs_resume_bitwise() {
         "{adaptive}"
     );
     assert_eq!(s["time"]["steps"], 16000, "time.steps counts steps of dt");
-    let sc = scenario("spiral-pacing.toml");
-    let mut extra: Vec<&str> = PACING.to_vec();
-    extra.extend(["--set", "time.adaptive=true"]);
-    killed_run_resumes_bitwise(&sc, &tmp.path().join("c"), &tmp.path().join("d"), &extra);
+    let sc = scenario("target-pattern-stretched.toml");
+    let extra = [
+        "--set",
+        "mesh.h=5",
+        "--set",
+        "mechanics.mesh_h=12.5",
+        "--set",
+        "time.dt=0.05",
+        "--set",
+        "time.t_end=400",
+        "--set",
+        "time.adaptive=true",
+        "--set",
+        "sac.g_s=0.5",
+        "--set",
+        "checkpoint.every=100",
+        "--set",
+        "output.png_every=0",
+        "--set",
+        "output.vtu_every=100",
+    ];
+    let c = tmp.path().join("c");
+    killed_run_resumes_bitwise(&sc, &c, &tmp.path().join("d"), &extra);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
+    let adaptive = &s["time"]["adaptive"];
+    assert!(adaptive["long_steps"].as_u64().unwrap() > 100, "{adaptive}");
 }

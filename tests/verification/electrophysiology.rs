@@ -720,10 +720,10 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
 ///   solution of [`sbdf2_is_second_order_on_a_manufactured_solution`] isolates the time error.
 /// * Goal: with the steps of the adaptive controller forced into a pattern that changes
 ///   length every few steps (the following step ends by the next multiple of 5 Δt, the longest
-///   is 2 Δt: after the start 1, 1, 1, 1, 1, 2, 2, 2, 2, 1, 1, 2, ..., ratios 2 and ½), the same
+///   is 2 Δt: after six steps of Δt, 2, 2, 2, 2, 1, 1 repeated, ratios 2 and ½), the same
 ///   pattern in units of Δt at every Δt, the fitted order over Δt = 0.05 … 0.003125 lies in
-///   [1.85, 2.1], and long steps were taken (at least 40 % of the steps, measured 78 of 200
-///   at Δt = 0.05).
+///   [1.85, 2.1], and long steps were taken (at least 40 % of the 10/(2Δt) steps of 2 Δt the
+///   interval could hold; measured 78 of 100 at Δt = 0.05).
 /// * Mesh, ICs, BCs, parameters: as the fixed-step test, with CG at 1e-13 (adaptive steps take
 ///   CG; its error stays far below the smallest time error, about 1e-9) and an estimate
 ///   tolerance of 1e3 (the pattern alone decides).
