@@ -55,7 +55,7 @@ fn target_pattern(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_js
     }
     let o = mefsim(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    crate::common::read_summary(&out)
 }
 
 /// Goal: adaptive steps take the quiescent phase in long steps and change nothing a front

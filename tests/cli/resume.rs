@@ -776,14 +776,9 @@ fn killed_adaptive_runs_resume_bitwise() {
     ];
     let a = tmp.path().join("a");
     killed_run_resumes_bitwise(&sc, &a, &tmp.path().join("b"), &extra);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
-    let adaptive = &s["time"]["adaptive"];
-    assert!(
-        adaptive["long_steps"].as_u64().unwrap() > 1000,
-        "{adaptive}"
-    );
-    assert_eq!(s["time"]["steps"], 16000, "time.steps counts steps of dt");
+    assert!(crate::common::long_steps(&a) > 1000);
+    let steps = &crate::common::read_summary(&a)["time"]["steps"];
+    assert_eq!(steps, 16000, "time.steps counts steps of dt");
     let sc = scenario("target-pattern-stretched.toml");
     let extra = [
         "--set",
@@ -807,8 +802,5 @@ fn killed_adaptive_runs_resume_bitwise() {
     ];
     let c = tmp.path().join("c");
     killed_run_resumes_bitwise(&sc, &c, &tmp.path().join("d"), &extra);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
-    let adaptive = &s["time"]["adaptive"];
-    assert!(adaptive["long_steps"].as_u64().unwrap() > 100, "{adaptive}");
+    assert!(crate::common::long_steps(&c) > 100);
 }

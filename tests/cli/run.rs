@@ -618,7 +618,7 @@ fn a_run_stops_when_every_probe_has_activated() {
             &key,
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+        crate::common::read_summary(&out)
     };
     let (full, stopped) = (run("full", false), run("stopped", true));
     assert_eq!(full["probes"], stopped["probes"]);

@@ -27,6 +27,20 @@ pub fn scenario(name: &str) -> String {
     format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `dir/summary.json` of a finished run.
+pub fn read_summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// The number of steps longer than Δt of the adaptive run in `dir`.
+pub fn long_steps(dir: &Path) -> u64 {
+    let s = read_summary(dir);
+    s["time"]["adaptive"]["long_steps"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no adaptive steps in {}", s["time"]))
+}
+
 /// Writes `text` to `dir/name` and returns the path.
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
