@@ -153,7 +153,8 @@ pub struct TimeSummary {
     pub dt: f64,
     /// Final time reached.
     pub t_end: f64,
-    /// Steps taken.
+    /// Steps of Δt to `t_end` (with adaptive steps the steps taken are
+    /// `adaptive.steps_taken`).
     pub steps: u64,
     /// Diffusion scheme.
     pub scheme: crate::solvers::TimeScheme,
