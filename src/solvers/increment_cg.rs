@@ -59,10 +59,20 @@ impl<T: MatrixValue> IncrementCg<T> {
     /// # Panics
     /// If the lengths differ from those given to [`Self::new`].
     pub fn set_operator(&mut self, pattern: &SparsityPattern, stiffness: &[f64], system: &[f64]) {
-        assert!(stiffness.len() == self.stiffness.len() && system.len() == self.system.len());
+        assert!(stiffness.len() == self.stiffness.len());
         for (s, &k) in self.stiffness.iter_mut().zip(stiffness) {
             *s = T::from_f64(k);
         }
+        self.set_system(pattern, system);
+    }
+
+    /// Stores A = M + Δt K for a new Δt (K unchanged since [`Self::set_operator`]) and its
+    /// Jacobi preconditioner.
+    ///
+    /// # Panics
+    /// If the length differs from the one given to [`Self::new`].
+    pub fn set_system(&mut self, pattern: &SparsityPattern, system: &[f64]) {
+        assert!(system.len() == self.system.len());
         for (s, &a) in self.system.iter_mut().zip(system) {
             *s = T::from_f64(a);
         }

@@ -752,7 +752,7 @@ impl MonodomainStepper {
     /// As [`Self::set_diffusion`].
     pub fn form_operator(&mut self) -> Result<(), StepError> {
         let start = Instant::now();
-        let result = self.form_system();
+        let result = self.form_system(false);
         self.timings.assembly += start.elapsed();
         result
     }
@@ -783,7 +783,7 @@ impl MonodomainStepper {
         if !(max * self.params.dt.max(1.0) <= 1e150) {
             return Err(StepError::Operator { max });
         }
-        let result = self.form_system();
+        let result = self.form_system(false);
         self.timings.assembly += start.elapsed();
         result
     }
@@ -801,9 +801,9 @@ impl MonodomainStepper {
     }
 
     /// Forms M + Δt K (Δt of [`Self::implicit_dt`]) from the assembled K and hands it to the
-    /// solver (factorises it for Cholesky); for the explicit scheme, checks the stability
-    /// bound.
-    fn form_system(&mut self) -> Result<(), StepError> {
+    /// solver (factorises it for Cholesky; CG takes K too unless `same_stiffness`, a new Δt
+    /// only); for the explicit scheme, checks the stability bound.
+    fn form_system(&mut self, same_stiffness: bool) -> Result<(), StepError> {
         let dt = self.implicit_dt();
         self.system_dt = dt;
         match &mut self.solver {
@@ -846,6 +846,14 @@ impl MonodomainStepper {
                     Solver::Cholesky(c) => c
                         .factorize(&self.pattern, &self.system)
                         .map_err(StepError::from),
+                    Solver::Cg32(cg) if same_stiffness => {
+                        cg.set_system(&self.pattern, &self.system);
+                        Ok(())
+                    }
+                    Solver::Cg64(cg) if same_stiffness => {
+                        cg.set_system(&self.pattern, &self.system);
+                        Ok(())
+                    }
                     Solver::Cg32(cg) => {
                         cg.set_operator(&self.pattern, &self.stiffness, &self.system);
                         Ok(())
@@ -932,7 +940,7 @@ impl MonodomainStepper {
             return Err(first_non_finite(&self.v_star, state, names));
         }
         if self.control.is_some() && self.implicit_dt() != self.system_dt {
-            self.form_system()?;
+            self.form_system(true)?;
         }
         let t2 = Instant::now();
         self.timings.assembly += t2 - t1;
@@ -945,7 +953,7 @@ impl MonodomainStepper {
             self.sbdf2.started = true;
             if self.control.is_none() {
                 let t3 = Instant::now();
-                self.form_system()?;
+                self.form_system(false)?;
                 self.timings.assembly += t3.elapsed();
             }
         }

@@ -176,10 +176,15 @@ impl StepControl {
         self.sizes.following = candidate;
     }
 
+    /// ω = τₙ/τₙ₋₁ of the coming step (1 before the first).
+    fn omega(&self) -> f64 {
+        f64::from(self.sizes.next) / f64::from(self.sizes.taken[0].max(1))
+    }
+
     /// The coefficients of the coming step (after [`Self::choose_following`]).
     pub fn coefficients(&self) -> VariableSbdf2 {
         let m = f64::from(self.sizes.next);
-        let omega = m / f64::from(self.sizes.taken[0].max(1));
+        let omega = self.omega();
         let following = f64::from(self.sizes.following) / m;
         let w2 = following * following;
         VariableSbdf2 {
@@ -196,7 +201,7 @@ impl StepControl {
         if !started {
             return m * dt;
         }
-        let omega = m / f64::from(self.sizes.taken[0].max(1));
+        let omega = self.omega();
         m * dt * (1.0 + omega) / (1.0 + 2.0 * omega)
     }
 
