@@ -248,6 +248,7 @@ fn electrophysiology(a: &BenchArgs) -> Result<(), CommandError> {
         .map(|s| match s {
             SchemeArg::SemiImplicit => TimeScheme::SemiImplicit,
             SchemeArg::Sbdf2 => TimeScheme::Sbdf2,
+            SchemeArg::Cnab => TimeScheme::Cnab,
         })
         .collect();
     let run = bench::run_bench(&nodes, a.steps, a.dt, mass, &schemes)?;
@@ -342,9 +343,5 @@ fn print_rows(rows: &[BenchRow]) {
 }
 
 fn scheme_label(s: TimeScheme) -> &'static str {
-    match s {
-        TimeScheme::SemiImplicit => "semi-implicit",
-        TimeScheme::Explicit => "explicit",
-        TimeScheme::Sbdf2 => "sbdf2",
-    }
+    s.name()
 }

@@ -87,6 +87,8 @@ pub enum SchemeArg {
     SemiImplicit,
     /// SBDF2: BDF2 diffusion, reaction extrapolated; second order.
     Sbdf2,
+    /// CNAB: Crank–Nicolson diffusion, Adams–Bashforth 2 reaction; second order.
+    Cnab,
 }
 
 /// `--shard`: `I/N`, or `slurm` for the task's place in a Slurm job array.

@@ -369,7 +369,7 @@ fn step_category(e: &StepError) -> ErrorCategory {
         | StepError::Operator { .. }
         | StepError::Regions { .. }
         | StepError::MixedModels { .. }
-        | StepError::Sbdf2Gates { .. }
+        | StepError::TwoStepGates { .. }
         | StepError::Adaptive { .. } => ErrorCategory::Input,
         StepError::Direct(_) | StepError::Iterative(_) => ErrorCategory::LinearSolver,
     }

@@ -893,7 +893,7 @@ impl Simulation {
         self.decode_section(&mut s).map_err(bad)?;
         s.finish().map_err(bad)?;
         let t = self.step as f64 * self.stepper.params().dt;
-        if self.coupling.is_none() && self.stepper.sbdf2_history_len() > 0 {
+        if self.coupling.is_none() && self.stepper.two_step_history_len() > 0 {
             // SBDF2 past its first step: M + ⅔Δt K (a coupled run reassembles below).
             self.stepper
                 .form_operator()
@@ -920,7 +920,7 @@ impl Simulation {
             *y = d.f64s_len(n, name.name)?;
         }
         self.state.ta = d.f64s_len(n, "Ta")?;
-        let sbdf2 = self.stepper.sbdf2_history_len();
+        let sbdf2 = self.stepper.two_step_history_len();
         let h = [
             d.f64s_len(n, "CG history")?,
             d.f64s_len(n, "CG history")?,

@@ -31,7 +31,7 @@ pub mod step_control;
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};
 pub use monodomain::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
-    RegionalKinetics, StepError, StepFailure, StepTimings, TimeScheme,
+    RegionalKinetics, StepError, StepFailure, StepTimings, TimeScheme, TwoStep,
 };
 pub use sparse_direct::{
     DirectFactorInfo, DirectMethod, DirectSolveInfo, PivotSigns, SparseDirectError,

@@ -32,13 +32,29 @@
 //! (against 2 for forward Euler), so the reaction bound shrinks by a third; Rush–Larsen gates
 //! are not combined with it (they are first order).
 //!
+//! The other second-order option, CNAB (Crank–Nicolson / Adams–Bashforth: the γ = ½, c = 0
+//! member of the same paper's family), centres the diffusion at t_{n+½} and extrapolates the
+//! reaction there,
+//!
+//! $$ W^* = V^n + \Delta t\,(\tfrac32 R^n - \tfrac12 R^{n-1}), \qquad
+//!    (M + \tfrac12 \Delta t K)\,V^{n+1} = M W^* - \tfrac12 \Delta t K V^n, $$
+//!
+//! and every other nodal variable takes y^{n+1} = yⁿ + Δt(3/2 gⁿ − ½ gⁿ⁻¹). Its leading error
+//! constants are smaller (5/12 against 2/3 for the explicit part, 1/12 against 1/3 for the
+//! implicit one): on the planar front it halves SBDF2's time error at the same step
+//! (docs/verification.md, section 2b). Adams–Bashforth 2 is stable for Δt |∂R/∂V| ≤ 1, and
+//! Crank–Nicolson damps the stiffest diffusion modes less than BDF2 (amplification → −1 as
+//! Δt λ → ∞; at the bundled Δt and h, ½Δt λ_max(M⁻¹K) is of order 1). The CG form solves
+//! (M + ½Δt K) d = −½Δt K (W* + Vⁿ) for d = Vⁿ⁺¹ − W*.
+//!
 //! With adaptive steps (SBDF2 with CG, [`super::step_control`]), quiescent phases take steps of
 //! 2, 4, … Δt with the variable-step coefficients, the operator M + c K formed again whenever
 //! the step's c changes.
 
 use super::increment_cg::IncrementCg;
 use super::linear::{CgError, CgParams, LinearSolverError, SparseCholesky};
-use super::reaction::{ReactionSlices, ReactionSweep, CHUNK};
+pub use super::reaction::TwoStep;
+use super::reaction::{ReactionSlices, ReactionSweep, TwoStepSweep, CHUNK};
 pub use super::reaction::{RegionalKinetics, StretchCoupling};
 use super::step_control::{AdaptiveParams, StepControl, StepPlan, StepSizes};
 use crate::fem::assembly::p1_elements;
@@ -64,15 +80,39 @@ pub enum TimeScheme {
     /// SBDF2: BDF2 for the diffusion, the reaction extrapolated from the last two steps
     /// (second order; the first step is the paper's scheme).
     Sbdf2,
+    /// CNAB: Crank–Nicolson for the diffusion, the reaction by the second-order
+    /// Adams–Bashforth formula (second order; the first step is the paper's scheme).
+    Cnab,
 }
 
 impl TimeScheme {
     /// The stable Δt times the largest rate of an explicitly advanced variable, and its
-    /// printed form: 2 for forward Euler (the paper's scheme), 4/3 for SBDF2's extrapolation.
+    /// printed form: 2 for forward Euler (the paper's scheme), 4/3 for SBDF2's extrapolation,
+    /// 1 for Adams–Bashforth 2 (CNAB).
     pub fn explicit_stability(self) -> (f64, &'static str) {
         match self {
             Self::Sbdf2 => (4.0 / 3.0, "4/3"),
+            Self::Cnab => (1.0, "1"),
             Self::SemiImplicit | Self::Explicit => (2.0, "2"),
+        }
+    }
+
+    /// The two-step formula of a second-order scheme (`None` for the one-step schemes).
+    pub fn two_step(self) -> Option<TwoStep> {
+        match self {
+            Self::Sbdf2 => Some(TwoStep::Sbdf2),
+            Self::Cnab => Some(TwoStep::Cnab),
+            Self::SemiImplicit | Self::Explicit => None,
+        }
+    }
+
+    /// The name in scenario files (`time.scheme`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SemiImplicit => "semi-implicit",
+            Self::Explicit => "explicit",
+            Self::Sbdf2 => "sbdf2",
+            Self::Cnab => "cnab",
         }
     }
 }
@@ -219,9 +259,11 @@ pub enum StepError {
         /// Nodes of the mesh.
         mesh_nodes: usize,
     },
-    /// SBDF2 asked for with Rush–Larsen gates.
-    #[error("time.scheme = \"sbdf2\" extrapolates every state variable of {model} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"")]
-    Sbdf2Gates {
+    /// SBDF2 or CNAB asked for with Rush–Larsen gates.
+    #[error("time.scheme = \"{scheme}\" extrapolates every state variable of {model} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"")]
+    TwoStepGates {
+        /// The scheme.
+        scheme: &'static str,
         /// The model.
         model: &'static str,
     },
@@ -367,9 +409,13 @@ pub struct MonodomainStepper {
     stable_dt: f64,
     regional: Option<RegionalKinetics>,
     sac: Option<StretchCoupling>,
-    /// SBDF2: per node, the previous step's value and rate of every variable (empty for the
-    /// other schemes); see [`Sbdf2History`].
-    sbdf2: Sbdf2History,
+    /// SBDF2 and CNAB: per node, the combination of the previous step's value and rate of
+    /// every variable that the next step needs (empty for the one-step schemes); see
+    /// [`TwoStepHistory`].
+    two_step: TwoStepHistory,
+    /// CNAB with CG: W* + Vⁿ, whose K-product is the increment's right-hand side; with the
+    /// direct solver the product K Vⁿ (empty for the other schemes).
+    v_sum: Vec<f64>,
     /// Adaptive steps: the controller and the potentials it keeps.
     control: Option<StepControl>,
     /// The implicit coefficient of the formed operator M + c K.
@@ -379,14 +425,15 @@ pub struct MonodomainStepper {
     sac_rate: f64,
 }
 
-/// The history of SBDF2 at the nodes: for node i, `values[i * stride ..][..stride]` holds,
-/// for V, Tₐ and then each state variable y, the combination qⁿ⁻¹ = −yⁿ⁻¹/3 − ⅔Δt gⁿ⁻¹ of
-/// the previous step (g the variable's rate; R for V), all the next step needs of it.
+/// The history of SBDF2 or CNAB at the nodes: for node i, `values[i * stride ..][..stride]`
+/// holds, for V, Tₐ and then each state variable y, the combination qⁿ⁻¹ of the previous step
+/// that the next step needs (g the variable's rate, R for V): −yⁿ⁻¹/3 − ⅔Δt gⁿ⁻¹ for SBDF2,
+/// −½Δt gⁿ⁻¹ for CNAB.
 #[derive(Debug, Clone, Default)]
-struct Sbdf2History {
+struct TwoStepHistory {
     values: Vec<f64>,
     stride: usize,
-    /// Whether a step has filled `values` (the next step is then SBDF2, not the start).
+    /// Whether a step has filled `values` (the next step is then two-step, not the start).
     started: bool,
 }
 
@@ -399,8 +446,9 @@ fn largest_power_of_two(x: f64) -> u32 {
     m
 }
 
-/// Entries per node of [`Sbdf2History`] for a kinetics with `variables` state variables.
-pub fn sbdf2_stride(variables: usize) -> usize {
+/// Entries per node of the SBDF2 or CNAB history for a kinetics with `variables` state
+/// variables.
+pub fn two_step_stride(variables: usize) -> usize {
     2 + variables
 }
 
@@ -463,24 +511,29 @@ impl MonodomainStepper {
             stable_dt: f64::INFINITY,
             regional: None,
             sac: None,
-            sbdf2: Sbdf2History::default(),
+            two_step: TwoStepHistory::default(),
+            v_sum: Vec::new(),
             control: None,
             system_dt: 0.0,
             sac_rate: 0.0,
         };
-        if params.scheme == TimeScheme::Sbdf2 {
+        if params.scheme.two_step().is_some() {
             let variables = params.kinetics.variables();
             if params.gates == GateScheme::RushLarsen && variables.iter().any(|v| v.gate) {
-                return Err(StepError::Sbdf2Gates {
+                return Err(StepError::TwoStepGates {
+                    scheme: params.scheme.name(),
                     model: params.kinetics.name(),
                 });
             }
-            let stride = sbdf2_stride(variables.len());
-            s.sbdf2 = Sbdf2History {
+            let stride = two_step_stride(variables.len());
+            s.two_step = TwoStepHistory {
                 values: vec![0.0; n * stride],
                 stride,
                 started: false,
             };
+        }
+        if params.scheme == TimeScheme::Cnab {
+            s.v_sum = vec![0.0; n];
         }
         let react = s.reaction_stability() / params.kinetics.reaction_rate_bound(params.gates);
         if params.dt > react {
@@ -490,6 +543,7 @@ impl MonodomainStepper {
                 what: s.reaction_bound_name(
                     "explicit reaction (2 / max rate of the kinetics)",
                     "explicit reaction of SBDF2 (4/3 / max rate of the kinetics)",
+                    "explicit reaction of CNAB (1 / max rate of the kinetics)",
                 ),
             });
         }
@@ -579,6 +633,7 @@ impl MonodomainStepper {
                     what: self.reaction_bound_name(
                         "explicit reaction of a region (2 / max rate of its kinetics)",
                         "explicit reaction of SBDF2 in a region (4/3 / max rate of its kinetics)",
+                        "explicit reaction of CNAB in a region (1 / max rate of its kinetics)",
                     ),
                 });
             }
@@ -618,6 +673,7 @@ impl MonodomainStepper {
                 what: self.reaction_bound_name(
                     "explicit reaction with the stretch-activated current (2 / (max rate of the kinetics + G_s (λ − 1)))",
                     "explicit reaction of SBDF2 with the stretch-activated current (4/3 / (max rate of the kinetics + G_s (λ − 1)))",
+                    "explicit reaction of CNAB with the stretch-activated current (1 / (max rate of the kinetics + G_s (λ − 1)))",
                 ),
             });
         }
@@ -649,12 +705,18 @@ impl MonodomainStepper {
         self.params.scheme.explicit_stability().0
     }
 
-    /// The name of a reaction bound: `paper` for the paper's scheme, `sbdf2` for SBDF2.
-    fn reaction_bound_name(&self, paper: &'static str, sbdf2: &'static str) -> &'static str {
-        if self.params.scheme == TimeScheme::Sbdf2 {
-            sbdf2
-        } else {
-            paper
+    /// The name of a reaction bound: `paper` for the paper's scheme, `sbdf2` for SBDF2,
+    /// `cnab` for CNAB.
+    fn reaction_bound_name(
+        &self,
+        paper: &'static str,
+        sbdf2: &'static str,
+        cnab: &'static str,
+    ) -> &'static str {
+        match self.params.scheme {
+            TimeScheme::Sbdf2 => sbdf2,
+            TimeScheme::Cnab => cnab,
+            TimeScheme::SemiImplicit | TimeScheme::Explicit => paper,
         }
     }
 
@@ -711,8 +773,8 @@ impl MonodomainStepper {
     }
 
     /// The history the next step depends on besides the state: the last three diffusion
-    /// increments of the CG initial guess (newest first), then SBDF2's previous values and
-    /// rates at the nodes (empty for the other schemes; [`Self::sbdf2_history_len`] entries).
+    /// increments of the CG initial guess (newest first), then the SBDF2 or CNAB history at
+    /// the nodes (empty for the other schemes; [`Self::two_step_history_len`] entries).
     /// A restart that restores them with [`Self::restore_history`] continues bitwise like the
     /// uninterrupted run.
     pub fn history(&self) -> [&[f64]; 4] {
@@ -720,18 +782,18 @@ impl MonodomainStepper {
             &self.increment,
             &self.increment_old,
             &self.increment_older,
-            &self.sbdf2.values,
+            &self.two_step.values,
         ]
     }
 
     /// The length of the fourth entry of [`Self::history`]: nodes × (2 + the kinetics' state
-    /// variables) for SBDF2, 0 otherwise.
-    pub fn sbdf2_history_len(&self) -> usize {
-        self.sbdf2.values.len()
+    /// variables) for SBDF2 and CNAB, 0 otherwise.
+    pub fn two_step_history_len(&self) -> usize {
+        self.two_step.values.len()
     }
 
-    /// Restores [`Self::history`] and the step counters of [`Self::timings`]. SBDF2 counts as
-    /// started after a step (`timings.steps > 0`); its operator then needs
+    /// Restores [`Self::history`] and the step counters of [`Self::timings`]. SBDF2 and CNAB
+    /// count as started after a step (`timings.steps > 0`); its operator then needs
     /// [`Self::form_operator`] (or [`Self::set_diffusion`]) before the next step.
     ///
     /// # Panics
@@ -740,13 +802,14 @@ impl MonodomainStepper {
         self.increment.copy_from_slice(history[0]);
         self.increment_old.copy_from_slice(history[1]);
         self.increment_older.copy_from_slice(history[2]);
-        self.sbdf2.values.copy_from_slice(history[3]);
+        self.two_step.values.copy_from_slice(history[3]);
         self.timings = timings;
-        self.sbdf2.started = self.params.scheme == TimeScheme::Sbdf2 && timings.steps > 0;
+        self.two_step.started = self.params.scheme.two_step().is_some() && timings.steps > 0;
     }
 
     /// Forms the operator M + Δt K of the next step again from the assembled K (after
-    /// [`Self::restore_history`] of an SBDF2 history: M + ⅔Δt K).
+    /// [`Self::restore_history`] of a started SBDF2 or CNAB history: M + ⅔Δt K or
+    /// M + ½Δt K).
     ///
     /// # Errors
     /// As [`Self::set_diffusion`].
@@ -788,13 +851,16 @@ impl MonodomainStepper {
         result
     }
 
-    /// The Δt of the implicit diffusion: Δt, or ⅔Δt once SBDF2 has its history (adaptive
-    /// steps: the coefficient of the coming step).
+    /// The Δt of the implicit diffusion: Δt, or once the history is filled ⅔Δt (SBDF2) or
+    /// ½Δt (CNAB); adaptive steps: the coefficient of the coming step.
     fn implicit_dt(&self) -> f64 {
         if let Some(c) = &self.control {
-            c.implicit_dt(self.params.dt, self.sbdf2.started)
-        } else if self.sbdf2.started {
-            2.0 / 3.0 * self.params.dt
+            c.implicit_dt(self.params.dt, self.two_step.started)
+        } else if self.two_step.started {
+            match self.params.scheme {
+                TimeScheme::Cnab => 0.5 * self.params.dt,
+                _ => 2.0 / 3.0 * self.params.dt,
+            }
         } else {
             self.params.dt
         }
@@ -947,10 +1013,11 @@ impl MonodomainStepper {
         let v_finite = self.diffuse(state, dt)?;
         self.timings.solve += t2.elapsed();
         self.timings.steps += 1;
-        if self.params.scheme == TimeScheme::Sbdf2 && !self.sbdf2.started {
-            // The start is done and the history filled: from now on M + ⅔Δt K (adaptive
-            // steps form their operator when the coming step needs it).
-            self.sbdf2.started = true;
+        if self.params.scheme.two_step().is_some() && !self.two_step.started {
+            // The start is done and the history filled: from now on M + ⅔Δt K (SBDF2) or
+            // M + ½Δt K (CNAB); adaptive steps form their operator when the coming step
+            // needs it.
+            self.two_step.started = true;
             if self.control.is_none() {
                 let t3 = Instant::now();
                 self.form_system(false)?;
@@ -990,7 +1057,7 @@ impl MonodomainStepper {
         dt: f64,
         variable: Option<super::step_control::VariableSbdf2>,
     ) {
-        let sbdf2 = self.params.scheme == TimeScheme::Sbdf2;
+        let two_step = self.params.scheme.two_step();
         let cg = matches!(self.solver, Solver::Cg32(_) | Solver::Cg64(_));
         let sweep = ReactionSweep {
             kinetics: &self.params.kinetics,
@@ -1004,7 +1071,11 @@ impl MonodomainStepper {
             stim: i_stim,
             history: [&self.increment, &self.increment_old, &self.increment_older],
             lumped: &self.lumped,
-            sbdf2: sbdf2.then_some((self.sbdf2.stride, self.sbdf2.started)),
+            two_step: two_step.map(|kind| TwoStepSweep {
+                kind,
+                stride: self.two_step.stride,
+                started: self.two_step.started,
+            }),
             variable,
         };
         let mut ionic: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
@@ -1020,7 +1091,8 @@ impl MonodomainStepper {
             ta: &mut state.ta,
             ionic,
             partials: &mut self.partials,
-            sbdf2: &mut self.sbdf2.values,
+            history: &mut self.two_step.values,
+            v_sum: if cg { &mut self.v_sum } else { &mut [] },
         });
     }
 
@@ -1029,7 +1101,11 @@ impl MonodomainStepper {
     fn diffuse(&mut self, state: &mut EpState, dt: f64) -> Result<Option<bool>, StepError> {
         let implicit_dt = self.implicit_dt();
         let scale = self.partials.iter().map(|p| p.1).sum::<f64>().sqrt();
+        // CNAB once started: the right-hand side −½Δt K (W* + Vⁿ) (CG), M W* − ½Δt K Vⁿ
+        // (direct solve).
+        let centred = self.params.scheme == TimeScheme::Cnab && self.two_step.started;
         let (pattern, v_star, guess) = (&self.pattern, &self.v_star, &mut self.guess);
+        let rhs_base = if centred { &self.v_sum } else { v_star };
         let cg_info = match &mut self.solver {
             Solver::Explicit => {
                 pattern.mul_vec(&self.stiffness, &state.v, &mut self.rhs);
@@ -1046,12 +1122,18 @@ impl MonodomainStepper {
                     v_star,
                     &mut self.rhs,
                 );
+                if centred {
+                    pattern.mul_vec(&self.stiffness, &state.v, &mut self.v_sum);
+                    for (b, kv) in self.rhs.iter_mut().zip(&self.v_sum) {
+                        *b -= implicit_dt * kv;
+                    }
+                }
                 state.v.copy_from_slice(&self.rhs);
                 chol.solve_in_place(&mut state.v);
                 None
             }
-            Solver::Cg32(cg) => Some(cg.solve(pattern, implicit_dt, v_star, scale, guess)?),
-            Solver::Cg64(cg) => Some(cg.solve(pattern, implicit_dt, v_star, scale, guess)?),
+            Solver::Cg32(cg) => Some(cg.solve(pattern, implicit_dt, rhs_base, scale, guess)?),
+            Solver::Cg64(cg) => Some(cg.solve(pattern, implicit_dt, rhs_base, scale, guess)?),
         };
         // The CG path checks V for NaN/Inf in its last pass; the others in the caller.
         let Some(info) = cg_info else {

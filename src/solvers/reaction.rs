@@ -8,7 +8,8 @@
 //! with A the model's normalised activation at Vⁿ and I_sac present only in a coupled run with
 //! the stretch-activated current. Under SBDF2 ([`super::monodomain`]) every variable takes
 //! the extrapolated BDF2 form instead, y^{n+1} = (4yⁿ − yⁿ⁻¹)/3 + (2Δt/3)(2gⁿ − gⁿ⁻¹) (V: W*),
-//! after a first step of the form above that fills the history. One sweep over the nodes, in chunks of [`CHUNK`] nodes in
+//! and under CNAB the Adams–Bashforth form y^{n+1} = yⁿ + Δt(3/2 gⁿ − ½ gⁿ⁻¹), each after a
+//! first step of the form above that fills the history. One sweep over the nodes, in chunks of [`CHUNK`] nodes in
 //! parallel, also forms the CG's first iterate and ‖M_L V*‖² (see
 //! [`super::MonodomainStepper::step`]); every array is split, not copied, so the sweep does not
 //! allocate.
@@ -40,6 +41,28 @@ pub struct StretchCoupling {
 /// Nodes per parallel task.
 pub const CHUNK: usize = 2048;
 
+/// The explicit two-step formula of a second-order scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TwoStep {
+    /// SBDF2's extrapolated BDF2 form.
+    Sbdf2,
+    /// CNAB's Adams–Bashforth 2.
+    Cnab,
+}
+
+/// A two-step sweep: the formula, the history's entries per node and whether it holds a
+/// previous step.
+#[derive(Debug, Clone, Copy)]
+pub struct TwoStepSweep {
+    /// The formula.
+    pub kind: TwoStep,
+    /// Entries per node of the history.
+    pub stride: usize,
+    /// Whether the history holds a previous step (otherwise the step is the forward-Euler
+    /// start).
+    pub started: bool,
+}
+
 /// What the sweep reads: the kinetics, the step and the fields of step n.
 pub struct ReactionSweep<'a> {
     /// The kinetics (without regions).
@@ -64,9 +87,8 @@ pub struct ReactionSweep<'a> {
     pub history: [&'a [f64]; 3],
     /// The lumped mass.
     pub lumped: &'a [f64],
-    /// SBDF2: the history's entries per node and whether it holds a previous step (`None`:
-    /// the paper's scheme).
-    pub sbdf2: Option<(usize, bool)>,
+    /// SBDF2 or CNAB (`None`: the paper's scheme).
+    pub two_step: Option<TwoStepSweep>,
     /// SBDF2 with adaptive steps: the coefficients of this step (`None`: equal steps).
     pub variable: Option<VariableSbdf2>,
 }
@@ -85,21 +107,27 @@ pub struct ReactionSlices<'b> {
     pub ionic: [&'b mut [f64]; MAX_STATE_VARIABLES],
     /// Per chunk: whether every value stayed finite, and its part of ‖M_L V*‖².
     pub partials: &'b mut [(bool, f64)],
-    /// SBDF2's history at the nodes (empty for the paper's scheme), read and updated.
-    pub sbdf2: &'b mut [f64],
+    /// The SBDF2 or CNAB history at the nodes (empty for the paper's scheme), read and
+    /// updated.
+    pub history: &'b mut [f64],
+    /// CNAB with CG: W* + Vⁿ, written (empty otherwise).
+    pub v_sum: &'b mut [f64],
 }
 
 impl<'b> ReactionSlices<'b> {
     /// The first `chunks` chunks and the rest.
     fn split(self, chunks: usize) -> (Self, Self) {
         let at = (chunks * CHUNK).min(self.v_star.len());
-        // Entries per node of the SBDF2 history (0 without it).
-        let stride = self.sbdf2.len() / self.v_star.len().max(1);
+        // Entries per node of the two-step history (0 without it).
+        let stride = self.history.len() / self.v_star.len().max(1);
         let (g0, g1) = self.guess.split_at_mut(at.min(self.guess.len()));
         let (v0, v1) = self.v_star.split_at_mut(at);
         let (t0, t1) = self.ta.split_at_mut(at);
         let (p0, p1) = self.partials.split_at_mut(chunks);
-        let (h0, h1) = self.sbdf2.split_at_mut((at * stride).min(self.sbdf2.len()));
+        let (h0, h1) = self
+            .history
+            .split_at_mut((at * stride).min(self.history.len()));
+        let (s0, s1) = self.v_sum.split_at_mut(at.min(self.v_sum.len()));
         let mut y0: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
         let mut y1: [&mut [f64]; MAX_STATE_VARIABLES] = Default::default();
         for (k, y) in self.ionic.into_iter().enumerate() {
@@ -115,7 +143,8 @@ impl<'b> ReactionSlices<'b> {
                 ta: t0,
                 ionic: y0,
                 partials: p0,
-                sbdf2: h0,
+                history: h0,
+                v_sum: s0,
             },
             Self {
                 first: self.first + at,
@@ -124,7 +153,8 @@ impl<'b> ReactionSlices<'b> {
                 ta: t1,
                 ionic: y1,
                 partials: p1,
-                sbdf2: h1,
+                history: h1,
+                v_sum: s1,
             },
         )
     }
@@ -143,7 +173,8 @@ impl ReactionSweep<'_> {
                     slices.v_star,
                     slices.ta,
                     slices.ionic,
-                    slices.sbdf2,
+                    slices.history,
+                    slices.v_sum,
                 );
                 slices.partials[0] = partial;
             }
@@ -155,8 +186,9 @@ impl ReactionSweep<'_> {
     }
 
     /// One chunk from node `first`: the reaction over runs of nodes with one parameter set,
-    /// then the CG's first iterate x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ and ‖M_L V*‖²; whether every
-    /// value stayed finite.
+    /// then the CG's first iterate x = 3dⁿ⁻¹ − 3dⁿ⁻² + dⁿ⁻³ and ‖M_L V*‖² (and for CNAB
+    /// W* + Vⁿ into `v_sum`); whether every value stayed finite.
+    #[allow(clippy::too_many_arguments)]
     fn chunk(
         &self,
         first: usize,
@@ -165,9 +197,10 @@ impl ReactionSweep<'_> {
         ta: &mut [f64],
         mut ionic: [&mut [f64]; MAX_STATE_VARIABLES],
         history: &mut [f64],
+        v_sum: &mut [f64],
     ) -> (bool, f64) {
         let span = first..first + vs.len();
-        let stride = self.sbdf2.map_or(0, |s| s.0);
+        let stride = self.two_step.map_or(0, |s| s.stride);
         let ok = match self.regional {
             None => self.react(
                 self.kinetics,
@@ -214,7 +247,7 @@ impl ReactionSweep<'_> {
         let mut mv2 = 0.0;
         if self.cg {
             let [h0, h1, h2] = self.history.map(|h| &h[span.clone()]);
-            let m = &self.lumped[span];
+            let m = &self.lumped[span.clone()];
             for (((((x, vs), h0), h1), h2), m) in
                 guess.iter_mut().zip(&*vs).zip(h0).zip(h1).zip(h2).zip(m)
             {
@@ -222,12 +255,17 @@ impl ReactionSweep<'_> {
                 let b = m * vs;
                 mv2 += b * b;
             }
+            if !v_sum.is_empty() {
+                for ((z, w), v) in v_sum.iter_mut().zip(&*vs).zip(&self.v[span]) {
+                    *z = w + v;
+                }
+            }
         }
         (ok, mv2)
     }
 
     /// The nodes `span` with one parameter set, with or without the stretch-activated current,
-    /// by the paper's scheme or SBDF2 (`history`: the span's SBDF2 history).
+    /// by the paper's scheme, SBDF2 or CNAB (`history`: the span's two-step history).
     #[allow(clippy::too_many_arguments)]
     fn react(
         &self,
@@ -241,11 +279,10 @@ impl ReactionSweep<'_> {
     ) -> bool {
         let (v, stim) = (&self.v[span.clone()], &self.stim[span.clone()]);
         let (dt, gates) = (self.dt, self.gates);
-        if let Some((stride, started)) = self.sbdf2 {
-            let nodes = Sbdf2Nodes {
+        if let Some(two_step) = self.two_step {
+            let nodes = TwoStepNodes {
                 dt,
-                stride,
-                started,
+                two_step,
                 variable: self.variable,
                 v,
                 stim,
@@ -326,24 +363,24 @@ fn react_nodes<M: IonicModel, const SAC: bool>(
     ok
 }
 
-/// The SBDF2 reaction of the nodes of one slice: what they read besides the model.
-struct Sbdf2Nodes<'a> {
+/// The SBDF2 or CNAB reaction of the nodes of one slice: what they read besides the model.
+struct TwoStepNodes<'a> {
     dt: f64,
-    stride: usize,
-    started: bool,
+    two_step: TwoStepSweep,
     variable: Option<VariableSbdf2>,
     v: &'a [f64],
     stim: &'a [f64],
 }
 
-impl Sbdf2Nodes<'_> {
+impl TwoStepNodes<'_> {
     /// The nodes' update with the model `m` (`stretch` is read only with `SAC`): per node the
     /// rates gⁿ at step n (the kinetics' by one forward-Euler step, whose increment is Δt gⁿ),
-    /// then y ← (4yⁿ − yⁿ⁻¹)/3 + ⅔(2Δt gⁿ − Δt gⁿ⁻¹) once `started`, else the forward-Euler
-    /// start. The history keeps, per variable, the one combination of step n that step n + 1
-    /// needs, qⁿ = −yⁿ/3 − ⅔Δt gⁿ, so that y ← 4yⁿ/3 + (4/3)Δt gⁿ + qⁿ⁻¹; with adaptive steps
-    /// the variable-step coefficients of [`super::step_control`] instead. Whether every value
-    /// stayed finite.
+    /// then, once `started` (else the forward-Euler start), SBDF2's
+    /// y ← (4yⁿ − yⁿ⁻¹)/3 + ⅔(2Δt gⁿ − Δt gⁿ⁻¹) or CNAB's y ← yⁿ + 3/2 Δt gⁿ − ½Δt gⁿ⁻¹.
+    /// The history keeps, per variable, the one combination of step n that step n + 1 needs:
+    /// SBDF2 qⁿ = −yⁿ/3 − ⅔Δt gⁿ, so that y ← 4yⁿ/3 + (4/3)Δt gⁿ + qⁿ⁻¹ (with adaptive steps
+    /// the variable-step coefficients of [`super::step_control`] instead); CNAB
+    /// qⁿ = −½Δt gⁿ, so that y ← yⁿ + 3/2 Δt gⁿ + qⁿ⁻¹. Whether every value stayed finite.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn react<M: IonicModel, const SAC: bool>(
@@ -357,7 +394,7 @@ impl Sbdf2Nodes<'_> {
         ionic: &mut [&mut [f64]; MAX_STATE_VARIABLES],
         history: &mut [f64],
     ) -> bool {
-        let (n, dt, stride) = (vs.len(), self.dt, self.stride);
+        let (n, dt, stride) = (vs.len(), self.dt, self.two_step.stride);
         let count = M::VARIABLES.len();
         assert_eq!(
             stride,
@@ -373,9 +410,15 @@ impl Sbdf2Nodes<'_> {
             assert_eq!(y.len(), n, "a state variable does not fit the nodes");
         }
         // y_new from yⁿ, its increment Δt gⁿ and the history entry qⁿ⁻¹, which becomes qⁿ.
-        let (started, variable) = (self.started, self.variable);
+        let (started, variable) = (self.two_step.started, self.variable);
+        let cnab = self.two_step.kind == TwoStep::Cnab;
         let bdf2 = |y: f64, inc: f64, q: &mut f64| -> f64 {
             match variable {
+                None if cnab => {
+                    let next = if started { y + 1.5 * inc + *q } else { y + inc };
+                    *q = -0.5 * inc;
+                    next
+                }
                 None => {
                     let next = if started {
                         4.0 / 3.0 * y + 4.0 / 3.0 * inc + *q
@@ -440,18 +483,19 @@ fn cell_slots(ionic: &mut [f64]) -> [&mut [f64]; MAX_STATE_VARIABLES] {
     slots
 }
 
-/// One SBDF2 reaction step of a single cell: the tissue's SBDF2 node update without diffusion
-/// (whose implicit part is then the identity, V^{n+1} = W*): returns V at the end of the step
-/// and advances `ionic` and `ta`. `history` is the cell's SBDF2 history
-/// ([`super::monodomain::sbdf2_stride`] entries, any values before the first step), and
+/// One SBDF2 or CNAB reaction step of a single cell: the tissue's two-step node update
+/// without diffusion (whose implicit part is then the identity, V^{n+1} = W*): returns V at
+/// the end of the step and advances `ionic` and `ta`. `history` is the cell's history
+/// ([`super::monodomain::two_step_stride`] entries, any values before the first step), and
 /// `started` false for the first step (forward Euler).
 ///
 /// # Panics
 /// If `ionic` does not hold the kinetics' variables or `history` does not fit them.
 #[allow(clippy::too_many_arguments)]
-pub fn react_cell_sbdf2(
+pub fn react_cell_two_step(
     kinetics: &IonicKinetics,
     tension: &ActiveTension,
+    kind: TwoStep,
     dt: f64,
     started: bool,
     v: f64,
@@ -465,10 +509,13 @@ pub fn react_cell_sbdf2(
     let mut slots = cell_slots(ionic);
     let off = StretchActivatedCurrent { g_s: 0.0, e_s: 0.0 };
     let ta = std::slice::from_mut(ta);
-    let nodes = Sbdf2Nodes {
+    let nodes = TwoStepNodes {
         dt,
-        stride: history.len(),
-        started,
+        two_step: TwoStepSweep {
+            kind,
+            stride: history.len(),
+            started,
+        },
         variable: None,
         v: &[v],
         stim: &[stim],

@@ -18,7 +18,7 @@ use crate::mesh::{unstructured_rectangle, Mesh};
 use crate::physics::{GateScheme, IonicKinetics, IonicModelKind};
 use crate::solvers::{
     EpState, LinearSolverKind, MassKind, MonodomainParams, MonodomainStepper, OperatorPrecision,
-    TimeScheme,
+    TimeScheme, TwoStep,
 };
 use nalgebra::Matrix2;
 use serde::Serialize;
@@ -174,12 +174,12 @@ pub fn run_bench(
             let n = mesh.n_nodes() as f64;
             let nnz = stepper.pattern().nnz() as f64;
             let cg_it = tm.cg_iterations as f64 / k;
-            // SBDF2 also reads and writes its history: 3 values per node here (one for each
-            // of V, Tₐ and r).
-            let history = if scheme == TimeScheme::Sbdf2 {
-                2.0 * 8.0 * 3.0 * n
-            } else {
-                0.0
+            // SBDF2 and CNAB also read and write their history: 3 values per node here (one
+            // for each of V, Tₐ and r); CNAB writes W* + Vⁿ and gathers it instead of V*.
+            let history = match scheme.two_step() {
+                Some(TwoStep::Sbdf2) => 2.0 * 8.0 * 3.0 * n,
+                Some(TwoStep::Cnab) => 2.0 * 8.0 * 3.0 * n + 8.0 * n,
+                None => 0.0,
             };
             let bytes = history
                 + match solver {

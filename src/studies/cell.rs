@@ -1,7 +1,7 @@
 //! `mefsim cell`: the action potential of one cell of a scenario's kinetics, without
 //! diffusion. From the model's resting state (Aliev–Panfilov: `electro.v_init`, `r_init`), a
 //! stimulus current of `amplitude` during [start, start + duration) is added to dV/dt, and the
-//! node update of the tissue ([`react_cell`], [`react_cell_sbdf2`]: the same arithmetic)
+//! node update of the tissue ([`react_cell`], [`react_cell_two_step`]: the same arithmetic)
 //! advances V, the state variables and Tₐ with the scenario's Δt, time scheme (the paper's:
 //! forward Euler; SBDF2: y^{n+1} = (4yⁿ − yⁿ⁻¹)/3 + (2Δt/3)(2gⁿ − gⁿ⁻¹) after a forward-Euler
 //! start) and gate scheme. Writes `cell.csv` (t, V, every
@@ -13,9 +13,8 @@ use crate::analysis::action_potential::{measure, ActionPotential};
 use crate::io::atomic_write;
 use crate::io::config::Scenario;
 use crate::sim::scenario::{initial_ionic_state, monodomain_params};
-use crate::solvers::monodomain::sbdf2_stride;
-use crate::solvers::reaction::{react_cell, react_cell_sbdf2};
-use crate::solvers::TimeScheme;
+use crate::solvers::monodomain::two_step_stride;
+use crate::solvers::reaction::{react_cell, react_cell_two_step};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -43,8 +42,8 @@ pub struct CellSummary {
     /// The time step.
     pub dt: f64,
     /// The scenario's `time.scheme`: `semi-implicit` and `explicit` advance a cell by the
-    /// explicit step (forward Euler, gates as `electro.gate_scheme`), `sbdf2` by its
-    /// extrapolated second-order explicit part.
+    /// explicit step (forward Euler, gates as `electro.gate_scheme`), `sbdf2` and `cnab` by
+    /// their second-order explicit parts (extrapolated BDF2, Adams–Bashforth 2).
     pub scheme: &'static str,
     /// The stimulus and the run's end.
     pub protocol: CellProtocol,
@@ -90,8 +89,9 @@ pub fn run_cell(
             });
         }
     }
-    // SBDF2 with Rush–Larsen gates is refused when the scenario is read (config::time).
-    let sbdf2 = p.scheme == TimeScheme::Sbdf2;
+    // SBDF2 or CNAB with Rush–Larsen gates is refused when the scenario is read
+    // (config::time).
+    let two_step = p.scheme.two_step();
     let names = p.kinetics.variables();
     let (factor, printed) = p.scheme.explicit_stability();
     let bound = factor / p.kinetics.reaction_rate_bound(p.gates);
@@ -109,7 +109,7 @@ pub fn run_cell(
     let mut y = initial_ionic_state(s, &p.kinetics);
     let (mut v, mut ta) = (s.electro.v_init, s.electro.ta_init);
     let steps = (t_end / p.dt).round() as u64;
-    let mut history = vec![0.0; sbdf2_stride(names.len())];
+    let mut history = vec![0.0; two_step_stride(names.len())];
     let (mut ts, mut vs) = (Vec::new(), Vec::new());
     for n in 0..=steps {
         let t = n as f64 * p.dt;
@@ -128,12 +128,13 @@ pub fn run_cell(
         } else {
             0.0
         };
-        v = if sbdf2 {
+        v = if let Some(kind) = two_step {
             let started = n > 0;
             let h = &mut history;
-            react_cell_sbdf2(
+            react_cell_two_step(
                 &p.kinetics,
                 &p.tension,
+                kind,
                 p.dt,
                 started,
                 v,
@@ -168,11 +169,7 @@ pub fn run_cell(
         model: p.kinetics.name(),
         parameters: p.kinetics.parameters(),
         dt: p.dt,
-        scheme: match p.scheme {
-            TimeScheme::SemiImplicit => "semi-implicit",
-            TimeScheme::Explicit => "explicit",
-            TimeScheme::Sbdf2 => "sbdf2",
-        },
+        scheme: p.scheme.name(),
         protocol,
         action_potential: measure(&ts, &vs).ok_or_else(|| StudyError::Parameter {
             what: "--t-end",

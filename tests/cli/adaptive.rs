@@ -19,6 +19,7 @@ fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
     };
     let cases: Vec<(String, &str)> = vec![
         (time("").replace("scheme = \"sbdf2\"\ndt = 0.025", "dt = 0.01"), "time.adaptive = true needs time.scheme = \"sbdf2\""),
+        (time("").replace("scheme = \"sbdf2\"", "scheme = \"cnab\""), "time.adaptive = true needs time.scheme = \"sbdf2\""),
         (time("").replace("linear = \"cg\"", "linear = \"cholesky\""), "time.adaptive = true needs solver.linear = \"cg\""),
         (time("adaptive_max_dt = 0.075"), "time.adaptive_max_dt = 0.075 must be 0 (the stability bound) or 2, 4, 8, ... times time.dt = 0.025"),
         (time("adaptive_max_dt = 0.8"), "time.adaptive: adaptive steps (time.adaptive = true) need time.adaptive_max_dt = 0.8 at most the explicit reaction's stability bound 1.6260e-1"),

@@ -128,6 +128,7 @@ fn bad_model_input_is_refused_with_the_key_and_exit_2() {
         ),
         (fk("dt = 0.05", "dt = 0.5"), "exceeds the stability bound"),
         (fk("dt = 0.05", "dt = 0.05\nscheme = \"sbdf2\""), "time.scheme = \"sbdf2\" extrapolates every state variable of fenton-karma explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\""),
+        (fk("dt = 0.05", "dt = 0.05\nscheme = \"cnab\""), "time.scheme = \"cnab\" extrapolates every state variable of fenton-karma explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\""),
         (fenton_karma(&region("tau_d = -0.1")), "region 0 (`slow`): electro.parameters.tau_d = -0.1 is invalid: must be > 0"),
         (fenton_karma(&region("k_ta = 1.0\nk = 9.0")), "region 0 (`slow`): electro.k = 9 is a parameter of aliev-panfilov"),
     ];
@@ -173,15 +174,19 @@ fn aliev_panfilov_apd90(dir: &std::path::Path, scheme: &str, dt: f64) -> (f64, S
 /// Goal: `mefsim cell` advances the cell with the scenario's time scheme, the tissue's node
 /// update without diffusion. Against the stiff reference APD90 = 47.0753152916 (Radau at
 /// rtol 1e-10, tests/data/ionic/reference.json), the error at Δt = 0.02, 0.01, 0.005 falls
-/// with order 2 under SBDF2 and order 1 under the paper's scheme (forward Euler for a cell).
-/// The bands [1.6, 2.4] and [0.8, 1.2] leave room for the crossing times' linear
-/// interpolation between samples and the stimulus edges, which both schemes see at step
-/// boundaries.
+/// with order 2 under SBDF2 and CNAB (Adams–Bashforth 2 for a cell) and order 1 under the
+/// paper's scheme (forward Euler for a cell). The bands [1.6, 2.4] and [0.8, 1.2] leave room
+/// for the crossing times' linear interpolation between samples and the stimulus edges, which
+/// every scheme sees at step boundaries.
 #[test]
 fn cell_follows_the_time_scheme_with_its_order() {
     const REFERENCE_APD90: f64 = 47.07531529160993;
     let tmp = tempfile::tempdir().unwrap();
-    for (scheme, band) in [("sbdf2", 1.6..=2.4), ("semi-implicit", 0.8..=1.2)] {
+    for (scheme, band) in [
+        ("sbdf2", 1.6..=2.4),
+        ("cnab", 1.6..=2.4),
+        ("semi-implicit", 0.8..=1.2),
+    ] {
         let errors: Vec<f64> = [0.02, 0.01, 0.005]
             .iter()
             .map(|&dt| {

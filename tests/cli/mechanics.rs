@@ -1336,17 +1336,17 @@ fn sbdf2_is_refused_with_the_fixed_point_and_beyond_a_regions_tension_bound() {
         mefsim(&args)
     };
     let stretched = "target-pattern-stretched.toml";
-    let o = check(
-        stretched,
-        &["time.scheme=\"sbdf2\"", "coupling.mode=\"fixed-point\""],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("takes the staggered coupling")
-            && stderr(&o).contains("set coupling.mode = \"staggered\""),
-        "{}",
-        stderr(&o)
-    );
+    for scheme in ["sbdf2", "cnab"] {
+        let set = format!("time.scheme=\"{scheme}\"");
+        let o = check(stretched, &[&set, "coupling.mode=\"fixed-point\""]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let want = format!("time.scheme = \"{scheme}\" takes the staggered coupling");
+        assert!(
+            stderr(&o).contains(&want) && stderr(&o).contains("set coupling.mode = \"staggered\""),
+            "{}",
+            stderr(&o)
+        );
+    }
     let o = check(stretched, &["time.scheme=\"sbdf2\""]);
     assert!(o.status.success(), "{}", stderr(&o));
     let region = ["region.0.kind=\"tissue\"", "region.0.electro.epsilon0=15"];

@@ -642,7 +642,7 @@ fn killed_run_with_stretch_activated_current_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario("target-pattern-stretched.toml");
     let mut extra: Vec<&str> = STRETCHED_SAC.to_vec();
-    // The paper's scheme (the SBDF2 variant is in killed_sbdf2_runs_resume_bitwise).
+    // The paper's scheme (the SBDF2 and CNAB variants are in killed_two_step_runs_resume_bitwise).
     extra.extend([
         "--set",
         "maps.enabled=true",
@@ -685,22 +685,26 @@ fn killed_fenton_karma_run_resumes_bitwise() {
     assert!(a.join("maps/beat_002.vtu").is_file());
 }
 
-/// Goal: with the second-order scheme (SBDF2: one value of the previous step per variable
-/// and node in the checkpoint, the operator M + ⅔Δt K formed again on resume) a SIGKILLed and
-/// resumed run is bitwise identical to the uninterrupted one, for electrophysiology (the
-/// spiral) and for a coupled run with the stretch-activated current (the operator reassembled
-/// from the restored stress).
+/// Goal: with the second-order schemes (SBDF2 and CNAB: one value of the previous step per
+/// variable and node in the checkpoint, the operator M + ⅔Δt K or M + ½Δt K formed again on
+/// resume) a SIGKILLed and resumed run is bitwise identical to the uninterrupted one, for
+/// electrophysiology (the spiral) and for a coupled run with the stretch-activated current
+/// (the operator reassembled from the restored stress).
 #[test]
-fn killed_sbdf2_runs_resume_bitwise() {
+fn killed_two_step_runs_resume_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut extra: Vec<&str> = SPIRAL.to_vec();
-    extra.extend(["--set", "time.scheme=\"sbdf2\""]);
-    let sc = scenario("spiral-s1s2.toml");
-    killed_run_resumes_bitwise(&sc, &tmp.path().join("a"), &tmp.path().join("b"), &extra);
-    let sc = scenario("target-pattern-stretched.toml");
-    let mut extra: Vec<&str> = STRETCHED_SAC.to_vec();
-    extra.extend(["--set", "time.scheme=\"sbdf2\""]);
-    killed_run_resumes_bitwise(&sc, &tmp.path().join("c"), &tmp.path().join("d"), &extra);
+    for scheme in ["sbdf2", "cnab"] {
+        let set = format!("time.scheme=\"{scheme}\"");
+        let dir = |x: &str| tmp.path().join(format!("{scheme}-{x}"));
+        let mut extra: Vec<&str> = SPIRAL.to_vec();
+        extra.extend(["--set", &set]);
+        let sc = scenario("spiral-s1s2.toml");
+        killed_run_resumes_bitwise(&sc, &dir("a"), &dir("b"), &extra);
+        let sc = scenario("target-pattern-stretched.toml");
+        let mut extra: Vec<&str> = STRETCHED_SAC.to_vec();
+        extra.extend(["--set", &set]);
+        killed_run_resumes_bitwise(&sc, &dir("c"), &dir("d"), &extra);
+    }
 }
 
 /// Goal: with the Taylor–Hood factorisation reused across Newton iterations and updates

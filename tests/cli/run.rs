@@ -162,6 +162,11 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
             vec!["--set", "time.dt=0.5"],
             "stability bound",
         ),
+        (
+            base.clone(),
+            vec!["--set", "time.scheme=\"cnab\"", "--set", "time.dt=0.125"],
+            "time.dt: time step dt = 0.125 exceeds the stability bound 1.2195e-1 of the explicit reaction of CNAB (1 / max rate of the kinetics)",
+        ),
         (base.clone(), vec!["--set", "solver.linear=lu"], "unknown"),
         (
             base.clone(),

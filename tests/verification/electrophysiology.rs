@@ -520,26 +520,32 @@ fn fitted_order(dts: &[f64], errors: &[f64]) -> f64 {
     sxy / sxx
 }
 
-/// # SBDF2: second order in Δt on the planar front speed, the paper's scheme first order
+/// # SBDF2 and CNAB: second order in Δt on the planar front speed, the paper's scheme first order
 ///
 /// * Reference: Ascher, Ruuth & Wetton, SIAM J. Numer. Anal. 32 (1995) 797: SBDF2 (BDF2 for the
-///   implicit diffusion, the reaction extrapolated linearly) is second order; the paper's
-///   scheme (backward Euler with the reaction explicit) is first order. The reference speed is
+///   implicit diffusion, the reaction extrapolated linearly) and CNAB (Crank–Nicolson with
+///   Adams–Bashforth 2) are second order, CNAB with the smaller error constants (5/12 and
+///   1/12 against 2/3 and 1/3); the paper's scheme (backward Euler with the reaction
+///   explicit) is first order. The reference speed is
 ///   each scheme's own at Δt = 0.0025 on the same mesh (self-convergence in time: the space
 ///   discretisation is the same for every Δt, so the differences are the time error alone).
 /// * Goal: the fitted order of the speed error over Δt = 0.08, 0.04, 0.02 is in [1.8, 2.3]
-///   for SBDF2 and in [0.8, 1.2] for the paper's scheme; SBDF2 at Δt = 0.04 is more accurate
-///   than the paper's scheme at Δt = 0.01 (a quarter of the steps).
+///   for SBDF2 and CNAB and in [0.8, 1.2] for the paper's scheme; SBDF2 at Δt = 0.04 is more
+///   accurate than the paper's scheme at Δt = 0.01 (a quarter of the steps); CNAB's error is
+///   below 0.6 of SBDF2's at every Δt.
 /// * Mesh: the strip of `planar_front_speed_of_the_fast_subsystem_matches_mckean`.
 /// * ICs: V = 1 for x ≤ 5, the resting state elsewhere. BCs: no flux.
 /// * Parameters: the full Table-1 kinetics (r active), D = I, mixed mass, CG 1e-9 (so that
 ///   the solver's error, ≤ 1e-9 relative, stays far below the smallest time error measured,
 ///   about 1e-5); speed between x = 30 and 70.
 /// * Tolerance: the order bands allow the deviation of a three-point fit from the asymptotic
-///   rate at these Δt (measured: 2.01 and 1.02); the accuracy comparison has a margin of 1.7
-///   (measured: 4.5e-3 for SBDF2 at Δt = 0.04, 7.8e-3 for the paper's scheme at Δt = 0.01).
+///   rate at these Δt (measured: 2.01, 2.04 for CNAB, and 1.02); the accuracy comparison has
+///   a margin of 1.7 (measured: 4.5e-3 for SBDF2 at Δt = 0.04, 7.8e-3 for the paper's scheme at
+///   Δt = 0.01). CNAB / SBDF2 measured 0.51, 0.50, 0.50 (a 1D finite-difference cross-check
+///   of the same kinetics gave 0.50 too); 0.6 leaves room for the fit's scatter and fails
+///   for a scheme no better than SBDF2 (ratio 1).
 #[test]
-fn sbdf2_is_second_order_on_the_front_speed() -> Result<()> {
+fn sbdf2_and_cnab_are_second_order_on_the_front_speed() -> Result<()> {
     let with = |dt: f64, scheme: TimeScheme| {
         let mut p = MonodomainParams {
             scheme,
@@ -550,9 +556,15 @@ fn sbdf2_is_second_order_on_the_front_speed() -> Result<()> {
         p
     };
     let speed = |dt, scheme| strip_speed(80.0, 3.0, 1.0, with(dt, scheme), 30.0, 70.0);
+    // CNAB's error against SBDF2's at every Δt: see the doc comment.
+    const CNAB_TO_SBDF2: f64 = 0.6;
     let dts = [0.08, 0.04, 0.02];
     let mut errors_at = Vec::new();
-    for scheme in [TimeScheme::Sbdf2, TimeScheme::SemiImplicit] {
+    for scheme in [
+        TimeScheme::Sbdf2,
+        TimeScheme::SemiImplicit,
+        TimeScheme::Cnab,
+    ] {
         let reference = speed(0.0025, scheme)?.0;
         let errors: Vec<f64> = dts
             .iter()
@@ -562,10 +574,10 @@ fn sbdf2_is_second_order_on_the_front_speed() -> Result<()> {
         println!(
             "{scheme:?}: c(0.0025) = {reference:.6}, errors at dt = {dts:?}: {errors:?}, fitted order {order:.3}"
         );
-        let band = if scheme == TimeScheme::Sbdf2 {
-            1.8..=2.3
-        } else {
+        let band = if scheme == TimeScheme::SemiImplicit {
             0.8..=1.2
+        } else {
+            1.8..=2.3
         };
         assert!(band.contains(&order), "{scheme:?}: order {order:.3}");
         errors_at.push((reference, errors));
@@ -577,12 +589,20 @@ fn sbdf2_is_second_order_on_the_front_speed() -> Result<()> {
         sbdf2_at_004 < paper_at_001,
         "SBDF2 at 0.04 is not more accurate"
     );
+    for ((dt, cnab), sbdf2) in dts.iter().zip(&errors_at[2].1).zip(&errors_at[0].1) {
+        let ratio = (cnab / sbdf2).abs();
+        println!("dt = {dt}: |error| CNAB / SBDF2 = {ratio:.3}");
+        assert!(
+            ratio < CNAB_TO_SBDF2,
+            "dt = {dt}: CNAB / SBDF2 = {ratio:.3}"
+        );
+    }
     Ok(())
 }
 
 /// The time error at t = 10 of the manufactured solution of
-/// [`sbdf2_is_second_order_on_a_manufactured_solution`] at step `dt` with `scheme`; with
-/// `adaptive`, SBDF2 in the steps of
+/// [`sbdf2_and_cnab_are_second_order_on_a_manufactured_solution`] at step `dt` with `scheme`;
+/// with `adaptive`, SBDF2 in the steps of
 /// [`variable_step_sbdf2_is_second_order_on_a_manufactured_solution`] (CG, lumped mass).
 fn manufactured_error_with(
     mesh: &Mesh,
@@ -674,7 +694,7 @@ fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
     Ok(manufactured_error_with(mesh, scheme, dt, false)?.0)
 }
 
-/// # SBDF2 and the paper's scheme on a manufactured solution: orders 2 and 1
+/// # SBDF2, CNAB and the paper's scheme on a manufactured solution: orders 2, 2 and 1
 ///
 /// * Reference: the method of manufactured solutions (Roache, *Verification and Validation in
 ///   Computational Science and Engineering*, 1998, ch. 3) applied to the semi-discrete system
@@ -685,21 +705,23 @@ fn manufactured_error(mesh: &Mesh, scheme: TimeScheme, dt: f64) -> Result<f64> {
 ///   (∂I_ion/∂V = 2) the errors would grow as e^{2t} and saturate.
 ///   The source enters as the stimulus current at t_n, as any stimulus does.
 /// * Goal: the fitted order of max_i |V_i(10) − V_e,i(10)| over Δt = 0.05, 0.025, 0.0125, 0.00625
-///   is in [1.85, 2.1] for SBDF2 and [0.9, 1.1] for the paper's scheme.
+///   is in [1.85, 2.1] for SBDF2 and CNAB and [0.9, 1.1] for the paper's scheme.
 /// * Mesh: unstructured [0, 40] × [0, 20], h = 2. No-flux boundaries (V_e satisfies them).
 /// * Parameters: the fast subsystem (ε = μ1 = 0: r ≡ 0) with its cubic I_ion, the nonlinear
 ///   term; D = I; lumped mass and the direct solver (no iteration error).
-/// * Tolerance: ±0.1 about the asymptotic orders, with SBDF2's lower bound at 1.85: its
+/// * Tolerance: ±0.1 about the asymptotic orders, with the lower bound at 1.85: SBDF2's
 ///   measured error ratios per halving, 3.73, 3.81, 3.91 (fitted order 1.93), approach 4 from
-///   below as the error of the first-order start decays; the paper's scheme measured 1.00.
+///   below as the error of the first-order start decays (CNAB: 3.88, 3.94, 3.97, order 1.975);
+///   the paper's scheme measured 1.00.
 ///   SBDF2's errors (5.6e-8 to 1.0e-9) lie three to four orders above the direct solver's
 ///   round-off.
 #[test]
-fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
+fn sbdf2_and_cnab_are_second_order_on_a_manufactured_solution() -> Result<()> {
     let mesh = unstructured_rectangle(40.0, 20.0, 2.0)?;
     let dts = [0.05, 0.025, 0.0125, 0.00625];
     for (scheme, band) in [
         (TimeScheme::Sbdf2, 1.85..=2.1),
+        (TimeScheme::Cnab, 1.85..=2.1),
         (TimeScheme::SemiImplicit, 0.9..=1.1),
     ] {
         let errors: Vec<f64> = dts
@@ -717,7 +739,8 @@ fn sbdf2_is_second_order_on_a_manufactured_solution() -> Result<()> {
 ///
 /// * Reference: Wang & Ruuth, J. Comput. Math. 26 (2008) 838: variable-step SBDF2 is second
 ///   order for step ratios bounded away from its zero-stability limit 1 + √2. The manufactured
-///   solution of [`sbdf2_is_second_order_on_a_manufactured_solution`] isolates the time error.
+///   solution of [`sbdf2_and_cnab_are_second_order_on_a_manufactured_solution`] isolates the
+///   time error.
 /// * Goal: with the steps of the adaptive controller forced into a pattern that changes
 ///   length every few steps (the following step ends by the next multiple of 5 Δt, the longest
 ///   is 2 Δt: after six steps of Δt, 2, 2, 2, 2, 1, 1 repeated, ratios 2 and ½), the same
@@ -798,12 +821,37 @@ fn run_spiral_s1s2(extra: &[String]) -> Result<mefsim::sim::Summary> {
 /// 0.07): the same rotor.
 #[test]
 fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
+    assert_second_order_on_the_spiral_period("sbdf2", [0.1, 0.05, 0.025], 1.4..=2.6)
+}
+
+/// Goal: CNAB's order on the spiral period of
+/// [`sbdf2_is_second_order_on_the_spiral_period`] (the same rotor). At Δt = 0.1, near
+/// Adams–Bashforth 2's stability bound 1/8.2 = 0.122, the S1–S2 protocol induces another
+/// rotor (core at (63.9, 130.9) against (54.9, 135.5), period 28.153), so the test runs
+/// Δt = 1/16, 1/32, 1/64. Measured (isoline tips, t = 250–500): 28.7545, 28.7210, 28.7158;
+/// differences 0.0335, 0.0052, order 2.70 (SBDF2's finer pair gave 2.72 too; at Δt = 0.05,
+/// 0.025, 0.0125 CNAB gave 28.7397, 28.7180, 28.7156, whose last difference, 0.0024, is below
+/// the tip timing's scatter). With that scatter of 0.003 in the smaller difference the order
+/// can read from 2.0 to 3.9: the band [1.5, 4.0] admits it and excludes first order (1).
+#[test]
+fn cnab_is_second_order_on_the_spiral_period() -> Result<()> {
+    assert_second_order_on_the_spiral_period("cnab", [0.0625, 0.03125, 0.015625], 1.5..=4.0)
+}
+
+/// The spiral period of `scenarios/spiral-s1s2.toml` at h = 2.5 with `scheme` at the steps
+/// `dts` (each half the one before): the order from its two differences in `band`, the core
+/// centre within 0.1 of the first run's.
+fn assert_second_order_on_the_spiral_period(
+    scheme: &str,
+    dts: [f64; 3],
+    band: std::ops::RangeInclusive<f64>,
+) -> Result<()> {
     use mefsim::sim::observers::TipsSummary;
     let mut periods = Vec::new();
     let mut centres = Vec::new();
-    for dt in [0.1, 0.05, 0.025] {
+    for dt in dts {
         let summary =
-            run_spiral_s1s2(&["time.scheme=\"sbdf2\"".to_string(), format!("time.dt={dt}")])?;
+            run_spiral_s1s2(&[format!("time.scheme=\"{scheme}\""), format!("time.dt={dt}")])?;
         let tips = summary
             .get::<TipsSummary>("tips")
             .cloned()
@@ -813,7 +861,7 @@ fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
             .reference
             .ok_or_else(|| anyhow!("no rotation statistics at dt = {dt}"))?;
         println!(
-            "SBDF2 spiral h = 2.5, dt = {dt}: period {:.4}, rotations {}, core {:?}",
+            "{scheme} spiral h = 2.5, dt = {dt}: period {:.4}, rotations {}, core {:?}",
             st.period, st.rotations, st.core_centre
         );
         periods.push(st.period);
@@ -821,8 +869,8 @@ fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
     }
     let (d1, d2) = (periods[0] - periods[1], periods[1] - periods[2]);
     let order = (d1 / d2).log2();
-    println!("differences {d1:.4}, {d2:.4}: order {order:.2}");
-    assert!((1.4..=2.6).contains(&order), "order {order}: {periods:?}");
+    println!("{scheme}: differences {d1:.4}, {d2:.4}: order {order:.2}");
+    assert!(band.contains(&order), "order {order}: {periods:?}");
     for c in &centres[1..] {
         let moved = (c[0] - centres[0][0]).hypot(c[1] - centres[0][1]);
         assert!(moved < 0.1, "core moved by {moved}: {centres:?}");

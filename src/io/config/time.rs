@@ -15,7 +15,7 @@ pub struct TimeConfig {
     pub dt: f64,
     /// Final time, > 0.
     pub t_end: f64,
-    /// `semi-implicit` (the paper's), `explicit` or `sbdf2` (second order).
+    /// `semi-implicit` (the paper's), `explicit`, or the second-order `sbdf2` or `cnab`.
     pub scheme: TimeScheme,
     /// Adaptive steps for quiescent phases (SBDF2 with CG): whole multiples of `dt` chosen by
     /// the local error estimate.
@@ -110,9 +110,10 @@ impl TimeConfig {
 
     /// Δt and t_end > 0, at most 1e9 steps, t_end at least one and a whole number of steps
     /// (a shorter t_end would silently run one step); the explicit scheme
-    /// with the lumped mass; SBDF2 with forward-Euler gates; and (electrophysiology) Δt below
-    /// the stability bound of the explicit active-tension update, 2 / (10 ε0) (rate up to
-    /// 10 ε0, forward Euler; 4/3 / (10 ε0) for SBDF2's extrapolation).
+    /// with the lumped mass; SBDF2 and CNAB with forward-Euler gates; and (electrophysiology)
+    /// Δt below the stability bound of the explicit active-tension update, 2 / (10 ε0) (rate
+    /// up to 10 ε0, forward Euler; 4/3 / (10 ε0) for SBDF2's extrapolation, 1 / (10 ε0) for
+    /// CNAB's Adams–Bashforth).
     ///
     /// # Errors
     /// The first invalid value.
@@ -152,16 +153,17 @@ impl TimeConfig {
                 "the explicit scheme uses the lumped mass: set solver.mass = \"lumped\"".into(),
             ));
         }
-        let sbdf2 = self.scheme == TimeScheme::Sbdf2;
-        if sbdf2
+        let two_step = self.scheme.two_step().is_some();
+        let scheme = self.scheme.name();
+        if two_step
             && s.electro.model != IonicModelKind::AlievPanfilov
             && s.electro.gate_scheme == GateScheme::RushLarsen
         {
             return Err(invalid("electro.gate_scheme", format!(
-                "time.scheme = \"sbdf2\" extrapolates every state variable of {} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"", s.electro.model.name())));
+                "time.scheme = \"{scheme}\" extrapolates every state variable of {} explicitly and cannot take Rush-Larsen gates (first order): set electro.gate_scheme = \"forward-euler\"", s.electro.model.name())));
         }
-        if sbdf2 && s.coupling.mode == CouplingMode::FixedPoint {
-            return Err(invalid("coupling.mode", "time.scheme = \"sbdf2\" takes the staggered coupling: the fixed point repeats each step from its start, which SBDF2's history of the previous step does not allow; set coupling.mode = \"staggered\", or time.scheme = \"semi-implicit\" (the paper's scheme) for the fixed point".into()));
+        if two_step && s.coupling.mode == CouplingMode::FixedPoint {
+            return Err(invalid("coupling.mode", format!("time.scheme = \"{scheme}\" takes the staggered coupling: the fixed point repeats each step from its start, which the two-step history of the previous step does not allow; set coupling.mode = \"staggered\", or time.scheme = \"semi-implicit\" (the paper's scheme) for the fixed point")));
         }
         self.validate_adaptive(s)?;
         let (factor, name) = self.scheme.explicit_stability();
