@@ -3,8 +3,8 @@
 //! Strip [0, 80] × [0, 3] (unstructured, target size h), V = 1 for x ≤ 5 at t = 0, activation
 //! (V* = 0.5) at x = 30 and x = 70 on the centre line, speed = 40 / Δt_act. By default the fast
 //! subsystem (r ≡ 0: μ1 = ε = 0); the argument `full` uses the full Table-1 kinetics, and
-//! `sbdf2` the second-order scheme instead of the paper's (with Δt up to 0.08).
-//! `cargo run --release --example front_speed_sweep [full] [sbdf2]` — the tables in
+//! `sbdf2` or `cnab` a second-order scheme instead of the paper's (with Δt up to 0.08).
+//! `cargo run --release --example front_speed_sweep [full] [sbdf2|cnab]` — the tables in
 //! docs/verification.md.
 use mefsim::analysis::ActivationTimes;
 use mefsim::fem::{QuadratureRule, TensorField};
@@ -69,6 +69,8 @@ fn main() {
     let fast = !args.iter().any(|a| a == "full");
     let (scheme, dts) = if args.iter().any(|a| a == "sbdf2") {
         (TimeScheme::Sbdf2, [0.08, 0.04, 0.02, 0.01])
+    } else if args.iter().any(|a| a == "cnab") {
+        (TimeScheme::Cnab, [0.08, 0.04, 0.02, 0.01])
     } else {
         (TimeScheme::SemiImplicit, [0.04, 0.02, 0.01, 0.005])
     };

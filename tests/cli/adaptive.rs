@@ -11,6 +11,11 @@ use crate::common::{assert_refused, mefsim, scenario, stderr};
 fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenario("target-pattern-rest.toml")).unwrap();
+    // The quick start with SBDF2 at Δt = 0.025, the adaptive scheme.
+    let base = base.replace(
+        "scheme = \"cnab\"\ndt = 0.02",
+        "scheme = \"sbdf2\"\ndt = 0.025",
+    );
     let time = |extra: &str| {
         base.replace(
             "t_end = 150.0",
@@ -32,7 +37,7 @@ fn bad_adaptive_input_is_refused_with_the_key_and_exit_2() {
 }
 
 /// The summary of the quick-start target pattern at h = 4 on the paper's domain to t = 300
-/// (the last node activates at t ≈ 120), with `extra` overrides.
+/// (the last node activates at t ≈ 120) with SBDF2 at Δt = 0.025, with `extra` overrides.
 fn target_pattern(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_json::Value {
     let out = dir.join(name);
     let sc = scenario("target-pattern-rest.toml");
@@ -50,6 +55,10 @@ fn target_pattern(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_js
         "output.png_every=0",
         "--set",
         "output.vtu_every=0",
+        "--set",
+        "time.scheme=\"sbdf2\"",
+        "--set",
+        "time.dt=0.025",
     ];
     for e in extra {
         args.extend(["--set", e]);

@@ -288,8 +288,8 @@ fn target_pattern_rest() {
     );
 }
 
-/// The quick-start target pattern with adaptive steps to t = 300 (h = 4, Δt = 0.025): the
-/// fronts at Δt, the quiescent phase after t ≈ 230 in steps of 4 Δt.
+/// The quick-start target pattern with SBDF2's adaptive steps to t = 300 (h = 4,
+/// Δt = 0.025): the fronts at Δt, the quiescent phase after t ≈ 230 in steps of 4 Δt.
 #[test]
 fn target_pattern_rest_adaptive() {
     check(
@@ -298,6 +298,8 @@ fn target_pattern_rest_adaptive() {
         &[
             "mesh.h=4",
             "time.t_end=300",
+            "time.scheme=\"sbdf2\"",
+            "time.dt=0.025",
             "time.adaptive=true",
             "output.vtu_every=50",
             "output.png_every=150",
