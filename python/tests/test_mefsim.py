@@ -83,7 +83,7 @@ def test_scenario_round_trip_and_item_access():
     s["stimulus.0.value"] = 0.8
     assert s["diffusion.d1"] == -0.01 and s["stimulus.0.value"] == 0.8
     assert s.overrides == ["diffusion.d1=-0.01", "stimulus.0.value=0.8"]
-    assert isinstance(s["time"], dict) and s["time"]["dt"] == 0.025 and s["time"]["scheme"] == "sbdf2"
+    assert isinstance(s["time"], dict) and s["time"]["dt"] == 0.02 and s["time"]["scheme"] == "cnab"
     back = mefsim.Scenario.from_toml(s.to_toml())
     assert back == s and back.to_toml() == s.to_toml()
     assert "diffusion.d1" in s and "diffusion.nope" not in s

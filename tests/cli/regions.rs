@@ -12,7 +12,7 @@ fn bad_region_input_is_refused_with_the_key_and_exit_2() {
     // The paper's scheme at Δt = 0.01, for the stability messages of docs/bad-input.md.
     let base = std::fs::read_to_string(scenario("target-pattern-rest.toml"))
         .unwrap()
-        .replace("scheme = \"sbdf2\"\ndt = 0.025", "dt = 0.01");
+        .replace("scheme = \"cnab\"\ndt = 0.02", "dt = 0.01");
     assert!(base.contains("dt = 0.01") && !base.contains("[[region]]"));
     let with = |extra: &str| format!("{base}\n{extra}\n");
     let disc = "geometry = { shape = \"disc\", center = [50.0, 50.0], radius = 10.0 }";

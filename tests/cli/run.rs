@@ -129,7 +129,7 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
     // The paper's scheme at Δt = 0.01, for the stability messages of docs/bad-input.md.
     let base = std::fs::read_to_string(scenario("target-pattern-rest.toml"))
         .unwrap()
-        .replace("scheme = \"sbdf2\"\ndt = 0.025", "dt = 0.01");
+        .replace("scheme = \"cnab\"\ndt = 0.02", "dt = 0.01");
     assert!(base.contains("dt = 0.01"));
     let cases: Vec<(String, Vec<&str>, &str)> = vec![
         (
@@ -579,7 +579,7 @@ fn batch_runs_log_their_progress() {
         .collect();
     assert_eq!(lines.len(), 10, "{e}");
     assert!(
-        lines[0].contains("t = 1.00 of 10.00 (10.0 %), step 40 of 400"),
+        lines[0].contains("t = 1.00 of 10.00 (10.0 %), step 50 of 500"),
         "{e}"
     );
     assert!(
