@@ -62,7 +62,7 @@ fn accuracy(name: &str, quick: bool) -> &'static str {
     match name {
         "fig2a" => "closed form on a grid (spacing 0.01, `--quick` 0.05): exact at every grid point",
         "fig2b" => "the homogeneous stretch: stresses exact to rounding on any mesh (σ₁₁ = 11.92889, tests/cli/mechanics.rs)",
-        "fig2c" => "h = 2 on meshes aligned with each point's loaded tensor, SBDF2 Δt = 0.05: ratio −0.3 % for (0, 0) (exact: 1), −0.6 % for (−0.01, 0.01) and +0.4 % for the stronger (−0.25, 0.25) against aligned h = 0.5 runs (that case 8 % low on an isotropic h = 2 mesh; docs/coupling.md); each point ends when its last probe activates, which leaves its CVs unchanged",
+        "fig2c" => "h = 2 on meshes aligned with each point's loaded tensor, SBDF2 Δt = 0.05: ratio −0.3 % for (0, 0) (exact: 1), −0.6 % for (−0.01, 0.01) and +0.4 % for the stronger (−0.25, 0.25) against aligned h = 0.5 runs (that case 8 % low on an isotropic h = 2 mesh; docs/coupling.md); each point ends when its last probe activates, which leaves its CVs unchanged; the static stress of the loaded slab is solved once",
         "fig3" => "h = 1 aligned with the loaded tensor, SBDF2 Δt = 0.025: the slow CV_y of (−0.25, 0.25) 0.03 % from its Richardson limit (5.3 % above it on the isotropic mesh), CV_x and ratios within 0.1 % of h = 0.5 (docs/coupling.md)",
         "fig4" => "h = 1, SBDF2 Δt = 0.05: period 0.4 % above its mesh limit 25.60, +0.18 % from Δt (docs/spirals.md)",
         "fig5" => "glyphs of the fig4 and fig6 states: their resolution (docs/spirals.md)",
