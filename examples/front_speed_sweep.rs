@@ -5,7 +5,7 @@
 //! subsystem (r ≡ 0: μ1 = ε = 0); the argument `full` uses the full Table-1 kinetics, and
 //! `sbdf2` or `cnab` a second-order scheme instead of the paper's (with Δt up to 0.08).
 //! `cargo run --release --example front_speed_sweep [full] [sbdf2|cnab]` — the tables in
-//! docs/verification.md.
+//! docs/verification.md (sections 2 and 2b; SBDF2's there, CNAB's by the same command).
 use mefsim::analysis::ActivationTimes;
 use mefsim::fem::{QuadratureRule, TensorField};
 use mefsim::mesh::{unstructured_rectangle, PointLocator};

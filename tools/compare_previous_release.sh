@@ -30,11 +30,11 @@ old=$work/base-$base/target/release/mefsim
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 # Both binaries do the same work, the paper's scheme at dt = 0.01 on the isotropic mesh with a
-# factorisation per Newton iteration (a base revision may not know SBDF2 or the keys below),
+# factorisation per Newton iteration (a base revision may not know SBDF2, CNAB or the keys below),
 # so that the ratio is the build's speed: the quick start from a copy with that [time], the
 # coupled bench of the new build with the overrides that give its bundled scenario that work.
 quick_start=$out/quick-start.toml
-sed -e '/^scheme = "sbdf2"$/d' -e 's/^dt = 0.025$/dt = 0.01/' scenarios/target-pattern-rest.toml >"$quick_start"
+sed -e '/^scheme = "\(sbdf2\|cnab\)"$/d' -e 's/^dt = 0.0\(25\|2\)$/dt = 0.01/' scenarios/target-pattern-rest.toml >"$quick_start"
 grep -q '^dt = 0.01$' "$quick_start" || { echo "the quick start's [time] is not as expected" >&2; exit 1; }
 paper=(--set 'time.scheme="semi-implicit"' --set time.dt=0.01)
 run_quick_start() { # binary label round

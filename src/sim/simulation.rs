@@ -847,7 +847,7 @@ impl Simulation {
                 e.f64s(f);
             }
             e.f64s(&state.ta);
-            // The SBDF2 history (the fourth) only where there is one: the paper's scheme
+            // The SBDF2 or CNAB history (the fourth) only where there is one: the paper's scheme
             // writes the checkpoints it always wrote.
             for h in history.iter().filter(|h| !h.is_empty()) {
                 e.f64s(h);
@@ -894,7 +894,8 @@ impl Simulation {
         s.finish().map_err(bad)?;
         let t = self.step as f64 * self.stepper.params().dt;
         if self.coupling.is_none() && self.stepper.two_step_history_len() > 0 {
-            // SBDF2 past its first step: M + ⅔Δt K (a coupled run reassembles below).
+            // SBDF2 or CNAB past its first step: M + ⅔Δt K or M + ½Δt K (a coupled run
+            // reassembles below).
             self.stepper
                 .form_operator()
                 .map_err(|e| e.at(t, &self.mesh))?;
@@ -926,7 +927,7 @@ impl Simulation {
             d.f64s_len(n, "CG history")?,
             d.f64s_len(n, "CG history")?,
             if sbdf2 > 0 {
-                d.f64s_len(sbdf2, "SBDF2 history")?
+                d.f64s_len(sbdf2, "SBDF2/CNAB history")?
             } else {
                 Vec::new()
             },

@@ -18,7 +18,7 @@
 //! below its stability bound, computed from the operator (Gershgorin bound on
 //! $\lambda_{max}(M_L^{-1}K)$ plus the kinetics' largest rate).
 //!
-//! The second-order option, SBDF2 (semi-implicit BDF2: Ascher, Ruuth & Wetton, SIAM J. Numer.
+//! The first second-order option, SBDF2 (semi-implicit BDF2: Ascher, Ruuth & Wetton, SIAM J. Numer.
 //! Anal. 32 (1995) 797), treats the same split with the BDF2 difference and the reaction
 //! extrapolated linearly from the last two steps. With R = I_ion + I_stim − I_sac,
 //!
@@ -44,7 +44,7 @@
 //! implicit one): on the planar front it halves SBDF2's time error at the same step
 //! (docs/verification.md, section 2b). Adams–Bashforth 2 is stable for Δt |∂R/∂V| ≤ 1, and
 //! Crank–Nicolson damps the stiffest diffusion modes less than BDF2 (amplification → −1 as
-//! Δt λ → ∞; at the bundled Δt and h, ½Δt λ_max(M⁻¹K) is of order 1). The CG form solves
+//! Δt λ → ∞; at the bundled Δt and h = 1, ½Δt λ_max(M⁻¹K) is below 1). The CG form solves
 //! (M + ½Δt K) d = −½Δt K (W* + Vⁿ) for d = Vⁿ⁺¹ − W*.
 //!
 //! With adaptive steps (SBDF2 with CG, [`super::step_control`]), quiescent phases take steps of
@@ -700,7 +700,7 @@ impl MonodomainStepper {
     }
 
     /// The stable Δt times the largest rate of the explicit reaction: 2 for forward Euler,
-    /// 4/3 for SBDF2's extrapolation (module documentation).
+    /// 4/3 for SBDF2's extrapolation, 1 for CNAB's Adams–Bashforth 2 (module documentation).
     fn reaction_stability(&self) -> f64 {
         self.params.scheme.explicit_stability().0
     }
@@ -1227,12 +1227,22 @@ mod tests {
     use nalgebra::Matrix2;
 
     fn run(mesh: &Mesh, solver: LinearSolverKind, precision: OperatorPrecision) -> EpState {
+        run_with(mesh, TimeScheme::SemiImplicit, solver, precision)
+    }
+
+    fn run_with(
+        mesh: &Mesh,
+        scheme: TimeScheme,
+        solver: LinearSolverKind,
+        precision: OperatorPrecision,
+    ) -> EpState {
         let d = TensorField::constant(
             mesh,
             QuadratureRule::triangle(1),
             Matrix2::new(1.5, 0.2, 0.2, 0.8),
         );
         let params = MonodomainParams {
+            scheme,
             solver,
             precision,
             cg: CgParams {
@@ -1282,6 +1292,38 @@ mod tests {
             // increment form moves the front by a node spacing, i.e. O(1) differences.
             eprintln!("{precision:?}: max |ΔV|, |Δr| against the direct solve = {err:e}");
             assert!(err < 1e-5, "{precision:?}: max |ΔV|, |Δr| = {err:e}");
+        }
+    }
+
+    /// The two second-order schemes take different right-hand sides in the CG increment form
+    /// (−c K (W* + Vⁿ) for CNAB) and in the direct solve (M W* − c K Vⁿ): both give the same
+    /// wave after 600 steps of the target pattern, to the same bound and for the same reason
+    /// as [`increment_cg_in_either_precision_follows_the_direct_solve`]. A wrong or missing
+    /// ½Δt K Vⁿ term changes the diffusion of every step by O(Δt) and the front by a node
+    /// spacing.
+    #[test]
+    fn second_order_cg_and_direct_solves_give_the_same_wave() {
+        let mesh = unstructured_rectangle(30.0, 20.0, 0.8).unwrap();
+        for scheme in [TimeScheme::Sbdf2, TimeScheme::Cnab] {
+            let direct = run_with(
+                &mesh,
+                scheme,
+                LinearSolverKind::Cholesky,
+                OperatorPrecision::Double,
+            );
+            let front = direct.v.iter().filter(|&&v| v > 0.1 && v < 0.9).count();
+            assert!(front > 10, "{scheme:?}: {front} front nodes");
+            let cg = run_with(
+                &mesh,
+                scheme,
+                LinearSolverKind::Cg,
+                OperatorPrecision::Double,
+            );
+            let err = (0..mesh.n_nodes())
+                .map(|i| (cg.v[i] - direct.v[i]).abs())
+                .fold(0.0, f64::max);
+            eprintln!("{scheme:?}: max |ΔV| against the direct solve = {err:e}");
+            assert!(err < 1e-5, "{scheme:?}: max |ΔV| = {err:e}");
         }
     }
 

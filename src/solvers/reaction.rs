@@ -399,12 +399,12 @@ impl TwoStepNodes<'_> {
         assert_eq!(
             stride,
             2 + count,
-            "the SBDF2 history does not fit the model"
+            "the two-step history does not fit the model"
         );
         assert_eq!(
             history.len(),
             n * stride,
-            "the SBDF2 history does not fit the nodes"
+            "the two-step history does not fit the nodes"
         );
         for y in &ionic[..count] {
             assert_eq!(y.len(), n, "a state variable does not fit the nodes");

@@ -175,11 +175,14 @@ pub fn run_bench(
             let nnz = stepper.pattern().nnz() as f64;
             let cg_it = tm.cg_iterations as f64 / k;
             // SBDF2 and CNAB also read and write their history: 3 values per node here (one
-            // for each of V, Tₐ and r); CNAB writes W* + Vⁿ and gathers it instead of V*.
-            let history = match scheme.two_step() {
-                Some(TwoStep::Sbdf2) => 2.0 * 8.0 * 3.0 * n,
-                Some(TwoStep::Cnab) => 2.0 * 8.0 * 3.0 * n + 8.0 * n,
-                None => 0.0,
+            // for each of V, Tₐ and r). CNAB with CG writes W* + Vⁿ and gathers it instead of
+            // V*; with Cholesky it forms K Vⁿ (index + K per entry, Vⁿ gathered, K Vⁿ
+            // written and read back).
+            let history = match (scheme.two_step(), solver) {
+                (Some(TwoStep::Sbdf2), _) => 2.0 * 8.0 * 3.0 * n,
+                (Some(TwoStep::Cnab), LinearSolverKind::Cg) => 2.0 * 8.0 * 3.0 * n + 8.0 * n,
+                (Some(TwoStep::Cnab), _) => 2.0 * 8.0 * 3.0 * n + 12.0 * nnz + 24.0 * n,
+                (None, _) => 0.0,
             };
             let bytes = history
                 + match solver {

@@ -3,8 +3,8 @@
 //! stimulus current of `amplitude` during [start, start + duration) is added to dV/dt, and the
 //! node update of the tissue ([`react_cell`], [`react_cell_two_step`]: the same arithmetic)
 //! advances V, the state variables and Tₐ with the scenario's Δt, time scheme (the paper's:
-//! forward Euler; SBDF2: y^{n+1} = (4yⁿ − yⁿ⁻¹)/3 + (2Δt/3)(2gⁿ − gⁿ⁻¹) after a forward-Euler
-//! start) and gate scheme. Writes `cell.csv` (t, V, every
+//! forward Euler; SBDF2: y^{n+1} = (4yⁿ − yⁿ⁻¹)/3 + (2Δt/3)(2gⁿ − gⁿ⁻¹); CNAB:
+//! y^{n+1} = yⁿ + Δt (3/2 gⁿ − ½ gⁿ⁻¹), both after a forward-Euler start) and gate scheme. Writes `cell.csv` (t, V, every
 //! state variable by name, Ta) and `cell.json` (the model, the protocol and the action
 //! potential's rest, peak, APD50 and APD90, [`crate::analysis::action_potential`]).
 

@@ -175,7 +175,8 @@ fn aliev_panfilov_apd90(dir: &std::path::Path, scheme: &str, dt: f64) -> (f64, S
 /// update without diffusion. Against the stiff reference APD90 = 47.0753152916 (Radau at
 /// rtol 1e-10, tests/data/ionic/reference.json), the error at Δt = 0.02, 0.01, 0.005 falls
 /// with order 2 under SBDF2 and CNAB (Adams–Bashforth 2 for a cell) and order 1 under the
-/// paper's scheme (forward Euler for a cell). The bands [1.6, 2.4] and [0.8, 1.2] leave room
+/// paper's scheme (forward Euler for a cell); measured 1.99/1.94, 2.02/1.94 and 1.00 (the
+/// table of docs/ionic-models.md). The bands [1.6, 2.4] and [0.8, 1.2] leave room
 /// for the crossing times' linear interpolation between samples and the stimulus edges, which
 /// every scheme sees at step boundaries.
 #[test]

@@ -261,7 +261,13 @@ fn bad_input_is_refused_with_the_key_and_exit_code_2_and_nothing_written() {
     for (i, (text, extra, fragment)) in cases.iter().enumerate() {
         assert_refused_with(tmp.path(), &format!("bad{i}"), text, extra, fragment);
     }
-    // The line of the offending key is named.
+}
+
+/// A misspelt key's message names its file and line.
+#[test]
+fn a_misspelt_key_is_named_with_its_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(scenario("target-pattern-rest.toml")).unwrap();
     let p = write(
         tmp.path(),
         "line.toml",

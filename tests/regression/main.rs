@@ -288,6 +288,24 @@ fn target_pattern_rest() {
     );
 }
 
+/// The quick-start target pattern with SBDF2 instead of the scenario's CNAB (the same mesh,
+/// Δt and outputs as `target_pattern_rest`): the uncoupled fixed-step SBDF2.
+#[test]
+fn target_pattern_rest_sbdf2() {
+    check(
+        "target-pattern-rest-sbdf2",
+        "target-pattern-rest.toml",
+        &[
+            "mesh.h=2",
+            "time.dt=0.02",
+            "time.t_end=60",
+            "time.scheme=\"sbdf2\"",
+            "output.vtu_every=20",
+            "output.png_every=30",
+        ],
+    );
+}
+
 /// The quick-start target pattern with SBDF2's adaptive steps to t = 300 (h = 4,
 /// Δt = 0.025): the fronts at Δt, the quiescent phase after t ≈ 230 in steps of 4 Δt.
 #[test]

@@ -832,7 +832,8 @@ fn sbdf2_is_second_order_on_the_spiral_period() -> Result<()> {
 /// differences 0.0335, 0.0052, order 2.70 (SBDF2's finer pair gave 2.72 too; at Δt = 0.05,
 /// 0.025, 0.0125 CNAB gave 28.7397, 28.7180, 28.7156, whose last difference, 0.0024, is below
 /// the tip timing's scatter). With that scatter of 0.003 in the smaller difference the order
-/// can read from 2.0 to 3.9: the band [1.5, 4.0] admits it and excludes first order (1).
+/// can read from 2.0 to 3.9: the band [1.5, 4.0] asserts at least second order within that
+/// resolution and excludes first order (1).
 #[test]
 fn cnab_is_second_order_on_the_spiral_period() -> Result<()> {
     assert_second_order_on_the_spiral_period("cnab", [0.0625, 0.03125, 0.015625], 1.5..=4.0)
