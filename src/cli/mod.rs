@@ -38,7 +38,8 @@ pub enum FigureArg {
     /// diffusion (SAD) and both, and which leave the tissue excitable.
     MefCompetition,
     /// Every figure of the paper, fig2a to fig6, as one resumable job, with one page
-    /// (README.md) of their resolutions, accuracies, wall times and pictures.
+    /// (README.md) of their resolutions, accuracies, wall times and pictures; about 40 GB
+    /// (--quick: 0.5 GB), refused before it starts on a disk with less free space.
     All,
 }
 

@@ -14,6 +14,7 @@
 //!   [`remove_interrupted_writes`] clears what a killed run left.
 //! * [`LineLog`]: an append-only text table (CSV) that reaches the disk in whole lines only, so a
 //!   killed run leaves no truncated last row, and that a resumed run cuts back to a checkpoint.
+//! * [`available_space`]: the bytes a file system has free for the user.
 
 pub mod animation;
 pub mod checkpoint;
@@ -28,6 +29,22 @@ pub mod vtu_read;
 
 use std::io::Write;
 use std::path::Path;
+
+/// The bytes free for an unprivileged user on the file system of `path` (statvfs: available
+/// blocks × fragment size); `None` where it cannot be asked (not a Unix system, or `path`
+/// missing).
+pub fn available_space(path: &Path) -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let s = rustix::fs::statvfs(path).ok()?;
+        Some(s.f_bavail.saturating_mul(s.f_frsize))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = path;
+        None
+    }
+}
 
 /// Writes `path` atomically: `body` writes into a buffered temporary file of a unique name
 /// (`.<name>.<random>.tmp`) in the same folder, which is fsynced and renamed over `path`, and

@@ -412,7 +412,7 @@ impl TwoStepNodes<'_> {
         // y_new from yⁿ, its increment Δt gⁿ and the history entry qⁿ⁻¹, which becomes qⁿ.
         let (started, variable) = (self.two_step.started, self.variable);
         let cnab = self.two_step.kind == TwoStep::Cnab;
-        let bdf2 = |y: f64, inc: f64, q: &mut f64| -> f64 {
+        let two_step = |y: f64, inc: f64, q: &mut f64| -> f64 {
             match variable {
                 None if cnab => {
                     let next = if started { y + 1.5 * inc + *q } else { y + inc };
@@ -460,12 +460,12 @@ impl TwoStepNodes<'_> {
             };
             let (h_v, rest) = h.split_at_mut(1);
             let (h_ta, h_y) = rest.split_at_mut(1);
-            *vs = bdf2(v, dt * rate, &mut h_v[0]);
+            *vs = two_step(v, dt * rate, &mut h_v[0]);
             let ta_inc = dt * tension.tension_rate(m.activation(v), *ta);
-            *ta = bdf2(*ta, ta_inc, &mut h_ta[0]);
+            *ta = two_step(*ta, ta_inc, &mut h_ta[0]);
             ok &= vs.is_finite() & ta.is_finite();
             for ((k, (yk, ek)), q) in y.as_ref().iter().zip(euler.as_ref()).enumerate().zip(h_y) {
-                let next = bdf2(*yk, ek - yk, q);
+                let next = two_step(*yk, ek - yk, q);
                 ionic[k][i] = next;
                 ok &= next.is_finite();
             }

@@ -120,6 +120,14 @@ pub enum StudyError {
     /// Writing an output failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The output folder's file system has too little free space for the study.
+    #[error("{}: {message}", path.display())]
+    DiskSpace {
+        /// The output folder.
+        path: PathBuf,
+        /// How much is needed and free.
+        message: String,
+    },
     /// Reading back an output of the study failed (a picture for a figure panel).
     #[error("cannot read {}: {message}", path.display())]
     ReadBack {
@@ -138,7 +146,9 @@ impl StudyError {
             Self::Unreadable { .. } | Self::InputFile { .. } | Self::Parameter { .. } => {
                 ErrorCategory::Input
             }
-            Self::Output(_) | Self::ReadBack { .. } => ErrorCategory::Output,
+            Self::Output(_) | Self::ReadBack { .. } | Self::DiskSpace { .. } => {
+                ErrorCategory::Output
+            }
         }
     }
 

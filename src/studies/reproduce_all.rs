@@ -10,6 +10,11 @@
 //! interrupted one from what it left (fig2c point by point, the spiral runs from
 //! their checkpoints). A folder holding a job of other options (`--quick`, `--set`) is
 //! refused, so that one page never mixes resolutions.
+//!
+//! Disk space: before any figure starts, a job of the bundled outputs (no `--set`, which may
+//! change them) is refused when the file system of `DIR` has less free space than the
+//! figures still to make wrote in a measured job ([`FIGURE_BYTES`]), so that a job never
+//! runs for half an hour into a disk it will fill.
 
 use super::reproduce::{reproduce, Figure};
 use super::StudyError;
@@ -38,6 +43,57 @@ const FIGURES: [(Figure, &str, &str); 7] = [
     (Figure::Fig5, "fig5", "tensor glyphs of D0 C⁻¹, D and S"),
     (Figure::Fig6, "fig6", "spiral tips under mechanical pacing"),
 ];
+
+/// The bytes each figure wrote into its folder at full resolution and with `--quick`, measured
+/// (`du -sb`) after `mefsim reproduce all` with each: 39.6 GB and 0.48 GB in all. The check
+/// asks for 10 % more than the figures still to make, for the file systems' own overhead
+/// and for meshes that come out a few nodes larger.
+const FIGURE_BYTES: [(&str, u64, u64); 7] = [
+    ("fig2a", 2_536_038, 175_975),
+    ("fig2b", 38_683_176, 9_829_824),
+    ("fig2c", 15_456_237_728, 107_366_002),
+    ("fig3", 791_502_448, 119_974_126),
+    ("fig4", 10_586_601_492, 101_223_140),
+    ("fig5", 531_725_372, 62_103_471),
+    ("fig6", 12_188_279_610, 78_879_002),
+];
+
+/// Refuses a job of the bundled outputs whose remaining figures need more than the free space
+/// of `out`'s file system (nothing to check with `--set`, or where the space is unknown).
+fn check_space(out: &Path, job: &JobRecord, quick: bool) -> Result<(), StudyError> {
+    if !job.set.is_empty() {
+        return Ok(());
+    }
+    // The folder, or the nearest of its parents that exists (nothing is created before).
+    let existing = out.ancestors().find(|p| p.exists()).unwrap_or(out);
+    let Some(available) = crate::io::available_space(existing) else {
+        return Ok(());
+    };
+    let remaining: u64 = FIGURE_BYTES
+        .iter()
+        .filter(|(name, ..)| !job.figures.contains_key(*name))
+        .map(|&(_, full, fast)| if quick { fast } else { full })
+        .sum();
+    let needed = remaining + remaining / 10;
+    if available >= needed {
+        return Ok(());
+    }
+    let size = |b: u64| {
+        if b >= 1_000_000_000 {
+            format!("{:.1} GB", b as f64 / 1e9)
+        } else {
+            format!("{:.0} MB", b as f64 / 1e6)
+        }
+    };
+    Err(StudyError::DiskSpace {
+        path: out.to_path_buf(),
+        message: format!(
+            "the figures still to make need about {} and the file system has {} free: free some space or give --out on a larger disk (a job with --set is not checked)",
+            size(needed),
+            size(available)
+        ),
+    })
+}
 
 /// `all.json`: the job's options and its finished figures.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -82,9 +138,10 @@ pub fn reproduce_all(
     set: &[String],
     progress: Progress,
 ) -> Result<Vec<String>, StudyError> {
-    std::fs::create_dir_all(out).map_err(|e| StudyError::output(out, e))?;
     let record_path = out.join("all.json");
     let mut job = read_record(&record_path, quick, set)?;
+    check_space(out, &job, quick)?;
+    std::fs::create_dir_all(out).map_err(|e| StudyError::output(out, e))?;
     // The options are on record before any figure starts: a killed first figure cannot let a
     // rerun with other options into the folder.
     write_record(&record_path, &job)?;

@@ -5,7 +5,8 @@
 //! writes probes.csv every step, a spiral that samples tips every step, a coupled run with a
 //! mechanics update every step (coupling.csv). Atomic writes (summary.json, sweep results,
 //! VTU, PNG) on a full disk fail without a partial file, and so does a sweep's merge into
-//! sweep.csv (its points run on a 4 MiB tmpfs, which is then filled up). Mounting needs root;
+//! sweep.csv (its points run on a 4 MiB tmpfs, which is then filled up). `reproduce all` on a
+//! disk too small for its figures is refused before it starts. Mounting needs root;
 //! where it is not possible the tests say so and pass without running (the reason is printed).
 
 use crate::common::{assert_no_temporaries, mefsim, scenario, stderr};
@@ -253,5 +254,34 @@ values = [1.0, 1.5]
             "{args:?}: sweep.csv changed"
         );
         assert_no_temporaries(&out);
+    }
+}
+
+/// Goal: `mefsim reproduce all` on a disk too small for its figures is refused before any
+/// figure starts, with exit 1, the space needed and free, and nothing created: at full
+/// resolution (43.6 GB asked) and with `--quick` (528 MB asked) on a 1 MiB tmpfs.
+#[test]
+fn reproduce_all_refuses_a_disk_too_small_for_its_figures() {
+    let disk = match SmallDisk::mount(1024) {
+        Ok(d) => d,
+        Err(why) => {
+            println!("skipped: a small disk needs a tmpfs, and {why}");
+            return;
+        }
+    };
+    for (quick, needed) in [(false, "need about 43.6 GB"), (true, "need about 528 MB")] {
+        let out = disk.mount.join("job");
+        let mut args = vec!["reproduce", "all", "--out", out.to_str().unwrap()];
+        if quick {
+            args.push("--quick");
+        }
+        let o = mefsim(&args);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(needed) && e.contains("MB free") && e.contains("--out on a larger disk"),
+            "{e}"
+        );
+        assert!(!out.exists(), "the job created {}", out.display());
     }
 }
