@@ -13,8 +13,9 @@
 //!
 //! Disk space: before any figure starts, a job of the bundled outputs (no `--set`, which may
 //! change them) is refused when the file system of `DIR` has less free space than the
-//! figures still to make wrote in a measured job ([`FIGURE_BYTES`]), so that a job never
-//! runs for half an hour into a disk it will fill.
+//! figures still to make wrote in a measured job ([`FIGURE_BYTES`]; less what an interrupted
+//! figure has written already), so that a job never runs for half an hour into a disk it
+//! will fill.
 
 use super::reproduce::{reproduce, Figure};
 use super::StudyError;
@@ -59,7 +60,8 @@ const FIGURE_BYTES: [(&str, u64, u64); 7] = [
 ];
 
 /// Refuses a job of the bundled outputs whose remaining figures need more than the free space
-/// of `out`'s file system (nothing to check with `--set`, or where the space is unknown).
+/// of `out`'s file system (nothing to check with `--set`, or where the space is unknown); a
+/// figure interrupted earlier counts what it still has to write.
 fn check_space(out: &Path, job: &JobRecord, quick: bool) -> Result<(), StudyError> {
     if !job.set.is_empty() {
         return Ok(());
@@ -69,11 +71,7 @@ fn check_space(out: &Path, job: &JobRecord, quick: bool) -> Result<(), StudyErro
     let Some(available) = crate::io::available_space(existing) else {
         return Ok(());
     };
-    let remaining: u64 = FIGURE_BYTES
-        .iter()
-        .filter(|(name, ..)| !job.figures.contains_key(*name))
-        .map(|&(_, full, fast)| if quick { fast } else { full })
-        .sum();
+    let remaining = remaining_bytes(out, job, quick);
     let needed = remaining + remaining / 10;
     if available >= needed {
         return Ok(());
@@ -93,6 +91,38 @@ fn check_space(out: &Path, job: &JobRecord, quick: bool) -> Result<(), StudyErro
             size(available)
         ),
     })
+}
+
+/// The bytes the figures of `job` still to make in `out` will write: each figure not done (not
+/// recorded with its picture in place, as the job decides), less what an interrupted one has
+/// written already.
+fn remaining_bytes(out: &Path, job: &JobRecord, quick: bool) -> u64 {
+    FIGURE_BYTES
+        .iter()
+        .filter(|(name, ..)| {
+            let picture = out.join(name).join(format!("{name}.png"));
+            !(job.figures.contains_key(*name) && picture.is_file())
+        })
+        .map(|&(name, full, fast)| {
+            let bytes = if quick { fast } else { full };
+            bytes.saturating_sub(folder_bytes(&out.join(name)))
+        })
+        .sum()
+}
+
+/// The bytes of the files under `dir` (0 where it does not exist or cannot be read).
+fn folder_bytes(dir: &Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .map(|e| match e.file_type() {
+            Ok(t) if t.is_dir() => folder_bytes(&e.path()),
+            Ok(t) if t.is_file() => e.metadata().map_or(0, |m| m.len()),
+            _ => 0,
+        })
+        .sum()
 }
 
 /// `all.json`: the job's options and its finished figures.
@@ -376,6 +406,41 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("not a reproduce-all record"));
+    }
+
+    /// The space still needed counts every figure not done with its measured size, a figure
+    /// recorded without its picture as not done, and an interrupted figure less what its
+    /// folder holds.
+    #[test]
+    fn the_space_still_needed_leaves_out_what_is_written() {
+        let tmp = tempfile::tempdir().unwrap();
+        let fresh = JobRecord {
+            quick: true,
+            set: Vec::new(),
+            figures: BTreeMap::new(),
+        };
+        let all: u64 = FIGURE_BYTES.iter().map(|f| f.2).sum();
+        assert_eq!(remaining_bytes(tmp.path(), &fresh, true), all);
+        let mut job = fresh.clone();
+        let done = FigureRecord {
+            wall_seconds: 1.0,
+            lines: Vec::new(),
+        };
+        job.figures.insert("fig6".into(), done);
+        // Recorded, but its picture is gone: made again, so still needed.
+        assert_eq!(remaining_bytes(tmp.path(), &job, true), all);
+        std::fs::create_dir_all(tmp.path().join("fig6")).unwrap();
+        std::fs::write(tmp.path().join("fig6/fig6.png"), b"png").unwrap();
+        let fig6 = FIGURE_BYTES[6].2;
+        assert_eq!(remaining_bytes(tmp.path(), &job, true), all - fig6);
+        // fig2c interrupted after 1000 bytes in a nested folder.
+        std::fs::create_dir_all(tmp.path().join("fig2c/points/0")).unwrap();
+        std::fs::write(
+            tmp.path().join("fig2c/points/0/probes.csv"),
+            vec![0u8; 1000],
+        )
+        .unwrap();
+        assert_eq!(remaining_bytes(tmp.path(), &job, true), all - fig6 - 1000);
     }
 
     /// The resolution column lists the distinct scheme and Δt of the runs found, with their
