@@ -1092,7 +1092,12 @@ impl MonodomainStepper {
             ionic,
             partials: &mut self.partials,
             history: &mut self.two_step.values,
-            v_sum: if cg { &mut self.v_sum } else { &mut [] },
+            // W* + Vⁿ only where the CG right-hand side reads it: CNAB past its start.
+            v_sum: if cg && self.two_step.started {
+                &mut self.v_sum
+            } else {
+                &mut []
+            },
         });
     }
 

@@ -110,7 +110,7 @@ pub struct ReactionSlices<'b> {
     /// The SBDF2 or CNAB history at the nodes (empty for the paper's scheme), read and
     /// updated.
     pub history: &'b mut [f64],
-    /// CNAB with CG: W* + Vⁿ, written (empty otherwise).
+    /// CNAB with CG past its first step: W* + Vⁿ, written (empty otherwise).
     pub v_sum: &'b mut [f64],
 }
 
