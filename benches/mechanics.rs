@@ -76,7 +76,7 @@ fn mixed_solver(side_cells: usize) -> (MixedPrimalSolver, Vec<f64>, Vec<f64>) {
         problem,
         model,
         NewtonParams::default(),
-        newton_linear_params(DirectMethod::Lu),
+        newton_linear_params(DirectMethod::StaticPivotLu),
     )
     .expect("symbolic");
     let x = s.problem.initial_state(&model);

@@ -54,8 +54,13 @@ fn solve(case: &str, h: f64, mixed: bool) -> Solved {
     let mut solver = if mixed {
         let pb = MixedPrimal::new(&mesh, &b, MixedPrimalParams::default()).expect("BCs");
         Mechanics::MixedPrimal(
-            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Lu))
-                .expect("symbolic"),
+            MixedPrimalSolver::new(
+                pb,
+                model,
+                newton,
+                newton_linear_params(DirectMethod::StaticPivotLu),
+            )
+            .expect("symbolic"),
         )
     } else {
         let pb = TaylorHood::new(&mesh, &b, &model).expect("BCs");

@@ -42,7 +42,8 @@ pub struct BenchArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_value = "ldlt")]
     linear: Vec<LinearArg>,
     /// Mechanics: discretisation (comma-separated to compare in one command; mixed-primal
-    /// always uses LU with faer's column ordering).
+    /// uses the static-pivot LU in a nested-dissection order, and with `--linear` naming `lu`
+    /// also faer's partial-pivoting LU with its column ordering).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "taylor-hood")]
     formulation: Vec<FormulationArg>,
     /// Mechanics: LDLᵀ elimination order (comma-separated to compare).
@@ -144,7 +145,8 @@ fn coupled(a: &BenchArgs) -> Result<(), CommandError> {
 
 /// The (formulation, linear solver, order) configurations of `--mechanics`: every linear
 /// solver × order for Taylor–Hood (LU once: it uses faer's column ordering whatever
-/// `--ordering` says), one LU for mixed-primal.
+/// `--ordering` says); for mixed-primal the static-pivot LU, and faer's LU as well when
+/// `--linear` names it.
 fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, DirectMethod, EliminationOrder)> {
     let orders: Vec<EliminationOrder> = a
         .ordering
@@ -171,7 +173,14 @@ fn mechanics_configs(a: &BenchArgs) -> Vec<(bool, DirectMethod, EliminationOrder
                 }
             }
             FormulationArg::MixedPrimal => {
-                configs.push((true, DirectMethod::Lu, EliminationOrder::NestedDissection))
+                configs.push((
+                    true,
+                    DirectMethod::StaticPivotLu,
+                    EliminationOrder::NestedDissection,
+                ));
+                if a.linear.contains(&LinearArg::Lu) {
+                    configs.push((true, DirectMethod::Lu, EliminationOrder::NestedDissection))
+                }
             }
         }
     }
@@ -183,10 +192,10 @@ fn mechanics(a: &BenchArgs) -> Result<(), CommandError> {
     for (mixed, method, order) in mechanics_configs(a) {
         let r = bench::run_mechanics_bench(a.side as usize, method, order, mixed)?;
         println!(
-            "mechanics bench ({} threads), {}: {} vertices, {} dofs, {} ({}): {} Newton its, {} factorisations; setup {:.2} s, symbolic {:.2} s, assembly {:.2} s, factorisation {:.2} s (first {:.2} s, refactorisation {:.2} s each), solves {:.2} s; Newton {:.2} s, total {:.2} s; factor nnz {:.3e}; sigma11 error {:.2e}",
+            "mechanics bench ({} threads), {}: {} vertices, {} dofs, {} ({}): {} Newton its, {} factorisations; setup {:.2} s, symbolic {:.2} s, assembly {:.2} s, factorisation {:.2} s (first {:.2} s, refactorisation {:.2} s each), solves {:.2} s ({} refinement steps); Newton {:.2} s, total {:.2} s; factor nnz {:.3e}; sigma11 error {:.2e}",
             r.threads, r.formulation, r.vertices, r.dofs, r.linear, r.ordering, r.newton_iterations,
             r.factorizations, r.setup_s, r.symbolic_s, r.assembly_s, r.factorization_s,
-            r.first_factorization_s, r.refactorization_s, r.solve_s, r.newton_s, r.total_s,
+            r.first_factorization_s, r.refactorization_s, r.solve_s, r.refinement_steps, r.newton_s, r.total_s,
             r.factor_nnz as f64, r.sigma11_error
         );
         rows.push(r);

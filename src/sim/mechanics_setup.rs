@@ -47,7 +47,7 @@ pub fn build_mechanics(
                 ..MixedPrimalParams::default()
             };
             let problem = MixedPrimal::new(mesh, &bcs, params).map_err(bc_err)?;
-            let linear = newton_linear_params(DirectMethod::Lu);
+            let linear = newton_linear_params(DirectMethod::StaticPivotLu);
             Mechanics::MixedPrimal(
                 MixedPrimalSolver::new(problem, model, m.newton(), linear).map_err(sym_err)?,
             )

@@ -26,6 +26,7 @@ pub mod monodomain;
 pub mod newton;
 pub mod reaction;
 pub mod sparse_direct;
+pub mod static_pivot_lu;
 pub mod step_control;
 
 pub use linear::{CgError, CgInfo, CgParams, ConjugateGradient, LinearSolverError, SparseCholesky};

@@ -28,7 +28,12 @@
 //! * [`DirectMethod::Lu`]: faer's supernodal LU with partial pivoting (COLAMD ordering), the
 //!   fallback: no assumption on the structure, but about 10× the time and memory of LDLᵀ on
 //!   these systems (measured in `examples/saddle_solver_timing.rs`). The values need not be
-//!   symmetric (the pattern must be): the mixed-primal mechanics' Jacobian is not.
+//!   symmetric (the pattern must be).
+//! * [`DirectMethod::StaticPivotLu`]: the multifrontal LU of [`super::static_pivot_lu`] on the
+//!   pattern's Cholesky structure, in the given elimination order (or AMD), with each pressure
+//!   moved after its couplings and pivoting only inside the supernodes: the fill of LDLᵀ in
+//!   twice its storage, for non-symmetric values on a symmetric pattern (the mixed-primal
+//!   mechanics' Jacobian). Refinement removes the growth that static pivoting allows.
 //!
 //! Singular matrices are reported as [`SparseDirectError::Singular`] when the factorisation breaks down
 //! or yields non-finite values; when a regularised LDLᵀ pivot, recomputed from the factor, is
@@ -40,6 +45,7 @@
 //! with an arbitrary pressure level. Without the probe such a b is solved (one of the solutions),
 //! and an inconsistent one ends in [`SparseDirectError::NotConverged`].
 
+use super::static_pivot_lu::{self, StaticPivotLu, StaticPivotLuError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
 use faer::sparse::linalg::cholesky::supernodal::{SupernodalLdltRef, SymbolicSupernodalCholesky};
@@ -62,6 +68,10 @@ pub enum DirectMethod {
     Ldlt,
     /// Supernodal LU with partial pivoting (robust, more fill).
     Lu,
+    /// Multifrontal LU on the pattern's Cholesky structure, pivoting only inside each
+    /// supernode's diagonal block ([`super::static_pivot_lu`]): the fill of LDLᵀ, twice its
+    /// storage, for non-symmetric values on a symmetric pattern.
+    StaticPivotLu,
 }
 
 /// Which sign the LDLᵀ regularisation gives a pivot.
@@ -205,6 +215,7 @@ enum Factor {
         symbolic: SymbolicLu<u32>,
         numeric: NumericLu<u32, f64>,
     },
+    StaticPivotLu(Box<StaticPivotLu>),
 }
 
 /// Sparse direct solver for symmetric indefinite saddle-point matrices with reusable symbolic
@@ -407,9 +418,10 @@ impl SparseDirectSolver {
         Self::with_ordering(n, row_ptr, col_idx, signs, None, params)
     }
 
-    /// As [`Self::new`], with a fill-reducing elimination order for LDLᵀ (`ordering[k]` = the
-    /// unknown eliminated k-th, a permutation of 0..n) instead of faer's AMD, e.g. a nested
-    /// dissection computed from the mesh geometry. LU keeps its own column ordering.
+    /// As [`Self::new`], with a fill-reducing elimination order for LDLᵀ and the static-pivot
+    /// LU (`ordering[k]` = the unknown eliminated k-th, a permutation of 0..n) instead of faer's
+    /// AMD, e.g. a nested dissection computed from the mesh geometry. faer's LU keeps its own
+    /// column ordering.
     ///
     /// # Errors
     /// As [`Self::new`]; [`SparseDirectError::InvalidPattern`] if `ordering` is not a permutation.
@@ -502,6 +514,27 @@ impl SparseDirectSolver {
                     solve_req,
                 )
             }
+            DirectMethod::StaticPivotLu => {
+                let symbolic_error =
+                    |e: StaticPivotLuError| SparseDirectError::Symbolic(e.to_string());
+                let order = match ordering {
+                    Some(o) => o.to_vec(),
+                    None => {
+                        static_pivot_lu::amd_order(n, row_ptr, col_idx).map_err(symbolic_error)?
+                    }
+                };
+                let pressure: Vec<bool> = signs.iter().map(|&s| s < 0).collect();
+                let order =
+                    static_pivot_lu::delay_zero_diagonals(&order, row_ptr, col_idx, &pressure);
+                let position = static_pivot_lu::inverse(&order);
+                let lu = StaticPivotLu::new(n, row_ptr, col_idx, Some((&order, &position)))
+                    .map_err(symbolic_error)?;
+                (
+                    Factor::StaticPivotLu(Box::new(lu)),
+                    StackReq::empty(),
+                    StackReq::empty(),
+                )
+            }
         };
         Ok(Self {
             params,
@@ -543,13 +576,14 @@ impl SparseDirectSolver {
         &self.params
     }
 
-    /// Stored entries of the factor L (LDLᵀ: fixed by the symbolic analysis, dense supernodal
-    /// blocks included). 0 for LU, whose fill depends on the pivoting and is not reported by
-    /// faer.
+    /// Stored entries of the factor (L for LDLᵀ, L and U for the static-pivot LU: fixed by the
+    /// symbolic analysis, dense supernodal blocks included). 0 for faer's LU, whose fill depends
+    /// on the pivoting and is not reported by faer.
     pub fn nnz_factor(&self) -> usize {
         match &self.factor {
             Factor::Ldlt { l_values, .. } => l_values.len(),
             Factor::Lu { .. } => 0,
+            Factor::StaticPivotLu(lu) => lu.nnz_factor(),
         }
     }
 
@@ -649,6 +683,7 @@ impl SparseDirectSolver {
         let result = match self.params.method {
             DirectMethod::Ldlt => self.factorize_ldlt(),
             DirectMethod::Lu => self.factorize_lu(),
+            DirectMethod::StaticPivotLu => self.factorize_static_pivot_lu(),
         }
         .and_then(|()| {
             if self.params.singularity_probe {
@@ -706,7 +741,7 @@ impl SparseDirectSolver {
         let growth = self.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let limit = match self.params.method {
             DirectMethod::Ldlt => 1e-2 / self.params.regularization_delta,
-            DirectMethod::Lu => 1e-4 / f64::EPSILON,
+            DirectMethod::Lu | DirectMethod::StaticPivotLu => 1e-4 / f64::EPSILON,
         };
         if !(growth < limit) {
             return Err(SparseDirectError::Singular { pivot: None });
@@ -821,6 +856,19 @@ impl SparseDirectSolver {
         Ok(())
     }
 
+    fn factorize_static_pivot_lu(&mut self) -> Result<(), SparseDirectError> {
+        let Factor::StaticPivotLu(lu) = &mut self.factor else {
+            unreachable!("static-pivot LU factor");
+        };
+        lu.factorize(&self.row_ptr, &self.col_idx, &self.scaled)
+            .map_err(|e| match e {
+                StaticPivotLuError::Singular { pivot } => {
+                    SparseDirectError::Singular { pivot: Some(pivot) }
+                }
+                StaticPivotLuError::Symbolic(m) => SparseDirectError::Internal(m),
+            })
+    }
+
     /// v ← F⁻¹ v with the factor of the equilibrated matrix.
     fn apply_factor(&mut self, which: Which) {
         let par = Self::par_of(&self.params);
@@ -831,7 +879,7 @@ impl SparseDirectSolver {
         let n = v.len();
         let rhs = MatMut::from_column_major_slice_mut(v, n, 1);
         let stack = MemStack::new(&mut self.solve_buffer);
-        match &self.factor {
+        match &mut self.factor {
             Factor::Ldlt {
                 symbolic, l_values, ..
             } => LdltRef::<'_, u32, f64>::new(symbolic, l_values).solve_in_place_with_conj(
@@ -847,6 +895,7 @@ impl SparseDirectSolver {
                 LuRef::<'_, u32, f64>::new_unchecked(symbolic, numeric)
                     .solve_transpose_in_place_with_conj(Conj::No, rhs, par, stack)
             }
+            Factor::StaticPivotLu(lu) => lu.solve_in_place(v),
         }
     }
 
@@ -1249,16 +1298,20 @@ mod tests {
         }
     }
 
-    const METHODS: [DirectMethod; 2] = [DirectMethod::Ldlt, DirectMethod::Lu];
+    const METHODS: [DirectMethod; 3] = [
+        DirectMethod::Ldlt,
+        DirectMethod::Lu,
+        DirectMethod::StaticPivotLu,
+    ];
 
-    // (a) Exactly incompressible Stokes-like system (zero pressure block): both methods, serial
-    // and parallel, recover a manufactured solution. The solver guarantees the relative residual
+    // (a) Exactly incompressible Stokes-like system (zero pressure block): every method, serial
+    // and parallel, recovers a manufactured solution. The solver guarantees the relative residual
     // (≤ 1e-12 by default); the error is at most κ times that, and κ ≲ 1e3 here (h = 1/24, unit
     // coefficients; the probe measures ‖Â⁻¹‖∞ ≈ 50), so 1e-10 is a safe bound (observed ≈ 1e-14).
     // LDLᵀ regularises the zero pressure pivots that AMD eliminates first, so it takes one
-    // refinement step.
+    // refinement step; the static-pivot LU eliminates each pressure after its couplings.
     #[test]
-    fn zero_pressure_block_is_solved_by_both_methods() {
+    fn zero_pressure_block_is_solved_by_every_method() {
         let sys = stokes(24, Opts::default());
         for method in METHODS {
             for parallel in [false, true] {
@@ -1280,6 +1333,33 @@ mod tests {
                     assert!(s.nnz_factor() > sys.col_idx.len() / 2);
                 }
             }
+        }
+    }
+
+    // (a′) Non-symmetric values on the symmetric pattern (B scaled by 1.5 above the diagonal,
+    // K made non-symmetric by 0.3 of a skew part): both LUs recover the solution to the bound of
+    // (a), and LDLᵀ, which reads one triangle, is not what this is for.
+    #[test]
+    fn non_symmetric_values_are_solved_by_both_lus() {
+        let mut sys = stokes(24, Opts::default());
+        for i in 0..sys.n() {
+            for k in sys.row_ptr[i] as usize..sys.row_ptr[i + 1] as usize {
+                let j = sys.col_idx[k] as usize;
+                if i < sys.n_u && j >= sys.n_u {
+                    sys.values[k] *= 1.5;
+                } else if i < sys.n_u && j < sys.n_u && i != j {
+                    sys.values[k] *= if i < j { 1.3 } else { 0.7 };
+                }
+            }
+        }
+        for method in [DirectMethod::Lu, DirectMethod::StaticPivotLu] {
+            let mut s = sys.solver(params(method));
+            s.factorize(&sys.values).unwrap();
+            let (info, err) = recover(&mut s, &sys, 7).unwrap();
+            assert!(
+                info.relative_residual <= 1e-12 && err < 1e-10,
+                "{method:?}: {info:?} {err:e}"
+            );
         }
     }
 

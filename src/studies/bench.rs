@@ -274,6 +274,8 @@ pub struct MechanicsBenchRow {
     pub refactorization_s: f64,
     /// Triangular solves with refinement, all iterations (s).
     pub solve_s: f64,
+    /// Refinement steps after the first solve of each system, all iterations.
+    pub refinement_steps: usize,
     /// Whole Newton solve (s), excluding setup and symbolic analysis.
     pub newton_s: f64,
     /// setup + symbolic + Newton (s).
@@ -291,8 +293,9 @@ pub struct MechanicsBenchRow {
 /// Times one Newton solve of the 20% uniaxial stretch (left u_x = 0, right u_x = 50, (0, 0)
 /// pinned, top/bottom free) of incompressible Mooney–Rivlin on the structured `side`×`side`
 /// grid of the 250 × 250 slab, one load step, with Taylor–Hood P2/P1 (`mixed = false`; LDLᵀ or
-/// LU, nested-dissection or AMD order) or mixed-primal RT0/BDM1/P0 (`mixed = true`; LU with
-/// COLAMD, factorisations reused across Newton iterations when refinement converges).
+/// LU, nested-dissection or AMD order) or mixed-primal RT0/BDM1/P0 (`mixed = true`; the
+/// static-pivot LU in a nested-dissection order, or with `method` = LU faer's LU with COLAMD;
+/// factorisations reused across Newton iterations when refinement converges).
 ///
 /// # Errors
 /// [`StudyError::Parameter`] for a grid the generator cannot make; the run's error if the
@@ -350,7 +353,7 @@ pub fn run_mechanics_bench(
                 problem,
                 model,
                 NewtonParams::default(),
-                newton_linear_params(DirectMethod::Lu),
+                newton_linear_params(method),
             )
             .map_err(SimError::Symbolic)?,
         ),
@@ -388,13 +391,13 @@ pub fn run_mechanics_bench(
         formulation: solver.dof_counts().formulation.into(),
         vertices: mesh.n_nodes(),
         dofs: solver.n_dofs(),
-        linear: if mixed {
-            "lu".into()
-        } else {
-            format!("{method:?}").to_lowercase()
+        linear: match method {
+            DirectMethod::StaticPivotLu => "static-pivot-lu".into(),
+            _ => format!("{method:?}").to_lowercase(),
         },
         ordering: match (mixed, method, order) {
-            (true, _, _) | (_, DirectMethod::Lu, _) => "colamd",
+            (_, DirectMethod::Lu, _) => "colamd",
+            (true, _, _) => "nested-dissection",
             (_, _, crate::solvers::mechanics::EliminationOrder::NestedDissection) => {
                 "nested-dissection"
             }
@@ -411,6 +414,7 @@ pub fn run_mechanics_bench(
         first_factorization_s: each.first().copied().unwrap_or(f64::NAN),
         refactorization_s: refactor,
         solve_s: sum(|i| i.solve_seconds),
+        refinement_steps: infos.iter().map(|i| i.refinement_steps).sum(),
         newton_s,
         total_s: total.elapsed().as_secs_f64(),
         factor_nnz: solver.nnz_factor(),

@@ -784,7 +784,32 @@ fn bench_modes_run_and_report() {
         assert!(r["sigma11_error"].as_f64().unwrap().abs() < 1e-8, "{r}");
     }
     assert_eq!(rows[1]["formulation"], "mixed-primal RT0/BDM1/P0");
+    assert_eq!(rows[1]["linear"], "static-pivot-lu");
+    assert!(rows[1]["factor_nnz"].as_u64().unwrap() > 0, "{}", rows[1]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("Newton time ratio"));
+    // `--linear lu` adds faer's LU of the mixed-primal system, with the same stress.
+    let o = mefsim(&[
+        "bench",
+        "--mechanics",
+        "--side",
+        "10",
+        "--formulation",
+        "mixed-primal",
+        "--linear",
+        "ldlt,lu",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let linear: Vec<&str> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["linear"].as_str().unwrap())
+        .collect();
+    assert_eq!(linear, ["static-pivot-lu", "lu"]);
     let o = mefsim(&["bench", "--nodes", "2000", "--steps", "5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = mefsim(&["bench", "--coupled", "--updates", "0"]);

@@ -39,8 +39,13 @@ pub(crate) fn build_with(
     if mixed {
         let pb = MixedPrimal::new(mesh, bcs, MixedPrimalParams::default()).unwrap();
         Mechanics::MixedPrimal(
-            MixedPrimalSolver::new(pb, model, newton, newton_linear_params(DirectMethod::Lu))
-                .unwrap(),
+            MixedPrimalSolver::new(
+                pb,
+                model,
+                newton,
+                newton_linear_params(DirectMethod::StaticPivotLu),
+            )
+            .unwrap(),
         )
     } else {
         let pb = TaylorHood::new(mesh, bcs, &model).unwrap();

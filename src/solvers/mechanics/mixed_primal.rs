@@ -583,6 +583,46 @@ impl MixedPrimal {
         4 * self.n_edges()
     }
 
+    /// Fill-reducing elimination order of the dofs for the static-pivot LU
+    /// ([`crate::solvers::static_pivot_lu`]): geometric nested dissection
+    /// ([`crate::fem::ordering`]) of the dofs placed at their edge midpoints and triangle
+    /// centroids and coupled by the assembly patches; in each block the stress and displacement
+    /// dofs come before the pressures. (The solver then moves each pressure after the last dof
+    /// of its triangle, [`crate::solvers::static_pivot_lu::delay_zero_diagonals`].)
+    pub fn elimination_order(&self) -> Vec<u32> {
+        let (ne, n, po) = (self.n_edges(), self.n_dofs(), self.pressure_offset());
+        let mut points = vec![[0.0; 2]; n];
+        for (e, &[a, b]) in self.edges.edges.iter().enumerate() {
+            let (p, q) = (self.mesh.points[a], self.mesh.points[b]);
+            let mid = [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])];
+            for d in [e, ne + e, 2 * ne + 2 * e, 2 * ne + 2 * e + 1] {
+                points[d] = mid;
+            }
+        }
+        for (t, tri) in self.mesh.triangles.iter().enumerate() {
+            let v = tri.map(|k| self.mesh.points[k]);
+            points[po + t] = [
+                (v[0][0] + v[1][0] + v[2][0]) / 3.0,
+                (v[0][1] + v[1][1] + v[2][1]) / 3.0,
+            ];
+        }
+        let m = self.pattern.m;
+        let patches: Vec<usize> = self
+            .pattern
+            .element_dofs
+            .iter()
+            .map(|&d| d as usize)
+            .collect();
+        let (order, blocks) = crate::fem::ordering::nested_dissection(&points, &patches, m, 8);
+        let mut dofs: Vec<usize> = Vec::with_capacity(n);
+        for w in blocks.windows(2) {
+            let block = &order[w[0]..w[1]];
+            dofs.extend(block.iter().filter(|&&d| d < po));
+            dofs.extend(block.iter().filter(|&&d| d >= po));
+        }
+        dofs.into_iter().map(|d| d as u32).collect()
+    }
+
     /// Global dofs of the six BDM1 basis functions of triangle `t`.
     fn u_dofs(&self, t: usize) -> [usize; 6] {
         let ne = self.n_edges();
@@ -1217,7 +1257,9 @@ impl NewtonProblem for MixedPrimalEquations<'_> {
 }
 
 impl MixedPrimalSolver {
-    /// Symbolic LU analysis of the pattern.
+    /// Symbolic LU analysis of the pattern: the static-pivot LU in the order of
+    /// [`MixedPrimal::elimination_order`], or faer's partial-pivoting LU (COLAMD) when
+    /// `linear.method` is [`DirectMethod::Lu`].
     ///
     /// # Errors
     /// [`SparseDirectError`] if the analysis fails.
@@ -1230,15 +1272,19 @@ impl MixedPrimalSolver {
         let n = problem.n_dofs();
         let off = problem.pressure_offset();
         let signs: Vec<i8> = (0..n).map(|i| if i < off { 1 } else { -1 }).collect();
-        let linear = SparseDirectSolver::new(
+        // LDLᵀ needs symmetric values: the static-pivot LU unless faer's LU is asked for.
+        let method = match linear.method {
+            DirectMethod::Lu => DirectMethod::Lu,
+            DirectMethod::Ldlt | DirectMethod::StaticPivotLu => DirectMethod::StaticPivotLu,
+        };
+        let order = (method == DirectMethod::StaticPivotLu).then(|| problem.elimination_order());
+        let linear = SparseDirectSolver::with_ordering(
             n,
             &problem.pattern.row_ptr,
             &problem.pattern.col_idx,
             &signs,
-            SparseDirectParams {
-                method: DirectMethod::Lu,
-                ..linear
-            },
+            order.as_deref(),
+            SparseDirectParams { method, ..linear },
         )?;
         let chunk = CHUNK.min(problem.pattern.n_elements());
         let scratch = (0..chunk)
@@ -1369,6 +1415,11 @@ impl MixedPrimalSolver {
     /// Number of stored entries of the pattern.
     pub fn nnz(&self) -> usize {
         self.problem.pattern.nnz()
+    }
+
+    /// Stored entries of the LU factor (0 with faer's LU, which does not report them).
+    pub fn nnz_factor(&self) -> usize {
+        self.system.linear().nnz_factor()
     }
 
     /// F, J, p, σ and S at barycentric point `l` of triangle `e`: F from the BDM1 displacement,

@@ -607,7 +607,7 @@ impl Mechanics {
     pub fn nnz_factor(&self) -> usize {
         match self {
             Self::TaylorHood(m) => m.nnz_factor(),
-            Self::MixedPrimal(_) => 0,
+            Self::MixedPrimal(m) => m.nnz_factor(),
         }
     }
 
