@@ -1,6 +1,6 @@
 //! Sparse direct solver for the Newton systems of the mechanics: symmetric indefinite
 //! saddle-point matrices (Taylor–Hood, LDLᵀ or LU) and non-symmetric ones on a symmetric
-//! pattern (mixed-primal, LU).
+//! pattern (mixed-primal, the static-pivot LU).
 //!
 //! $$ A = \begin{pmatrix} K & B \\ B^\top & -C \end{pmatrix}, $$
 //!
@@ -527,7 +527,8 @@ impl SparseDirectSolver {
                 let order =
                     static_pivot_lu::delay_zero_diagonals(&order, row_ptr, col_idx, &pressure);
                 let position = static_pivot_lu::inverse(&order);
-                let lu = StaticPivotLu::new(n, row_ptr, col_idx, Some((&order, &position)))
+                let order = Some((&order[..], &position[..]));
+                let lu = StaticPivotLu::new(n, row_ptr, col_idx, order, params.parallel)
                     .map_err(symbolic_error)?;
                 (
                     Factor::StaticPivotLu(Box::new(lu)),

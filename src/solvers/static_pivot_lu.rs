@@ -7,13 +7,16 @@
 //! P the elimination order (nested dissection from the geometry, or AMD), L unit lower and U
 //! upper triangular with the pattern of the Cholesky factor of P A Pᵀ and its transpose, and Π
 //! row interchanges confined to the diagonal block of each supernode: partial pivoting inside
-//! the block, none across blocks (static pivoting, X. S. Li and J. W. Demmel, ACM TOMS 29
-//! (2003) 110–140; the multifrontal method of I. S. Duff and J. K. Reid, ACM TOMS 9 (1983)
-//! 302–325). Rows never leave their supernode, so the fill is that of the symmetric pattern,
-//! not the AᵀA bound of partial pivoting over whole columns. The price is stability: a pivot
-//! that is small against the entries below its block is kept; the caller refines against the
-//! exact matrix ([`super::sparse_direct`]), which removes the growth, and the order should
-//! eliminate every zero diagonal (a pressure) after at least one of its couplings.
+//! the block, none across blocks (the static pivoting of X. S. Li and J. W. Demmel, ACM TOMS 29
+//! (2003) 110–140, without their perturbation of tiny pivots; the multifrontal method of I. S.
+//! Duff and J. K. Reid, ACM TOMS 9 (1983) 302–325). Π is stored as one interchange per
+//! supernode, applied when the solves reach it (the rows of L₂₁ are kept in their order before
+//! the ancestors' interchanges). Rows never leave their supernode, so the fill is that of the
+//! symmetric pattern, not the AᵀA bound of partial pivoting over whole columns. The price is
+//! stability: a pivot that is small against the entries below its block is kept (an exactly
+//! zero one is an error); the caller refines against the exact matrix
+//! ([`super::sparse_direct`]), which removes the growth, and the order should eliminate every
+//! zero diagonal (a pressure) after its couplings ([`delay_zero_diagonals`]).
 //!
 //! Supernode s holds the columns [bₛ, eₛ) of the order and below them the row pattern Rₛ. Its
 //! front is the dense matrix on [bₛ, eₛ) ∪ Rₛ:
@@ -28,8 +31,9 @@
 //!
 //! Parallelism: the tree is cut into a few subtrees of about equal work (the halves of a nested
 //! dissection and their halves), factorised and solved as independent rayon tasks; their
-//! ancestors, the largest fronts, follow with faer's parallel dense kernels. The cut does not
-//! depend on the number of threads, so neither does any bit of the factor or of a solve.
+//! ancestors, the largest fronts, follow with faer's parallel dense kernels (all of it on one
+//! thread when `parallel` is off). The cut does not depend on the number of threads, so
+//! neither does any bit of the factor or of a solve.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::lu::partial_pivoting::factor::{lu_in_place, lu_in_place_scratch};
@@ -49,8 +53,13 @@ use faer::{Accum, MatMut, MatRef, Par, Side};
 /// Subtrees factorised and solved as independent tasks: enough to balance two threads.
 const TASKS: usize = 4;
 
-/// Fronts with at least this many entries in their Schur update (c · r²) use rayon's pool for
-/// the dense kernels; smaller ones stay sequential, where the pool's overhead would dominate.
+/// At most this many tasks (each holds a workspace with an index map of the matrix size): a
+/// forest of more roots, or a node with too many children, stays on one task list.
+const MAX_TASKS: usize = 2 * TASKS;
+
+/// Fronts with a Schur update (c · r²) or a block LU (c³) of at least this many
+/// multiply-adds use rayon's pool for the dense kernels; smaller ones stay sequential, where
+/// the pool's overhead would dominate.
 const PARALLEL_WORK: usize = 1 << 22;
 
 /// Why [`StaticPivotLu`] failed.
@@ -220,6 +229,7 @@ pub struct StaticPivotLu {
     pivots: Vec<u32>,
     y: Vec<f64>,
     gather: Vec<f64>,
+    parallel: bool,
 }
 
 impl std::fmt::Debug for StaticPivotLu {
@@ -242,6 +252,9 @@ fn supernodes(
     col_idx: &[u32],
     order: Option<(&[u32], &[u32])>,
 ) -> Result<(Supernodes, Vec<u32>), StaticPivotLuError> {
+    if n == 0 {
+        return Ok(((vec![0], vec![0], Vec::new()), Vec::new()));
+    }
     let pattern = SymbolicSparseColMatRef::new_checked(n, n, row_ptr, None, col_idx);
     // Without an order, faer's AMD, passed as a custom one: faer's own AMD path may choose a
     // simplicial structure for tiny matrices, whatever the threshold.
@@ -321,8 +334,8 @@ pub fn inverse(order: &[u32]) -> Vec<u32> {
 }
 
 /// `order` with every unknown flagged in `zero_diagonal` moved to just after the last of its
-/// unflagged neighbours in the pattern (when that one comes later), keeping the relative order
-/// otherwise. A zero diagonal (a pressure of a saddle point) is then a pivot only once its
+/// unflagged neighbours in the pattern (when that one comes later; those moved behind the same
+/// unknown in increasing index), keeping the relative order otherwise. A zero diagonal (a pressure of a saddle point) is then a pivot only once its
 /// couplings have been eliminated: its pivot is the Schur complement −B K⁻¹ Bᵀ on them, not a
 /// structural zero that pivoting inside its supernode may be unable to avoid.
 pub fn delay_zero_diagonals(
@@ -422,7 +435,7 @@ fn transpose_positions(n: usize, row_ptr: &[u32], col_idx: &[u32]) -> Vec<u32> {
 }
 
 /// Subtrees for the threads: starting from the roots, the subtree of most work is replaced by
-/// its children until there are [`TASKS`]. The split does not depend on the thread count, so
+/// its children until there are [`TASKS`] (at most [`MAX_TASKS`]). The split does not depend on the thread count, so
 /// neither do the factor and the solves (one thread runs the tasks one after the other).
 /// Empty when a subtree's supernodes are not a contiguous range (they are for
 /// nested-dissection orders; the factor's storage is split by ranges).
@@ -443,6 +456,9 @@ fn split_tasks(st: &Structure, parent: &[u32], postorder: &[u32]) -> Vec<Task> {
         }
     }
     let mut roots: Vec<usize> = (0..ns).filter(|&s| parent[s] == u32::MAX).collect();
+    if roots.len() > MAX_TASKS {
+        return Vec::new();
+    }
     while roots.len() < TASKS {
         let Some((k, &t)) = roots
             .iter()
@@ -451,7 +467,7 @@ fn split_tasks(st: &Structure, parent: &[u32], postorder: &[u32]) -> Vec<Task> {
         else {
             break;
         };
-        if st.children(t).is_empty() {
+        if st.children(t).is_empty() || roots.len() + st.children(t).len() > MAX_TASKS + 1 {
             break;
         }
         roots.swap_remove(k);
@@ -666,7 +682,8 @@ impl FrontBlocks {
     }
 }
 
-/// The tasks of `tasks`, split in two of about equal work and run with `rayon::join`.
+/// The tasks of `tasks`, split in two of about equal work and run with `rayon::join` (one
+/// after the other without `parallel`).
 fn run_tasks(
     st: &Structure,
     a: Csr<'_>,
@@ -674,6 +691,7 @@ fn run_tasks(
     workspaces: &mut [Workspace],
     postorder: &[u32],
     out: FactorSlices<'_>,
+    parallel: bool,
 ) -> Result<(), StaticPivotLuError> {
     if let [task] = tasks {
         let (ws, mut out) = (&mut workspaces[0], out);
@@ -695,10 +713,13 @@ fn run_tasks(
     }
     let (left, right) = out.split_at(st, tasks[mid].first);
     let (wl, wr) = workspaces.split_at_mut(mid);
-    let (rl, rr) = rayon::join(
-        || run_tasks(st, a, &tasks[..mid], wl, postorder, left),
-        || run_tasks(st, a, &tasks[mid..], wr, postorder, right),
-    );
+    let run_left = || run_tasks(st, a, &tasks[..mid], wl, postorder, left, parallel);
+    let run_right = || run_tasks(st, a, &tasks[mid..], wr, postorder, right, parallel);
+    let (rl, rr) = if parallel {
+        rayon::join(run_left, run_right)
+    } else {
+        (run_left(), run_right())
+    };
     rl.and(rr)
 }
 
@@ -706,7 +727,7 @@ impl StaticPivotLu {
     /// Symbolic analysis of a symmetric CSR pattern (strictly increasing columns, diagonal
     /// present; checked by the caller) in the elimination order `order` (`order[k]` the unknown
     /// eliminated k-th, with its inverse), or faer's AMD without one; the tree is cut into the
-    /// tasks.
+    /// tasks. `parallel`: run the tasks and the largest fronts' dense kernels on rayon's pool.
     ///
     /// # Errors
     /// [`StaticPivotLuError::Symbolic`] when faer's analysis fails.
@@ -715,6 +736,7 @@ impl StaticPivotLu {
         row_ptr: &[u32],
         col_idx: &[u32],
         order: Option<(&[u32], &[u32])>,
+        parallel: bool,
     ) -> Result<Self, StaticPivotLuError> {
         let ((begin, rows_ptr, rows), fwd) = supernodes(n, row_ptr, col_idx, order)?;
         let (parent, children_ptr, children, postorder) = tree(&begin, &rows_ptr, &rows);
@@ -793,6 +815,7 @@ impl StaticPivotLu {
             top_columns,
             top_index,
             task_solves,
+            parallel,
         })
     }
 
@@ -802,7 +825,7 @@ impl StaticPivotLu {
     }
 
     /// Numeric factorisation of the matrix with CSR `values` on the analysed pattern: the
-    /// tasks' subtrees in parallel, then their ancestors.
+    /// tasks' subtrees (in parallel with `parallel`), then their ancestors.
     ///
     /// # Errors
     /// [`StaticPivotLuError::Singular`] for a zero or non-finite pivot.
@@ -812,6 +835,11 @@ impl StaticPivotLu {
         col_idx: &[u32],
         values: &[f64],
     ) -> Result<(), StaticPivotLuError> {
+        debug_assert_eq!(
+            col_idx.len(),
+            self.st.transpose.len(),
+            "the analysed pattern"
+        );
         let a = Csr {
             row_ptr,
             col_idx,
@@ -834,6 +862,7 @@ impl StaticPivotLu {
                 &mut self.task_workspaces,
                 &self.postorder,
                 out,
+                self.parallel,
             )?;
         }
         let mut out = FactorSlices {
@@ -851,7 +880,7 @@ impl StaticPivotLu {
                 &mut self.main,
                 &mut out,
                 &self.task_workspaces,
-                true,
+                self.parallel,
             )?;
         }
         Ok(())
@@ -949,14 +978,16 @@ impl FactorRef<'_> {
     }
 }
 
-/// Runs `f(task, its state, its unknowns, their first index)` for every task, in parallel,
-/// with `y` holding the unknowns from `base` on (the tasks' ranges are disjoint and sorted).
+/// Runs `f(task, its state, its unknowns, their first index)` for every task (in parallel with
+/// `parallel`), with `y` holding the unknowns from `base` on: task k's slice runs from its first
+/// column to the next task's (the tasks' ranges are disjoint and sorted).
 fn for_each_task<T: Send>(
     st: &Structure,
     tasks: &[Task],
     state: &mut [T],
     y: &mut [f64],
     base: usize,
+    parallel: bool,
     f: &(impl Fn(&Task, &mut T, &mut [f64], usize) + Sync),
 ) {
     if let [task] = tasks {
@@ -967,18 +998,22 @@ fn for_each_task<T: Send>(
     let cut = st.begin[tasks[mid].first] - base;
     let (yl, yr) = y.split_at_mut(cut);
     let (sl, sr) = state.split_at_mut(mid);
-    rayon::join(
-        || for_each_task(st, &tasks[..mid], sl, yl, base, f),
-        || for_each_task(st, &tasks[mid..], sr, yr, base + cut, f),
-    );
+    let mut run_left = || for_each_task(st, &tasks[..mid], sl, yl, base, parallel, f);
+    let mut run_right = || for_each_task(st, &tasks[mid..], sr, yr, base + cut, parallel, f);
+    if parallel {
+        rayon::join(run_left, run_right);
+    } else {
+        run_left();
+        run_right();
+    }
 }
 
 impl StaticPivotLu {
     /// Solves A x = b in place (`x` holds b on entry) with the last factorisation: y = P b;
-    /// forward with Πₛ and L, the tasks' subtrees in parallel (each collecting its updates of
-    /// the top supernodes' unknowns, subtracted in task order), then the top supernodes;
-    /// backward with U in the reverse order; x = Pᵀ y. The result does not depend on the
-    /// thread count.
+    /// forward with Πₛ and L, the tasks' subtrees in parallel (each updating the unknowns of its
+    /// slice directly and collecting its updates of the top unknowns beyond it, subtracted in
+    /// task order), then the top supernodes; backward with U in the reverse order; x = Pᵀ y. The
+    /// result does not depend on the thread count.
     pub fn solve_in_place(&mut self, x: &mut [f64]) {
         let st = &self.st;
         assert_eq!(x.len(), st.n, "right-hand side length");
@@ -1017,6 +1052,7 @@ impl StaticPivotLu {
                 &mut self.task_solves,
                 ys,
                 first,
+                self.parallel,
                 &forward_task,
             );
             for ts in &self.task_solves {
@@ -1060,6 +1096,7 @@ impl StaticPivotLu {
                 &mut self.task_solves,
                 ys,
                 first,
+                self.parallel,
                 &backward_task,
             );
         }
@@ -1124,6 +1161,13 @@ mod tests {
         (row_ptr, col_idx, values)
     }
 
+    fn max_error(x: &[f64], exact: &[f64]) -> f64 {
+        x.iter()
+            .zip(exact)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+
     fn mul(row_ptr: &[u32], col_idx: &[u32], values: &[f64], x: &[f64]) -> Vec<f64> {
         (0..row_ptr.len() - 1)
             .map(|i| {
@@ -1150,15 +1194,11 @@ mod tests {
             let b = mul(&row_ptr, &col_idx, &values, &x_exact);
             let identity: Vec<u32> = (0..n as u32).collect();
             let order = (!amd).then_some((&identity[..], &identity[..]));
-            let mut lu = StaticPivotLu::new(n, &row_ptr, &col_idx, order).unwrap();
+            let mut lu = StaticPivotLu::new(n, &row_ptr, &col_idx, order, true).unwrap();
             lu.factorize(&row_ptr, &col_idx, &values).unwrap();
             let mut x = b.clone();
             lu.solve_in_place(&mut x);
-            let err = x
-                .iter()
-                .zip(&x_exact)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let err = max_error(&x, &x_exact);
             // A well-conditioned matrix of size ≤ 1200: the backward error of LU is a modest
             // multiple of ε, the forward error ≲ κ ε.
             assert!(err < 1e-10, "{nx}×{ny}: max error {err:e}");
@@ -1184,22 +1224,49 @@ mod tests {
     // With a nested-dissection order the subtrees are factorised and solved in parallel; the
     // solution is bitwise the same as on one thread (the tasks do not depend on the thread
     // count, and every supernode is computed by the same operations whichever thread runs it).
+    // The 170 × 170 grid's top separator (about 170 pivots, c³ ≥ PARALLEL_WORK) runs faer's
+    // parallel dense kernels; its zero diagonals are delayed behind their neighbours. A second
+    // factorisation with other values and two solves on it check the reuse of the storage.
     #[test]
     fn parallel_subtrees_give_the_one_thread_factor() {
-        let (nx, ny) = (60, 50);
+        let (nx, ny) = (170, 170);
         let n = nx * ny;
-        let (row_ptr, col_idx, values) = grid_matrix(nx, ny, 0, 5);
-        let order = grid_nested_dissection(nx, ny);
+        let (row_ptr, col_idx, values) = grid_matrix(nx, ny, 7, 5);
+        let zero: Vec<bool> = (0..n).map(|i| i % 7 == 3).collect();
+        let nd = grid_nested_dissection(nx, ny);
+        let order = delay_zero_diagonals(&nd, &row_ptr, &col_idx, &zero);
         let position = inverse(&order);
         let x_exact: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let b = mul(&row_ptr, &col_idx, &values, &x_exact);
+        let scaled: Vec<f64> = values.iter().map(|v| 2.0 * v).collect();
         let solve = || {
             let mut lu =
-                StaticPivotLu::new(n, &row_ptr, &col_idx, Some((&order, &position))).unwrap();
-            lu.factorize(&row_ptr, &col_idx, &values).unwrap();
-            let mut x = b.clone();
-            lu.solve_in_place(&mut x);
-            (lu.tasks.len(), x)
+                StaticPivotLu::new(n, &row_ptr, &col_idx, Some((&order, &position)), true).unwrap();
+            let mut solutions = Vec::new();
+            for vals in [&scaled, &values] {
+                lu.factorize(&row_ptr, &col_idx, vals).unwrap();
+                for k in [1.0, -3.0] {
+                    let xk: Vec<f64> = x_exact.iter().map(|v| k * v).collect();
+                    let mut x = mul(&row_ptr, &col_idx, vals, &xk);
+                    lu.solve_in_place(&mut x);
+                    // A random diagonally weighted grid matrix with zero diagonals, of
+                    // moderate condition: the bound of the test above with margin.
+                    assert!(
+                        max_error(&x, &xk) < 1e-9,
+                        "max error {:e}",
+                        max_error(&x, &xk)
+                    );
+                    solutions.push(x);
+                }
+            }
+            let largest = lu.top_supernodes.iter().map(|&s| {
+                let (c, r) = (
+                    lu.st.begin[s as usize + 1] - lu.st.begin[s as usize],
+                    lu.st.rows(s as usize).len(),
+                );
+                (c * r * r).max(c * c * c)
+            });
+            assert!(largest.max().unwrap() >= PARALLEL_WORK);
+            (lu.tasks.len(), solutions)
         };
         let one = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -1214,12 +1281,55 @@ mod tests {
         assert_eq!(tasks_1, tasks_2);
         assert!(tasks_2 >= 2, "{tasks_2} tasks");
         assert_eq!(x_1, x_2);
-        let err = x_2
-            .iter()
-            .zip(&x_exact)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        // As in the test above: a well-conditioned matrix of size 3000.
-        assert!(err < 1e-10, "max error {err:e}");
+    }
+
+    // The empty matrix, a pattern of many disconnected blocks (a forest of more roots than
+    // tasks: one task list), and a singular matrix (a zero block) reported as such.
+    #[test]
+    fn empty_disconnected_and_singular_matrices() {
+        let mut lu = StaticPivotLu::new(0, &[0], &[], None, true).unwrap();
+        lu.factorize(&[0], &[], &[]).unwrap();
+        lu.solve_in_place(&mut []);
+        // 40 blocks [[2, 1], [1, 3]] on the diagonal.
+        let blocks = 40;
+        let n = 2 * blocks;
+        let (mut row_ptr, mut col_idx, mut values) = (vec![0u32], Vec::new(), Vec::new());
+        for i in 0..n {
+            let (a, b) = ((i - i % 2) as u32, (i - i % 2 + 1) as u32);
+            col_idx.extend([a, b]);
+            values.extend(if i % 2 == 0 { [2.0, 1.0] } else { [1.0, 3.0] });
+            row_ptr.push(col_idx.len() as u32);
+        }
+        let mut lu = StaticPivotLu::new(n, &row_ptr, &col_idx, None, true).unwrap();
+        assert!(lu.tasks.is_empty());
+        lu.factorize(&row_ptr, &col_idx, &values).unwrap();
+        let mut x = vec![1.0; n];
+        lu.solve_in_place(&mut x);
+        // [[2, 1], [1, 3]] (x, y) = (1, 1): x = 2/5, y = 1/5, exact to rounding.
+        for (i, v) in x.iter().enumerate() {
+            let want = if i % 2 == 0 { 0.4 } else { 0.2 };
+            assert!((v - want).abs() < 1e-15, "{i}: {v}");
+        }
+        // Block 7 (rows 14 and 15, entries 28..32) set to zero.
+        let mut singular = values.clone();
+        singular[28..32].fill(0.0);
+        assert!(matches!(
+            lu.factorize(&row_ptr, &col_idx, &singular),
+            Err(StaticPivotLuError::Singular { .. })
+        ));
+    }
+
+    // A zero diagonal goes behind the last of its unflagged neighbours; flagged unknowns never
+    // count as neighbours, and the others keep their order.
+    #[test]
+    fn zero_diagonals_are_delayed_behind_their_couplings() {
+        // Path 0 – 1 – 2 – 3 – 4, unknowns 0 and 3 flagged.
+        let row_ptr = [0u32, 2, 5, 8, 11, 13];
+        let col_idx = [0u32, 1, 0, 1, 2, 1, 2, 3, 2, 3, 4, 3, 4];
+        let zero = [true, false, false, true, false];
+        let order = delay_zero_diagonals(&[0, 1, 2, 3, 4], &row_ptr, &col_idx, &zero);
+        assert_eq!(order, [1, 0, 2, 4, 3]);
+        let order = delay_zero_diagonals(&[4, 3, 2, 1, 0], &row_ptr, &col_idx, &zero);
+        assert_eq!(order, [4, 2, 3, 1, 0]);
     }
 }

@@ -765,50 +765,39 @@ fn bench_modes_run_and_report() {
     assert_eq!(r["newton_iterations"].as_f64(), Some(2.0), "{r}");
     assert_eq!(r["steps_per_update"].as_f64(), Some(200.0), "{r}");
     let json = tmp.path().join("mech.json");
-    let o = mefsim(&[
-        "bench",
-        "--mechanics",
-        "--side",
-        "10",
-        "--formulation",
-        "taylor-hood,mixed-primal",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let rows = rows.as_array().expect("one row per formulation");
+    // One mechanics bench on the 10 × 10 grid: its stdout and its rows, each with the exact
+    // homogeneous stress.
+    let mechanics_bench = |formulation: &str, linear: &str| {
+        let o = mefsim(&[
+            "bench",
+            "--mechanics",
+            "--side",
+            "10",
+            "--formulation",
+            formulation,
+            "--linear",
+            linear,
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let rows = rows.as_array().expect("one row per configuration").clone();
+        for r in &rows {
+            assert!(r["sigma11_error"].as_f64().unwrap().abs() < 1e-8, "{r}");
+        }
+        (String::from_utf8_lossy(&o.stdout).into_owned(), rows)
+    };
+    let (stdout, rows) = mechanics_bench("taylor-hood,mixed-primal", "ldlt");
     assert_eq!(rows.len(), 2);
-    for r in rows {
-        assert!(r["sigma11_error"].as_f64().unwrap().abs() < 1e-8, "{r}");
-    }
     assert_eq!(rows[1]["formulation"], "mixed-primal RT0/BDM1/P0");
     assert_eq!(rows[1]["linear"], "static-pivot-lu");
     assert!(rows[1]["factor_nnz"].as_u64().unwrap() > 0, "{}", rows[1]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("Newton time ratio"));
-    // `--linear lu` adds faer's LU of the mixed-primal system, with the same stress.
-    let o = mefsim(&[
-        "bench",
-        "--mechanics",
-        "--side",
-        "10",
-        "--formulation",
-        "mixed-primal",
-        "--linear",
-        "ldlt,lu",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rows: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let linear: Vec<&str> = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["linear"].as_str().unwrap())
-        .collect();
+    assert!(stdout.contains("Newton time ratio"));
+    // `--linear lu` adds faer's LU of the mixed-primal system.
+    let (_, rows) = mechanics_bench("mixed-primal", "ldlt,lu");
+    let linear: Vec<&str> = rows.iter().map(|r| r["linear"].as_str().unwrap()).collect();
     assert_eq!(linear, ["static-pivot-lu", "lu"]);
     let o = mefsim(&["bench", "--nodes", "2000", "--steps", "5"]);
     assert!(o.status.success(), "{}", stderr(&o));

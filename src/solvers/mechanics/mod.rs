@@ -381,11 +381,15 @@ pub enum EliminationOrder {
 }
 
 /// Linear-solver settings for the Newton systems: `method`, refinement to 1e-10 relative
-/// residual (Newton needs far less; the remaining error is below the Newton tolerances used).
+/// residual (Newton needs far less; the remaining error is below the Newton tolerances used),
+/// and rayon's pool for the static-pivot LU only.
 pub fn newton_linear_params(method: crate::solvers::DirectMethod) -> SparseDirectParams {
     SparseDirectParams {
         method,
         refinement_rel_tol: 1e-10,
+        // faer's parallel LDLᵀ is slower on 2 cores (docs/performance.md); the static-pivot
+        // LU's subtree tasks are faster (docs/mixed-primal.md).
+        parallel: method == crate::solvers::DirectMethod::StaticPivotLu,
         ..SparseDirectParams::default()
     }
 }
