@@ -335,9 +335,10 @@ pub fn inverse(order: &[u32]) -> Vec<u32> {
 
 /// `order` with every unknown flagged in `zero_diagonal` moved to just after the last of its
 /// unflagged neighbours in the pattern (when that one comes later; those moved behind the same
-/// unknown in increasing index), keeping the relative order otherwise. A zero diagonal (a pressure of a saddle point) is then a pivot only once its
-/// couplings have been eliminated: its pivot is the Schur complement −B K⁻¹ Bᵀ on them, not a
-/// structural zero that pivoting inside its supernode may be unable to avoid.
+/// unknown in increasing index), keeping the relative order otherwise. A zero diagonal (a
+/// pressure of a saddle point) is then a pivot only once its couplings have been eliminated:
+/// its pivot is the Schur complement −B K⁻¹ Bᵀ on them, not a structural zero that pivoting
+/// inside its supernode may be unable to avoid.
 pub fn delay_zero_diagonals(
     order: &[u32],
     row_ptr: &[u32],
@@ -435,10 +436,10 @@ fn transpose_positions(n: usize, row_ptr: &[u32], col_idx: &[u32]) -> Vec<u32> {
 }
 
 /// Subtrees for the threads: starting from the roots, the subtree of most work is replaced by
-/// its children until there are [`TASKS`] (at most [`MAX_TASKS`]). The split does not depend on the thread count, so
-/// neither do the factor and the solves (one thread runs the tasks one after the other).
-/// Empty when a subtree's supernodes are not a contiguous range (they are for
-/// nested-dissection orders; the factor's storage is split by ranges).
+/// its children until there are [`TASKS`] (at most [`MAX_TASKS`]). The split does not depend
+/// on the thread count, so neither do the factor and the solves (one thread runs the tasks one
+/// after the other). Empty when a subtree's supernodes are not a contiguous range (they are
+/// for nested-dissection orders; the factor's storage is split by ranges).
 fn split_tasks(st: &Structure, parent: &[u32], postorder: &[u32]) -> Vec<Task> {
     let ns = parent.len();
     let mut size = vec![1usize; ns];
