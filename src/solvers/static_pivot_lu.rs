@@ -145,11 +145,14 @@ struct Workspace {
     gather: Vec<f64>,
     /// Local indices of a child's rows in its parent's front.
     child_local: Vec<u32>,
+    /// A task's forward-solve updates of the top unknowns beyond its slice (empty on `main`).
+    spill: Vec<f64>,
 }
 
 impl Workspace {
-    /// Work arrays for the supernodes `nodes` visited in this order.
-    fn new(st: &Structure, nodes: &[u32]) -> Self {
+    /// Work arrays for the supernodes `nodes` visited in this order, with `spill` entries for
+    /// the top unknowns.
+    fn new(st: &Structure, nodes: &[u32], spill: usize) -> Self {
         let (mut right, mut block, mut held, mut peak) = (0usize, 0usize, 0usize, 0usize);
         let mut front_rows = 0usize;
         let cb = |s: usize| st.rows(s).len().pow(2);
@@ -184,6 +187,7 @@ impl Workspace {
             perm_inv: vec![0; block],
             gather: vec![0.0; block],
             child_local: vec![0; front_rows],
+            spill: vec![0.0; spill],
         }
     }
 }
@@ -217,18 +221,17 @@ pub struct StaticPivotLu {
     postorder: Vec<u32>,
     main: Workspace,
     /// The top supernodes in increasing order, their columns, and each column's index among
-    /// them (`u32::MAX` for a task's column); the solves' per-task work and the top values.
+    /// them (`u32::MAX` for a task's column), and the top values read by the tasks' backward
+    /// solves.
     top_supernodes: Vec<u32>,
     top_columns: Vec<u32>,
     top_index: Vec<u32>,
-    task_solves: Vec<TaskSolve>,
     top_values: Vec<f64>,
     l: Vec<f64>,
     u: Vec<f64>,
     /// Row interchanges Πₛ: block row i of Πₛ F is row `pivots[bₛ + i]` of F.
     pivots: Vec<u32>,
     y: Vec<f64>,
-    gather: Vec<f64>,
     parallel: bool,
 }
 
@@ -263,7 +266,8 @@ fn supernodes(
         Some(o) => o,
         None => {
             let fwd = amd_order(n, row_ptr, col_idx)?;
-            amd = (fwd.clone(), inverse(&fwd));
+            let inv = inverse(&fwd);
+            amd = (fwd, inv);
             (&amd.0[..], &amd.1[..])
         }
     };
@@ -743,12 +747,10 @@ impl StaticPivotLu {
         let (parent, children_ptr, children, postorder) = tree(&begin, &rows_ptr, &rows);
         let ns = begin.len() - 1;
         let (mut l_ptr, mut u_ptr) = (vec![0usize; ns + 1], vec![0usize; ns + 1]);
-        let mut widest = 0usize;
         for s in 0..ns {
             let (c, r) = (begin[s + 1] - begin[s], rows_ptr[s + 1] - rows_ptr[s]);
             l_ptr[s + 1] = l_ptr[s] + (c + r) * c;
             u_ptr[s + 1] = u_ptr[s] + c * r;
-            widest = widest.max(c.max(r));
         }
         let mut st = Structure {
             n,
@@ -770,16 +772,11 @@ impl StaticPivotLu {
             st.task_of_root[t.root] = k as u32;
             in_task[t.first..=t.root].fill(true);
         }
-        let task_workspaces = tasks
-            .iter()
-            .map(|t| Workspace::new(&st, &postorder[t.postorder.clone()]))
-            .collect();
         let top_postorder: Vec<u32> = postorder
             .iter()
             .copied()
             .filter(|&s| !in_task[s as usize])
             .collect();
-        let main = Workspace::new(&st, &top_postorder);
         let mut top_supernodes = top_postorder.clone();
         top_supernodes.sort_unstable();
         let top_columns: Vec<u32> = top_supernodes
@@ -790,13 +787,11 @@ impl StaticPivotLu {
         for (j, &k) in top_columns.iter().enumerate() {
             top_index[k as usize] = j as u32;
         }
-        let task_solves = tasks
+        let task_workspaces = tasks
             .iter()
-            .map(|_| TaskSolve {
-                spill: vec![0.0; top_columns.len()],
-                gather: vec![0.0; widest],
-            })
+            .map(|t| Workspace::new(&st, &postorder[t.postorder.clone()], top_columns.len()))
             .collect();
+        let main = Workspace::new(&st, &top_postorder, 0);
         let l = vec![0.0; st.l_ptr[ns]];
         let u = vec![0.0; st.u_ptr[ns]];
         Ok(Self {
@@ -804,7 +799,6 @@ impl StaticPivotLu {
             u,
             pivots: vec![0; n],
             y: vec![0.0; n],
-            gather: vec![0.0; widest],
             st,
             tasks,
             task_workspaces,
@@ -815,7 +809,6 @@ impl StaticPivotLu {
             top_supernodes,
             top_columns,
             top_index,
-            task_solves,
             parallel,
         })
     }
@@ -895,13 +888,6 @@ struct FactorRef<'a> {
     l: &'a [f64],
     u: &'a [f64],
     pivots: &'a [u32],
-}
-
-/// Solve work of one task: its updates of the top supernodes' unknowns (forward), and a
-/// gather buffer.
-struct TaskSolve {
-    spill: Vec<f64>,
-    gather: Vec<f64>,
 }
 
 impl FactorRef<'_> {
@@ -1030,7 +1016,7 @@ impl StaticPivotLu {
         }
         let (top_columns, top_index) = (&self.top_columns, &self.top_index);
         let first = self.tasks.first().map_or(0, |t| st.begin[t.first]);
-        let forward_task = |task: &Task, ts: &mut TaskSolve, yt: &mut [f64], base: usize| {
+        let forward_task = |task: &Task, ts: &mut Workspace, yt: &mut [f64], base: usize| {
             ts.spill.fill(0.0);
             let end = base + yt.len();
             for s in task.first..=task.root {
@@ -1050,19 +1036,19 @@ impl StaticPivotLu {
             for_each_task(
                 st,
                 &self.tasks,
-                &mut self.task_solves,
+                &mut self.task_workspaces,
                 ys,
                 first,
                 self.parallel,
                 &forward_task,
             );
-            for ts in &self.task_solves {
+            for ts in &self.task_workspaces {
                 for (&k, &v) in top_columns.iter().zip(&ts.spill) {
                     y[k as usize] -= v;
                 }
             }
         }
-        let gather = &mut self.gather;
+        let gather = &mut self.main.gather;
         for &s in &self.top_supernodes {
             let s = s as usize;
             f.forward(s, y, 0, gather);
@@ -1078,7 +1064,7 @@ impl StaticPivotLu {
                 *t = y[k as usize];
             }
             let top_values = &self.top_values;
-            let backward_task = |task: &Task, ts: &mut TaskSolve, yt: &mut [f64], base: usize| {
+            let backward_task = |task: &Task, ts: &mut Workspace, yt: &mut [f64], base: usize| {
                 let end = base + yt.len();
                 for s in (task.first..=task.root).rev() {
                     f.backward(s, yt, base, &mut ts.gather, |yt, k| {
@@ -1094,7 +1080,7 @@ impl StaticPivotLu {
             for_each_task(
                 st,
                 &self.tasks,
-                &mut self.task_solves,
+                &mut self.task_workspaces,
                 ys,
                 first,
                 self.parallel,

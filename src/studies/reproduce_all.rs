@@ -99,15 +99,19 @@ fn check_space(out: &Path, job: &JobRecord, quick: bool) -> Result<(), StudyErro
 fn remaining_bytes(out: &Path, job: &JobRecord, quick: bool) -> u64 {
     FIGURE_BYTES
         .iter()
-        .filter(|(name, ..)| {
-            let picture = out.join(name).join(format!("{name}.png"));
-            !(job.figures.contains_key(*name) && picture.is_file())
-        })
+        .filter(|(name, ..)| done_earlier(out, job, name).is_none())
         .map(|&(name, full, fast)| {
             let bytes = if quick { fast } else { full };
             bytes.saturating_sub(folder_bytes(&out.join(name)))
         })
         .sum()
+}
+
+/// The record of figure `name` where the job has it and its picture is in place: a figure kept,
+/// not made again.
+fn done_earlier<'a>(out: &Path, job: &'a JobRecord, name: &str) -> Option<&'a FigureRecord> {
+    let picture = out.join(name).join(format!("{name}.png"));
+    job.figures.get(name).filter(|_| picture.is_file())
 }
 
 /// The bytes of the files under `dir` (0 where it does not exist or cannot be read).
@@ -177,17 +181,13 @@ pub fn reproduce_all(
     write_record(&record_path, &job)?;
     let mut lines = Vec::new();
     for (figure, name, _) in FIGURES {
-        let picture = out.join(name).join(format!("{name}.png"));
-        match job.figures.get(name) {
-            Some(done) if picture.is_file() => {
-                lines.push(format!(
-                    "{name}: done earlier ({:.0} s), kept",
-                    done.wall_seconds
-                ));
-                lines.extend(done.lines.iter().cloned());
-                continue;
-            }
-            _ => {}
+        if let Some(done) = done_earlier(out, &job, name) {
+            lines.push(format!(
+                "{name}: done earlier ({:.0} s), kept",
+                done.wall_seconds
+            ));
+            lines.extend(done.lines.iter().cloned());
+            continue;
         }
         if progress != Progress::Hidden {
             eprintln!("mefsim: reproduce all: {name}");
