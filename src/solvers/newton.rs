@@ -9,7 +9,8 @@
 /// Settings of a Newton solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonParams {
-    /// Converged when the scaled residual ≤ `rel_tol` × the largest residual of this solve …
+    /// Converged when the scaled residual ≤ `rel_tol` × the first residual of this solve with
+    /// the boundary data in place (after the step that imposes new data, if any) …
     pub rel_tol: f64,
     /// … or ≤ `abs_tol` (the scaled residual is dimensionless, see `TaylorHoodSolver`).
     pub abs_tol: f64,
