@@ -413,8 +413,9 @@ fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
 /// Goal: a coupled mechanics update that fails after its step cuts is reported at the time
 /// of the update and of the update before it, not only at the failing sub-increment's time.
 /// The pacing scenario, coarse (EP h = 5, mechanics h = 25), with the right edge pulled to
-/// 400 from t = 0 and at most 2 Newton iterations per solve: the first update (t = 0 → 1)
-/// cannot converge and is cut down to a sub-increment inside (0, 1). Exit 5 (mechanics
+/// 400 from t = 0, at most 2 Newton iterations per solve and the default Newton tolerance
+/// (10⁻¹², not the scenario's 10⁻⁶, which two iterations would meet): the first update
+/// (t = 0 → 1) cannot converge and is cut down to a sub-increment inside (0, 1). Exit 5 (mechanics
 /// Newton), and stderr and summary.json carry "update at t = 1 (from t = 0)" together with
 /// the Newton failure's own time. A fraction of a second: the run stops at its first update.
 #[test]
@@ -427,6 +428,7 @@ fn a_failed_coupled_update_names_its_time_and_the_previous_one() {
         "mesh.h=5",
         "mechanics.mesh_h=25",
         "mechanics.newton_max_iter=2",
+        "mechanics.newton_abs_tol=1e-12",
         "mechanics.boundary.1.amplitude=400",
         "mechanics.boundary.1.start=0",
         "time.t_end=80",

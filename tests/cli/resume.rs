@@ -711,16 +711,21 @@ fn killed_two_step_runs_resume_bitwise() {
 /// (`mechanics.reuse_factorization`: each Newton system refined with the kept factor to the
 /// inexact-Newton forcing term), mechanical pacing gives the outputs of the default (a new
 /// factorisation and a solve to 10⁻¹⁰ per iteration) within the Newton tolerance both
-/// converge to: probes within 1e-10, the same Newton iterations on this coarse mechanics
+/// converge to (the default 10⁻¹²): probes within 1e-10, the same Newton iterations on this coarse mechanics
 /// mesh; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
 /// one (a checkpoint drops the kept factorisation, as a resume starts without one).
 #[test]
 fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario("spiral-pacing.toml");
+    // Both converged to the default Newton tolerance (10⁻¹², not the scenario's 10⁻⁶), so that
+    // their states differ by the linear solves' accuracy alone.
+    let tight = ["--set", "mechanics.newton_abs_tol=1e-12"];
     let mut base: Vec<&str> = PACING.to_vec();
+    base.extend(tight);
     base.extend(["--set", "mechanics.reuse_factorization=false"]);
     let mut reuse: Vec<&str> = PACING.to_vec();
+    reuse.extend(tight);
     reuse.extend(["--set", "mechanics.reuse_factorization=true"]);
     let fresh = tmp.path().join("fresh");
     let o = mefsim(&run_args(&sc, &fresh, &base));
