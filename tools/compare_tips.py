@@ -69,7 +69,8 @@ def main():
     else:
         print(f"{a.method} tips over [{a.t_from:g}, {a.t_to:g}]: none matched")
     if unmatched:
-        print(f"  samples without a tip in one of the runs: {', '.join(f'{t:g}' for t in unmatched)}")
+        times = ", ".join(f"{t:g}" for t in unmatched)
+        print(f"  samples without a tip in one of the runs: {times}")
     ra, rb = activation(a.reference), activation(a.run)
     for name in ra:
         ta, tb = ra.get(name), rb.get(name)

@@ -415,9 +415,9 @@ fn unreachable_load_stops_with_distinct_exit_and_valid_outputs() {
 /// The pacing scenario, coarse (EP h = 5, mechanics h = 25), with the right edge pulled to
 /// 400 from t = 0, at most 2 Newton iterations per solve and the default Newton tolerance
 /// (10⁻¹², not the scenario's 10⁻⁶, which two iterations would meet): the first update
-/// (t = 0 → 1) cannot converge and is cut down to a sub-increment inside (0, 1). Exit 5 (mechanics
-/// Newton), and stderr and summary.json carry "update at t = 1 (from t = 0)" together with
-/// the Newton failure's own time. A fraction of a second: the run stops at its first update.
+/// (t = 0 → 1) cannot converge and is cut down to a sub-increment inside (0, 1). Exit 5
+/// (mechanics Newton), and stderr and summary.json carry "update at t = 1 (from t = 0)"
+/// together with the Newton failure's own time. A fraction of a second: the run stops at its first update.
 #[test]
 fn a_failed_coupled_update_names_its_time_and_the_previous_one() {
     let tmp = tempfile::tempdir().unwrap();

@@ -711,9 +711,10 @@ fn killed_two_step_runs_resume_bitwise() {
 /// (`mechanics.reuse_factorization`: each Newton system refined with the kept factor to the
 /// inexact-Newton forcing term), mechanical pacing gives the outputs of the default (a new
 /// factorisation and a solve to 10⁻¹⁰ per iteration) within the Newton tolerance both
-/// converge to (the default 10⁻¹²): probes within 1e-10, the same Newton iterations on this coarse mechanics
-/// mesh; and a SIGKILLed, resumed run is bitwise identical to the uninterrupted
-/// one (a checkpoint drops the kept factorisation, as a resume starts without one).
+/// converge to (the default 10⁻¹²): probes within 1e-10, the same Newton iterations on this
+/// coarse mechanics mesh; and a SIGKILLed, resumed run is bitwise identical to the
+/// uninterrupted one (a checkpoint drops the kept factorisation, as a resume starts without
+/// one).
 #[test]
 fn reused_taylor_hood_factorisation_matches_and_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();

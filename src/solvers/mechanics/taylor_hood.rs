@@ -544,7 +544,8 @@ fn scaled_norm(problem: &TaylorHood, model: &MechanicsModel, r: &[f64]) -> f64 {
 /// refined against the new Jacobian and given up once its contraction predicts more than 6
 /// refinement steps (one step, a triangular solve and a product, costs about a seventh of a
 /// factorisation: 0.016 s against 0.107 s on 42,168 dofs, a mechanics mesh of h = 5 on
-/// Figure 6's domain, 2 cores); each Newton system is solved to the inexact-Newton forcing term with η_max = 10⁻³.
+/// Figure 6's domain, 2 cores); each Newton system is solved to the inexact-Newton forcing
+/// term with η_max = 10⁻³.
 /// Under mechanical pacing a single solve with a factor of the previous update reaches about
 /// 4·10⁻³, so the first iteration of an update costs one or two steps, and the forcing term
 /// tightens quadratically after it (docs/performance.md has the measured gain).
