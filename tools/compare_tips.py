@@ -2,11 +2,12 @@
 """Distance between the spiral-tip trajectories of two runs (their tips.csv files).
 
 Each tip of RUN found by METHOD at a time t in [FROM, TO] is matched to the nearest tip of the
-reference found by the same method at the same t (reference coordinates x, y); the script prints
-the number of matched tips, the mean and the largest distance, and the samples at which either
-run has no tip. It also prints the activation times at the probes of both runs
-(summary.json) with their relative difference, and the largest difference of the probes'
-potentials (probes.csv) over the samples both runs wrote.
+reference found by the same method at the same t (reference coordinates x, y); the script
+prints the number of matched tips, the mean and the largest distance, and the samples at which
+either run has no tip (those samples are listed, not scored). The matching is one-way, RUN's
+tips to REFERENCE's, so swapping the two folders may change the numbers. It also prints the
+activation times at the probes of both runs (summary.json) with their relative difference, and
+the largest difference of the probes' potentials (probes.csv) over the samples both runs wrote.
 
     python3 tools/compare_tips.py REFERENCE_DIR RUN_DIR [--from 400] [--to 430] [--method isolines]
 """
@@ -77,11 +78,13 @@ def main():
         if ta is None or tb is None:
             print(f"  activation at {name}: {ta} / {tb}")
         else:
-            print(f"  activation at {name}: {ta:.4f} / {tb:.4f} ({100 * (tb - ta) / ta:+.3f} %)")
+            relative = f" ({100 * (tb - ta) / ta:+.3f} %)" if ta else ""
+            print(f"  activation at {name}: {ta:.4f} / {tb:.4f}{relative}")
     va, vb = potentials(a.reference), potentials(a.run)
-    common = [t for t in va if t in vb]
-    if common:
-        worst = max((abs(va[t][k] - vb[t][k]), t, k) for t in common for k in va[t] if k in vb[t])
+    pairs = [(abs(va[t][k] - vb[t][k]), t, k) for t in va if t in vb for k in va[t] if k in vb[t]]
+    common = {t for _, t, _ in pairs}
+    if pairs:
+        worst = max(pairs)
         print(f"  probe V: largest difference {worst[0]:.3g} (at t = {worst[1]:g}, {worst[2]}) "
               f"over {len(common)} common samples")
 
