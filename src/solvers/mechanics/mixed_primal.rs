@@ -212,233 +212,14 @@ impl MixedPrimal {
         let rt: Vec<Rt0Element> = (0..nt).map(|t| Rt0Element::new(mesh, &edges, t)).collect();
         let bdm: Vec<Bdm1Element> = (0..nt).map(|t| Bdm1Element::new(mesh, &edges, t)).collect();
         let area: f64 = rt.iter().map(|e| e.area).sum();
-        // Boundary conditions per boundary edge: prescribed components.
-        let mut edge_of: std::collections::HashMap<(usize, usize), usize> =
-            std::collections::HashMap::with_capacity(ne);
-        for (e, &[a, b]) in edges.edges.iter().enumerate() {
-            edge_of.insert((a, b), e);
-        }
-        let mut prescribed: Vec<Vec<(usize, DisplacementLaw)>> = vec![Vec::new(); ne];
-        for &(tag, cond) in &bcs.edges {
-            let tagged: Vec<usize> = mesh
-                .boundary
-                .iter()
-                .filter(|(_, t)| *t == tag)
-                .map(|([a, b], _)| edge_of[&((*a).min(*b), (*a).max(*b))])
-                .collect();
-            if tagged.is_empty() {
-                return Err(BcError::UnknownTag { tag });
-            }
-            for &e in &tagged {
-                let list: Vec<(usize, DisplacementLaw)> = match cond {
-                    EdgeCondition::TractionFree => continue,
-                    EdgeCondition::Clamped => {
-                        vec![(0, DisplacementLaw::ZERO), (1, DisplacementLaw::ZERO)]
-                    }
-                    EdgeCondition::Roller => {
-                        let (n, _) = edges.normal(mesh, e);
-                        let Some(c) = axis_of(&n) else {
-                            let [a, b] = edges.edges[e];
-                            return Err(BcError::RollerNotAxisAligned {
-                                tag,
-                                a: mesh.points[a],
-                                b: mesh.points[b],
-                            });
-                        };
-                        vec![(c, DisplacementLaw::ZERO)]
-                    }
-                    EdgeCondition::Displacement { component, law } => match component {
-                        Component::X => vec![(0, law)],
-                        Component::Y => vec![(1, law)],
-                        Component::Both => vec![(0, law), (1, law)],
-                    },
-                };
-                for (c, law) in list {
-                    if let Some(&(_, old)) = prescribed[e].iter().find(|(k, _)| *k == c) {
-                        if old != law {
-                            let [a, _] = edges.edges[e];
-                            return Err(BcError::Conflict {
-                                position: mesh.points[a],
-                                component: c,
-                            });
-                        }
-                        continue;
-                    }
-                    prescribed[e].push((c, law));
-                }
-            }
-        }
+        let prescribed = prescribed_components(mesh, &edges, bcs)?;
         let n = 4 * ne + nt;
-        let mut constraints = Vec::new();
-        let mut constrained = vec![u32::MAX; n];
-        let mut edge_terms = Vec::new();
-        for e in 0..ne {
-            let [t1, t2] = edges.edge_triangles[e];
-            let (n_e, len) = edges.normal(mesh, e);
-            if t2 != usize::MAX {
-                let k1 = edges.element_edges[t1]
-                    .iter()
-                    .position(|&x| x == e)
-                    .unwrap();
-                let (minus, plus) = if edges.element_signs[t1][k1] > 0.0 {
-                    (t1, t2)
-                } else {
-                    (t2, t1)
-                };
-                edge_terms.push(EdgeTerm {
-                    edge: e,
-                    minus,
-                    plus,
-                    normal: n_e,
-                    sign: 1.0,
-                    data: Vec::new(),
-                });
-                continue;
-            }
-            if prescribed[e].is_empty() {
-                continue;
-            }
-            let k1 = edges.element_edges[t1]
-                .iter()
-                .position(|&x| x == e)
-                .unwrap();
-            let s = edges.element_signs[t1][k1];
-            let n_out = n_e * s;
-            let tangent = Vector2::new(-n_out.y, n_out.x);
-            let list = &prescribed[e];
-            // Normal part: strong on the two moments when it is determined by the data.
-            let both = list.len() == 2;
-            let normal_axis = axis_of(&n_out);
-            let tangential_axis = axis_of(&tangent);
-            let mut weak = Vec::new();
-            for &(c, law) in list {
-                let normal_c = both || normal_axis == Some(c);
-                let tangential_c = both || tangential_axis == Some(c);
-                if !normal_c && !tangential_c {
-                    let [a, b] = edges.edges[e];
-                    return Err(BcError::ComponentNotAligned {
-                        tag: mesh
-                            .boundary
-                            .iter()
-                            .find(|(ab, _)| ab.contains(&a) && ab.contains(&b))
-                            .map_or(0, |(_, t)| *t),
-                        a: mesh.points[a],
-                        b: mesh.points[b],
-                    });
-                }
-                if normal_c && n_e[c].abs() > 1e-12 {
-                    for j in 0..2 {
-                        let dof = 2 * ne + 2 * e + j;
-                        let scale = n_e[c] * len / 2.0;
-                        let idx = constrained[dof];
-                        if idx == u32::MAX {
-                            constrained[dof] = constraints.len() as u32;
-                            constraints.push(MomentConstraint { dof, law, scale });
-                        } else {
-                            // Both components: the moment is the sum of their parts, which
-                            // only works when they share the law (ZERO or equal ramps).
-                            let con = &mut constraints[idx as usize];
-                            if con.law != law {
-                                let [a, _] = edges.edges[e];
-                                return Err(BcError::Conflict {
-                                    position: mesh.points[a],
-                                    component: c,
-                                });
-                            }
-                            con.scale += scale;
-                        }
-                    }
-                }
-                if tangential_c && tangent[c].abs() > 1e-12 {
-                    weak.push((c, law));
-                }
-            }
-            if !weak.is_empty() {
-                edge_terms.push(EdgeTerm {
-                    edge: e,
-                    minus: t1,
-                    plus: usize::MAX,
-                    normal: n_out,
-                    sign: s,
-                    data: weak,
-                });
-            }
-        }
-        // Pattern.
-        let mut dofs: Vec<u32> = Vec::with_capacity((nt + edge_terms.len()) * PATCH);
-        let u_dofs = |t: usize| -> [u32; 6] {
-            let ee = edges.element_edges[t];
-            std::array::from_fn(|m| (2 * ne + 2 * ee[m / 2] + m % 2) as u32)
-        };
-        for t in 0..nt {
-            let ee = edges.element_edges[t];
-            for i in 0..2 {
-                for k in 0..3 {
-                    dofs.push((i * ne + ee[k]) as u32);
-                }
-            }
-            dofs.extend_from_slice(&u_dofs(t));
-            let p = (4 * ne + t) as u32;
-            dofs.push(p);
-            dofs.push(p);
-        }
-        for term in &edge_terms {
-            dofs.extend_from_slice(&u_dofs(term.minus));
-            let other = if term.plus == usize::MAX {
-                term.minus
-            } else {
-                term.plus
-            };
-            dofs.extend_from_slice(&u_dofs(other));
-            dofs.push(term.edge as u32);
-            dofs.push((ne + term.edge) as u32);
-        }
-        let pattern = ElementSparsity::new(n, PATCH, dofs);
+        let (constraints, constrained, edge_terms) = edge_conditions(mesh, &edges, &prescribed)?;
+        let pattern = patch_pattern(&edges, nt, &edge_terms);
         let diag = (0..n)
             .map(|i| pattern.find(i, i).expect("diagonal in pattern") as u32)
             .collect();
-        // Pins.
-        let mut springs = Vec::new();
-        for &(point, component) in &bcs.pinned {
-            let (mut best, mut dist) = (0, f64::INFINITY);
-            for (v, q) in mesh.points.iter().enumerate() {
-                let d = (q[0] - point[0]).hypot(q[1] - point[1]);
-                if d < dist {
-                    best = v;
-                    dist = d;
-                }
-            }
-            if dist > 1e-6 * area.sqrt() {
-                return Err(BcError::PinNotAVertex {
-                    point,
-                    distance: dist,
-                });
-            }
-            let t = mesh
-                .triangles
-                .iter()
-                .position(|tri| tri.contains(&best))
-                .expect("a vertex belongs to a triangle");
-            let barycentric = std::array::from_fn(|i| {
-                if mesh.triangles[t][i] == best {
-                    1.0
-                } else {
-                    0.0
-                }
-            });
-            let comps: &[usize] = match component {
-                Component::X => &[0],
-                Component::Y => &[1],
-                Component::Both => &[0, 1],
-            };
-            for &c in comps {
-                springs.push(Spring {
-                    triangle: t,
-                    barycentric,
-                    component: c,
-                });
-            }
-        }
+        let springs = pin_springs(mesh, bcs, area)?;
         Ok(Self {
             mesh: mesh.clone(),
             edges,
@@ -906,21 +687,36 @@ impl MixedPrimal {
         if matrix {
             out.k[12 * m + 12] -= area * inv_bulk;
         }
-        // Pinned points of this triangle: energy ½ k (u·e_c)², k = μ.
+        self.add_pin_springs(t, &ud, x, inp.mu, out, matrix);
+        Ok(())
+    }
+
+    /// The pinned points of triangle `t` (displacement dofs `ud` of `x`): energy ½ k (u·e_c)²
+    /// with k = `mu`, added to the patch's displacement rows.
+    fn add_pin_springs(
+        &self,
+        t: usize,
+        ud: &[usize; 6],
+        x: &[f64],
+        mu: f64,
+        out: &mut PatchOut,
+        matrix: bool,
+    ) {
+        let bdm = &self.bdm[t];
+        let m = PATCH;
         for sp in self.springs.iter().filter(|s| s.triangle == t) {
             let vals: [f64; 6] =
                 std::array::from_fn(|mm| bdm.value(mm, sp.barycentric)[sp.component]);
             let u: f64 = (0..6).map(|mm| vals[mm] * x[ud[mm]]).sum();
             for a in 0..6 {
-                out.r[6 + a] += inp.mu * u * vals[a];
+                out.r[6 + a] += mu * u * vals[a];
                 if matrix {
                     for b in 0..6 {
-                        out.k[(6 + a) * m + 6 + b] += inp.mu * vals[a] * vals[b];
+                        out.k[(6 + a) * m + 6 + b] += mu * vals[a] * vals[b];
                     }
                 }
             }
         }
-        Ok(())
     }
 
     /// Edge patch: local 0..6 displacement of `minus`, 6..12 of `plus` (unused on the
@@ -1061,6 +857,269 @@ impl std::fmt::Debug for MixedPrimalSolver {
             .field("model", &self.model)
             .finish()
     }
+}
+
+/// The prescribed displacement components of every edge, by boundary condition.
+///
+/// # Errors
+/// An unknown tag, a roller not aligned with an axis, or two laws for one component.
+fn prescribed_components(
+    mesh: &Mesh,
+    edges: &EdgeSpace,
+    bcs: &MechanicsBcs,
+) -> Result<Vec<Vec<(usize, DisplacementLaw)>>, BcError> {
+    let ne = edges.n_edges();
+    let mut edge_of: std::collections::HashMap<(usize, usize), usize> =
+        std::collections::HashMap::with_capacity(ne);
+    for (e, &[a, b]) in edges.edges.iter().enumerate() {
+        edge_of.insert((a, b), e);
+    }
+    let mut prescribed: Vec<Vec<(usize, DisplacementLaw)>> = vec![Vec::new(); ne];
+    for &(tag, cond) in &bcs.edges {
+        let tagged: Vec<usize> = mesh
+            .boundary
+            .iter()
+            .filter(|(_, t)| *t == tag)
+            .map(|([a, b], _)| edge_of[&((*a).min(*b), (*a).max(*b))])
+            .collect();
+        if tagged.is_empty() {
+            return Err(BcError::UnknownTag { tag });
+        }
+        for &e in &tagged {
+            let list: Vec<(usize, DisplacementLaw)> = match cond {
+                EdgeCondition::TractionFree => continue,
+                EdgeCondition::Clamped => {
+                    vec![(0, DisplacementLaw::ZERO), (1, DisplacementLaw::ZERO)]
+                }
+                EdgeCondition::Roller => {
+                    let (n, _) = edges.normal(mesh, e);
+                    let Some(c) = axis_of(&n) else {
+                        let [a, b] = edges.edges[e];
+                        return Err(BcError::RollerNotAxisAligned {
+                            tag,
+                            a: mesh.points[a],
+                            b: mesh.points[b],
+                        });
+                    };
+                    vec![(c, DisplacementLaw::ZERO)]
+                }
+                EdgeCondition::Displacement { component, law } => match component {
+                    Component::X => vec![(0, law)],
+                    Component::Y => vec![(1, law)],
+                    Component::Both => vec![(0, law), (1, law)],
+                },
+            };
+            for (c, law) in list {
+                if let Some(&(_, old)) = prescribed[e].iter().find(|(k, _)| *k == c) {
+                    if old != law {
+                        let [a, _] = edges.edges[e];
+                        return Err(BcError::Conflict {
+                            position: mesh.points[a],
+                            component: c,
+                        });
+                    }
+                    continue;
+                }
+                prescribed[e].push((c, law));
+            }
+        }
+    }
+    Ok(prescribed)
+}
+
+/// The moment constraints (strong normal data), the constrained-dof map and the edge terms
+/// (interior jumps and weak tangential data) from the prescribed components.
+///
+/// # Errors
+/// A component aligned with neither the normal nor the tangent, or conflicting laws.
+#[allow(clippy::type_complexity)]
+fn edge_conditions(
+    mesh: &Mesh,
+    edges: &EdgeSpace,
+    prescribed: &[Vec<(usize, DisplacementLaw)>],
+) -> Result<(Vec<MomentConstraint>, Vec<u32>, Vec<EdgeTerm>), BcError> {
+    let ne = edges.n_edges();
+    let n = 4 * ne + mesh.n_triangles();
+    let mut constraints = Vec::new();
+    let mut constrained = vec![u32::MAX; n];
+    let mut edge_terms = Vec::new();
+    for e in 0..ne {
+        let [t1, t2] = edges.edge_triangles[e];
+        let (n_e, len) = edges.normal(mesh, e);
+        if t2 != usize::MAX {
+            let k1 = edges.element_edges[t1]
+                .iter()
+                .position(|&x| x == e)
+                .unwrap();
+            let (minus, plus) = if edges.element_signs[t1][k1] > 0.0 {
+                (t1, t2)
+            } else {
+                (t2, t1)
+            };
+            edge_terms.push(EdgeTerm {
+                edge: e,
+                minus,
+                plus,
+                normal: n_e,
+                sign: 1.0,
+                data: Vec::new(),
+            });
+            continue;
+        }
+        if prescribed[e].is_empty() {
+            continue;
+        }
+        let k1 = edges.element_edges[t1]
+            .iter()
+            .position(|&x| x == e)
+            .unwrap();
+        let s = edges.element_signs[t1][k1];
+        let n_out = n_e * s;
+        let tangent = Vector2::new(-n_out.y, n_out.x);
+        let list = &prescribed[e];
+        // Normal part: strong on the two moments when it is determined by the data.
+        let both = list.len() == 2;
+        let normal_axis = axis_of(&n_out);
+        let tangential_axis = axis_of(&tangent);
+        let mut weak = Vec::new();
+        for &(c, law) in list {
+            let normal_c = both || normal_axis == Some(c);
+            let tangential_c = both || tangential_axis == Some(c);
+            if !normal_c && !tangential_c {
+                let [a, b] = edges.edges[e];
+                return Err(BcError::ComponentNotAligned {
+                    tag: mesh
+                        .boundary
+                        .iter()
+                        .find(|(ab, _)| ab.contains(&a) && ab.contains(&b))
+                        .map_or(0, |(_, t)| *t),
+                    a: mesh.points[a],
+                    b: mesh.points[b],
+                });
+            }
+            if normal_c && n_e[c].abs() > 1e-12 {
+                for j in 0..2 {
+                    let dof = 2 * ne + 2 * e + j;
+                    let scale = n_e[c] * len / 2.0;
+                    let idx = constrained[dof];
+                    if idx == u32::MAX {
+                        constrained[dof] = constraints.len() as u32;
+                        constraints.push(MomentConstraint { dof, law, scale });
+                    } else {
+                        // Both components: the moment is the sum of their parts, which
+                        // only works when they share the law (ZERO or equal ramps).
+                        let con = &mut constraints[idx as usize];
+                        if con.law != law {
+                            let [a, _] = edges.edges[e];
+                            return Err(BcError::Conflict {
+                                position: mesh.points[a],
+                                component: c,
+                            });
+                        }
+                        con.scale += scale;
+                    }
+                }
+            }
+            if tangential_c && tangent[c].abs() > 1e-12 {
+                weak.push((c, law));
+            }
+        }
+        if !weak.is_empty() {
+            edge_terms.push(EdgeTerm {
+                edge: e,
+                minus: t1,
+                plus: usize::MAX,
+                normal: n_out,
+                sign: s,
+                data: weak,
+            });
+        }
+    }
+    Ok((constraints, constrained, edge_terms))
+}
+
+/// The assembly patches: per triangle its stress, displacement and pressure dofs, per edge term
+/// the displacements of its two triangles and the edge's stress dofs.
+fn patch_pattern(edges: &EdgeSpace, nt: usize, edge_terms: &[EdgeTerm]) -> ElementSparsity {
+    let ne = edges.n_edges();
+    let mut dofs: Vec<u32> = Vec::with_capacity((nt + edge_terms.len()) * PATCH);
+    let u_dofs = |t: usize| -> [u32; 6] {
+        let ee = edges.element_edges[t];
+        std::array::from_fn(|m| (2 * ne + 2 * ee[m / 2] + m % 2) as u32)
+    };
+    for t in 0..nt {
+        let ee = edges.element_edges[t];
+        for i in 0..2 {
+            for k in 0..3 {
+                dofs.push((i * ne + ee[k]) as u32);
+            }
+        }
+        dofs.extend_from_slice(&u_dofs(t));
+        let p = (4 * ne + t) as u32;
+        dofs.push(p);
+        dofs.push(p);
+    }
+    for term in edge_terms {
+        dofs.extend_from_slice(&u_dofs(term.minus));
+        let other = if term.plus == usize::MAX {
+            term.minus
+        } else {
+            term.plus
+        };
+        dofs.extend_from_slice(&u_dofs(other));
+        dofs.push(term.edge as u32);
+        dofs.push((ne + term.edge) as u32);
+    }
+    ElementSparsity::new(4 * ne + nt, PATCH, dofs)
+}
+
+/// The springs of the pinned points (each a mesh vertex).
+///
+/// # Errors
+/// [`BcError::PinNotAVertex`] for a point farther than 1e-6 √|Ω| from every vertex.
+fn pin_springs(mesh: &Mesh, bcs: &MechanicsBcs, area: f64) -> Result<Vec<Spring>, BcError> {
+    let mut springs = Vec::new();
+    for &(point, component) in &bcs.pinned {
+        let (mut best, mut dist) = (0, f64::INFINITY);
+        for (v, q) in mesh.points.iter().enumerate() {
+            let d = (q[0] - point[0]).hypot(q[1] - point[1]);
+            if d < dist {
+                best = v;
+                dist = d;
+            }
+        }
+        if dist > 1e-6 * area.sqrt() {
+            return Err(BcError::PinNotAVertex {
+                point,
+                distance: dist,
+            });
+        }
+        let t = mesh
+            .triangles
+            .iter()
+            .position(|tri| tri.contains(&best))
+            .expect("a vertex belongs to a triangle");
+        let barycentric = std::array::from_fn(|i| {
+            if mesh.triangles[t][i] == best {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let comps: &[usize] = match component {
+            Component::X => &[0],
+            Component::Y => &[1],
+            Component::Both => &[0, 1],
+        };
+        for &c in comps {
+            springs.push(Spring {
+                triangle: t,
+                barycentric,
+                component: c,
+            });
+        }
+    }
+    Ok(springs)
 }
 
 const CHUNK: usize = 4096;
