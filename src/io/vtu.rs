@@ -29,6 +29,7 @@
 //! then renamed over the destination, so readers (and a killed run) only ever
 //! see a complete file.
 
+use rayon::prelude::*;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -282,15 +283,16 @@ pub fn write_vtu_cells(
         match &compressed {
             None => {
                 for block in &blocks {
-                    base64_block(&mut *w, |e| write_block(e, &block.data))?;
+                    let mut raw = Vec::with_capacity(8 + block.data.byte_len());
+                    write_block(&mut raw, &block.data)?;
+                    w.write_all(&encode_base64(&raw))?;
                 }
             }
             Some(arrays) => {
                 for a in arrays {
-                    base64_block(&mut *w, |e| {
-                        a.header().try_for_each(|x| e.write_all(&x.to_le_bytes()))
-                    })?;
-                    base64_block(&mut *w, |e| e.write_all(&a.data))?;
+                    let words: Vec<u8> = a.header().flat_map(u64::to_le_bytes).collect();
+                    w.write_all(&encode_base64(&words))?;
+                    w.write_all(&encode_base64(&a.data))?;
                 }
             }
         }
@@ -298,18 +300,24 @@ pub fn write_vtu_cells(
     })
 }
 
-/// Writes what `body` writes as one base64 block (padded at its end).
-fn base64_block<W: Write>(
-    w: &mut W,
-    body: impl FnOnce(
-        &mut base64::write::EncoderWriter<'_, base64::engine::GeneralPurpose, &mut W>,
-    ) -> std::io::Result<()>,
-) -> std::io::Result<()> {
-    let mut encoder =
-        base64::write::EncoderWriter::new(w, &base64::engine::general_purpose::STANDARD);
-    body(&mut encoder)?;
-    encoder.finish()?;
-    Ok(())
+/// Bytes per piece of [`encode_base64`]: whole 3-byte groups, so that the pieces' encodings
+/// join into the encoding of the whole.
+const BASE64_PIECE: usize = 3 << 16;
+
+/// `raw` as one base64 block (standard alphabet, padded at its end), encoded in parallel
+/// pieces of [`BASE64_PIECE`] bytes: the same characters as one sequential encoding.
+fn encode_base64(raw: &[u8]) -> Vec<u8> {
+    use base64::Engine;
+    let mut out = vec![0u8; 4 * raw.len().div_ceil(3)];
+    out.par_chunks_mut(4 * BASE64_PIECE / 3)
+        .zip(raw.par_chunks(BASE64_PIECE))
+        .for_each(|(text, bytes)| {
+            let written = base64::engine::general_purpose::STANDARD
+                .encode_slice(bytes, text)
+                .expect("the piece's text has its encoded length");
+            debug_assert_eq!(written, text.len());
+        });
+    out
 }
 
 /// One array compressed: the uncompressed and compressed size of each block, the blocks.
@@ -342,19 +350,19 @@ impl ZlibArray {
 fn compress(data: &BlockData) -> std::io::Result<ZlibArray> {
     let mut raw = Vec::with_capacity(data.byte_len());
     write_payload(&mut raw, data)?;
-    let mut out = ZlibArray {
+    let compressed: Vec<Vec<u8>> = raw
+        .par_chunks(ZLIB_BLOCK)
+        .map(|chunk| {
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+            z.write_all(chunk)?;
+            z.finish()
+        })
+        .collect::<std::io::Result<_>>()?;
+    Ok(ZlibArray {
         raw_len: raw.len(),
-        block_sizes: Vec::with_capacity(raw.len().div_ceil(ZLIB_BLOCK)),
-        data: Vec::new(),
-    };
-    for chunk in raw.chunks(ZLIB_BLOCK) {
-        let before = out.data.len();
-        let mut z = flate2::write::ZlibEncoder::new(&mut out.data, flate2::Compression::default());
-        z.write_all(chunk)?;
-        z.finish()?;
-        out.block_sizes.push((out.data.len() - before) as u64);
-    }
-    Ok(out)
+        block_sizes: compressed.iter().map(|c| c.len() as u64).collect(),
+        data: compressed.concat(),
+    })
 }
 
 /// Returns the first field whose length differs from `expected` as an error.
@@ -702,6 +710,19 @@ mod tests {
             vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
             vec![[0, 1, 2], [0, 2, 3]],
         )
+    }
+
+    /// The pieces of the parallel encoding join into the one sequential encoding, at lengths
+    /// on and around the piece boundaries (where the padding must appear only at the end).
+    #[test]
+    fn parallel_base64_is_the_sequential_encoding() {
+        use base64::Engine;
+        let p = BASE64_PIECE;
+        for n in [0, 1, 2, 3, 4, p - 1, p, p + 1, p + 2, 2 * p + 1, 3 * p - 2] {
+            let raw: Vec<u8> = (0..n).map(|i| (i * 131 + i / 7) as u8).collect();
+            let expected = base64::engine::general_purpose::STANDARD.encode(&raw);
+            assert_eq!(encode_base64(&raw), expected.as_bytes(), "length {n}");
+        }
     }
 
     /// Splits a written file into its XML text and the appended base64 text.

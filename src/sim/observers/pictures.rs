@@ -14,6 +14,7 @@ use crate::sim::error::SimError;
 use crate::sim::observer::{Cadence, Observer};
 use crate::sim::tissue::axis_angle_degrees;
 use crate::sim::Simulation;
+use rayon::prelude::*;
 use std::path::PathBuf;
 
 /// Draws the V and r pictures.
@@ -60,30 +61,38 @@ impl PicturesObserver {
         let state = sim.state();
         let kinetics = &sim.stepper().params().kinetics;
         let (v_range, recovery) = picture_ranges(kinetics);
-        for (name, values, range) in [
+        let triangles = &sim.mesh().triangles[..];
+        let fields = [
             ("V", &state.v[..], v_range),
             (recovery.0, state.recovery(), recovery.1),
-        ] {
-            let d = self.time_decimals;
-            let path = self
-                .dir
-                .join(format!("png/{name}_t{t:0w$.d$}.png", w = d + 6));
-            let title = format!("{name}   t = {t:.2}");
-            let (lo, hi) = values.iter().fold(range, |(a, b), &v| (a.min(v), b.max(v)));
-            let image = FieldImage {
-                points,
-                triangles: &sim.mesh().triangles,
-                values,
-                range: Some((lo, hi)),
-                colormap: self.colormap,
-                title: &title,
-                width: self.width,
-                draw_edges: false,
-            };
-            render_field_with_markers(&image, &markers)
-                .and_then(|c| c.save(&path))
-                .map_err(|e| SimError::output(&path, e))?;
-        }
+        ];
+        // The two pictures are drawn and written side by side (each one thread's work); the
+        // first failure in the order V, recovery is the one reported.
+        let results: Vec<Result<(), SimError>> = fields
+            .par_iter()
+            .map(|&(name, values, range)| {
+                let d = self.time_decimals;
+                let path = self
+                    .dir
+                    .join(format!("png/{name}_t{t:0w$.d$}.png", w = d + 6));
+                let title = format!("{name}   t = {t:.2}");
+                let (lo, hi) = values.iter().fold(range, |(a, b), &v| (a.min(v), b.max(v)));
+                let image = FieldImage {
+                    points,
+                    triangles,
+                    values,
+                    range: Some((lo, hi)),
+                    colormap: self.colormap,
+                    title: &title,
+                    width: self.width,
+                    draw_edges: false,
+                };
+                render_field_with_markers(&image, &markers)
+                    .and_then(|c| c.save(&path))
+                    .map_err(|e| SimError::output(&path, e))
+            })
+            .collect();
+        results.into_iter().collect::<Result<(), SimError>>()?;
         Ok(())
     }
 }
