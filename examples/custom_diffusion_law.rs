@@ -94,6 +94,7 @@ fn planar_cv(gamma: f64, axis: usize) -> Result<f64, SimError> {
                 beyond_excitable_tissue: false,
                 stretch_activated: None,
                 solved_ramp: None,
+                extrapolate_between_updates: false,
             },
             strategy: Box::new(Staggered::new((5.0 / dt) as u64)),
             policy: EllipticityPolicy::Stop,

@@ -178,6 +178,7 @@ fn run(out: &Path, side: f64, t_end: f64) -> Result<Outcome, SimError> {
             beyond_excitable_tissue: false,
             stretch_activated: None,
             solved_ramp: None,
+            extrapolate_between_updates: false,
         },
         strategy: Box::new(Staggered::new((1.0 / dt) as u64)),
         policy: EllipticityPolicy::Stop,

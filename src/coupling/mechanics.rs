@@ -9,11 +9,23 @@
 //! displacement at the EP nodes, and (with the stretch-activated current) the fibre stretch at
 //! the EP nodes, which [`CoupledMechanics::apply_stretch`] hands to the EP stepper. [`MechanicsSnapshot`] keeps what an update changes, so that a
 //! failed update can be undone.
+//!
+//! Between two updates the EP steps with [`CoupledMechanics::ep_field`]: the last update's D
+//! (first order in the update interval Δ), or with [`MidpointExtrapolation`] the tensor of the
+//! middle of the coming interval, extrapolated linearly from the last two updates,
+//!
+//! $$ D^{k+1/2} = D^k + \tfrac12 (D^k - D^{k-1}), $$
+//!
+//! whose error in ∫D dt over the interval is O(Δ³) where D is smooth in time, so that the
+//! coupling error is second order in Δ (docs/coupling.md). The extrapolation is a numerical
+//! device, not a state: where it would leave the tensor with less than half the smallest
+//! eigenvalue of Dᵏ (a fast change, such as a wave front's tension), Dᵏ itself is used.
 
 use super::transfers::{MechanicsState, RegionalLaws, Transfers};
 use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord, NewtonWork};
 use crate::fem::{FibreField, QuadratureRule, TensorField};
 use crate::mesh::Mesh;
+use crate::physics::diffusion::symmetric_eigenvalues;
 use crate::physics::DiffusionLaw;
 use crate::physics::StretchActivatedCurrent;
 use crate::solvers::mechanics::Mechanics;
@@ -53,7 +65,47 @@ pub struct CoupledMechanics {
     pub last_record: EllipticityRecord,
     /// The stretch-activated current and the fibre stretch at the EP nodes, if any.
     pub stretch: Option<NodeStretch>,
+    /// The extrapolated tensor between updates, if the run uses it.
+    pub extrapolation: Option<MidpointExtrapolation>,
     scratch: Vec<f64>,
+}
+
+/// The midpoint extrapolation of D between two staggered updates (module documentation).
+#[derive(Debug, Clone)]
+pub struct MidpointExtrapolation {
+    /// D of the update before the last, D^{k−1} (at t = 0 the initial D).
+    pub previous: Vec<Matrix2<f64>>,
+    /// What the EP steps with: D^{k+1/2}, or Dᵏ where that is limited.
+    pub applied: TensorField,
+}
+
+impl MidpointExtrapolation {
+    /// No extrapolation yet: D^{k−1} = Dᵏ = `field`.
+    fn new(field: &TensorField) -> Self {
+        Self {
+            previous: field.values.clone(),
+            applied: field.clone(),
+        }
+    }
+
+    /// Forms [`Self::applied`] from `field` (Dᵏ) and [`Self::previous`]; returns the number of
+    /// points where the extrapolation is limited to Dᵏ. Dᵏ + ½ (Dᵏ − D^{k−1}) is Dᵏ bit for
+    /// bit where the two updates agree.
+    pub fn refresh(&mut self, field: &TensorField) -> usize {
+        self.applied
+            .values
+            .par_iter_mut()
+            .zip(field.values.par_iter())
+            .zip(self.previous.par_iter())
+            .map(|((applied, &now), &before)| {
+                let extrapolated = now + 0.5 * (now - before);
+                let floor = 0.5 * symmetric_eigenvalues(&now)[0];
+                let keep = symmetric_eigenvalues(&extrapolated)[0] >= floor;
+                *applied = if keep { extrapolated } else { now };
+                usize::from(!keep)
+            })
+            .sum()
+    }
 }
 
 /// The fibre stretch λ at the EP nodes for the stretch-activated current, recomputed from the
@@ -109,6 +161,8 @@ pub struct MechanicsSnapshot {
     pub tension: Vec<f64>,
     /// The EP diffusion field (a failing transfer stops part-way).
     pub field: Vec<Matrix2<f64>>,
+    /// D^{k−1} of the midpoint extrapolation (empty without it).
+    pub previous_field: Vec<Matrix2<f64>>,
     /// The fibre stretch at the EP nodes (stretch-activated current).
     pub stretch: Vec<f64>,
     /// The time of the last solve.
@@ -159,6 +213,8 @@ pub struct MechanicsParts {
     pub stretch_activated: Option<(StretchActivatedCurrent, Vector2<f64>)>,
     /// The load ramp, if `solver` has already solved it (same mesh, laws and tension).
     pub solved_ramp: Option<RampState>,
+    /// Whether the EP steps with the midpoint extrapolation of D between updates.
+    pub extrapolate_between_updates: bool,
 }
 
 /// The load ramp at t = 0 in `load_steps` increments of the load factor, with the uniform
@@ -222,6 +278,7 @@ impl CoupledMechanics {
             beyond_excitable_tissue,
             stretch_activated,
             solved_ramp,
+            extrapolate_between_updates,
         } = parts;
         let rule = QuadratureRule::triangle(1);
         let transfers = Transfers::new(ep_mesh, &mesh, rule.clone(), beyond_excitable_tissue)?;
@@ -274,8 +331,10 @@ impl CoupledMechanics {
             fixed_point_iterations: 0,
             fixed_point_max_iterations: 0,
             fixed_point_max_final_increment: 0.0,
+            extrapolation_limited_points: extrapolate_between_updates.then_some(0),
         };
         let mut this = Self {
+            extrapolation: extrapolate_between_updates.then(|| MidpointExtrapolation::new(&field)),
             scratch: vec![0.0; mesh.n_nodes()],
             solver,
             mesh,
@@ -404,6 +463,9 @@ impl CoupledMechanics {
             fibres: self.fibres.as_deref().map(FibreField::directions),
             regional: self.regional.as_ref(),
         };
+        if let Some(x) = &mut self.extrapolation {
+            x.previous.clone_from(&self.field.values);
+        }
         let record = self
             .transfers
             .stress_to_diffusion(&view, &mut self.field)
@@ -423,6 +485,12 @@ impl CoupledMechanics {
                 other => other,
             })?;
         self.last_record = record;
+        if let Some(x) = &mut self.extrapolation {
+            let limited = x.refresh(&self.field);
+            if let Some(n) = &mut self.summary.extrapolation_limited_points {
+                *n += limited;
+            }
+        }
         if record.min_eigenvalue < self.summary.min_ellipticity.min_eigenvalue {
             self.summary.min_ellipticity = record;
         }
@@ -434,11 +502,30 @@ impl CoupledMechanics {
         Ok(record)
     }
 
+    /// The tensor the EP steps with until the next update: [`Self::field`], or its midpoint
+    /// extrapolation.
+    pub fn ep_field(&self) -> &TensorField {
+        self.extrapolation
+            .as_ref()
+            .map_or(&self.field, |x| &x.applied)
+    }
+
+    /// Forms the extrapolated tensor again from [`Self::field`] and the kept D^{k−1} (after a
+    /// restore or a resume; the count of limited points is not added again).
+    pub fn refresh_extrapolation(&mut self) {
+        if let Some(x) = &mut self.extrapolation {
+            x.refresh(&self.field);
+        }
+    }
+
     /// Keeps what [`Self::update`] changes in `snap` (reusing its buffers).
     pub fn save_to(&self, snap: &mut MechanicsSnapshot) {
         snap.state.clone_from(&self.state);
         snap.tension.clone_from(&self.tension);
         snap.field.clone_from(&self.field.values);
+        if let Some(x) = &self.extrapolation {
+            snap.previous_field.clone_from(&x.previous);
+        }
         if let Some(st) = &self.stretch {
             snap.stretch.clone_from(&st.values);
         }
@@ -455,6 +542,10 @@ impl CoupledMechanics {
         self.state.clone_from(&snap.state);
         self.tension.clone_from(&snap.tension);
         self.field.values.clone_from(&snap.field);
+        if let Some(x) = &mut self.extrapolation {
+            x.previous.clone_from(&snap.previous_field);
+        }
+        self.refresh_extrapolation();
         if let Some(st) = &mut self.stretch {
             st.values.clone_from(&snap.stretch);
         }
@@ -472,5 +563,34 @@ impl CoupledMechanics {
                     .unwrap_or_else(|_| ElementTensors::undefined())
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::generate::structured_rectangle;
+
+    /// The extrapolation is Dᵏ + ½(Dᵏ − D^{k−1}); equal updates give Dᵏ bit for bit (a body
+    /// at rest stays at rest); a point whose extrapolation would fall below half of Dᵏ's
+    /// smallest eigenvalue keeps Dᵏ and is counted.
+    #[test]
+    fn midpoint_extrapolation_is_exact_for_equal_updates_and_limited_where_it_would_collapse() {
+        let mesh = structured_rectangle(2.0, 2.0, 2, 2).unwrap();
+        let rule = QuadratureRule::triangle(1);
+        let d0 = Matrix2::new(0.1, 0.02, 0.02, 0.3);
+        let mut field = TensorField::constant(&mesh, rule, d0);
+        let mut x = MidpointExtrapolation::new(&field);
+        assert_eq!(x.refresh(&field), 0);
+        assert_eq!(x.applied.values, field.values);
+        let d1 = Matrix2::new(0.2, 0.0, 0.0, 0.3);
+        field.values[0] = d1;
+        // Point 1: the smallest eigenvalue falls from 1.0 to 0.4, and extrapolates to 0.1.
+        field.values[1] = Matrix2::new(0.4, 0.0, 0.0, 2.0);
+        x.previous[1] = Matrix2::new(1.0, 0.0, 0.0, 2.0);
+        assert_eq!(x.refresh(&field), 1);
+        assert_eq!(x.applied.values[0], d1 + 0.5 * (d1 - d0));
+        assert_eq!(x.applied.values[1], field.values[1]);
+        assert_eq!(x.applied.values[2], d0);
     }
 }

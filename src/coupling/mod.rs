@@ -21,7 +21,7 @@ pub mod staggered;
 pub mod transfers;
 
 pub use fixed_point::FixedPoint;
-pub use mechanics::{CoupledMechanics, MechanicsSnapshot};
+pub use mechanics::{CoupledMechanics, MechanicsSnapshot, MidpointExtrapolation};
 pub use staggered::Staggered;
 pub use transfers::{ElementTensors, RegionalLaws};
 
@@ -199,6 +199,11 @@ pub struct CouplingSummary {
     pub fixed_point_max_iterations: usize,
     /// Fixed-point mode: largest final increment (max ‖ΔD‖_F/‖D‖_F) of any step.
     pub fixed_point_max_final_increment: f64,
+    /// Staggered with the midpoint extrapolation of D: the EP quadrature points, summed over
+    /// the updates, where the extrapolation was limited to the last update's tensor (absent
+    /// without the extrapolation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extrapolation_limited_points: Option<usize>,
 }
 
 /// `summary.json`, `coupling.newton_work`: the parts of the mechanics solves' cost, summed
@@ -455,7 +460,7 @@ impl Coupling {
         if self.strategy.reassembles_after_update() {
             let start = std::time::Instant::now();
             ep.stepper
-                .set_diffusion(ep.mesh, &self.mechanics.field)
+                .set_diffusion(ep.mesh, self.mechanics.ep_field())
                 .map_err(|e| e.at(t_next, ep.mesh))?;
             self.mechanics
                 .apply_stretch(ep.stepper)

@@ -239,6 +239,7 @@ fn loaded_tensors(s: &Scenario, mesh: Mesh) -> Result<(Vec<Matrix2<f64>>, Loaded
         beyond_excitable_tissue: false,
         stretch_activated: None,
         solved_ramp: None,
+        extrapolate_between_updates: false,
     };
     let mut coupled = CoupledMechanics::new(parts, &mesh, "alignment")?;
     let field = std::mem::take(&mut coupled.field.values);

@@ -25,7 +25,9 @@ use crate::coupling::{CouplingStrategy, FixedPoint, RegionalLaws, Staggered};
 use crate::fem::FibreField;
 use crate::io::checkpoint::fnv1a64;
 use crate::io::config::FibreSource;
-use crate::io::config::{ConfigError, CouplingMode, MeshKind, ModelKind, Scenario};
+use crate::io::config::{
+    ConfigError, CouplingMode, DiffusionBetweenUpdates, MeshKind, ModelKind, Scenario,
+};
 use crate::mesh::regions::triangle_origins;
 use crate::mesh::{gmsh, structured_rectangle, unstructured_rectangle_with_vertices, Mesh};
 use crate::physics::IonicKinetics;
@@ -382,6 +384,8 @@ pub fn coupling_parts(
             beyond_excitable_tissue: tissue.body.is_some(),
             stretch_activated: s.sac.current().map(|c| (c, m.constant_fibre())),
             solved_ramp,
+            extrapolate_between_updates: c.diffusion_between_updates
+                == DiffusionBetweenUpdates::Extrapolated,
         },
         strategy,
         policy: c.ellipticity,

@@ -215,7 +215,7 @@ impl SimulationBuilder {
             }
         };
         let d = match (&coupling, self.diffusion_field) {
-            (Some(c), _) => c.mechanics.field.clone(),
+            (Some(c), _) => c.mechanics.ep_field().clone(),
             (None, Some(field)) => field,
             (None, None) => {
                 TensorField::constant(&mesh, QuadratureRule::triangle(1), self.diffusion)
@@ -760,6 +760,15 @@ fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&Mechani
     ] {
         e.f64(x);
     }
+    if let Some(x) = &m.extrapolation {
+        let previous = snap.map_or(&x.previous, |s| &s.previous_field);
+        for d in previous {
+            for v in [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]] {
+                e.f64(v);
+            }
+        }
+        e.u64(summary.extrapolation_limited_points.unwrap_or(0) as u64);
+    }
 }
 
 fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), CheckpointError> {
@@ -808,13 +817,20 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
     ] {
         *slot = d.f64()?;
     }
+    if let Some(x) = &mut m.extrapolation {
+        for v in &mut x.previous {
+            *v = Matrix2::new(d.f64()?, d.f64()?, d.f64()?, d.f64()?);
+        }
+        m.summary.extrapolation_limited_points = Some(d.u64()? as usize);
+    }
+    m.refresh_extrapolation();
     Ok(())
 }
 
 impl Simulation {
     /// Appends the simulation's section to a checkpoint: the step, V, r, Tₐ, the CG history
     /// and step counters, and the coupled mechanics (state, tension, D, displacement, last
-    /// solve, counters). With `from_rollback`, the state kept before the failed step
+    /// solve, counters, and D^{k−1} of the midpoint extrapolation). With `from_rollback`, the state kept before the failed step
     /// ([`Self::rolled_back`]). The mechanics' reusable factorisation is dropped afterwards,
     /// so that the run continues exactly as a run resumed from this checkpoint (which starts
     /// without one).
@@ -902,7 +918,7 @@ impl Simulation {
         }
         if let Some(c) = self.coupling.as_mut() {
             self.stepper
-                .set_diffusion(&self.mesh, &c.mechanics.field)
+                .set_diffusion(&self.mesh, c.mechanics.ep_field())
                 .map_err(|e| e.at(t, &self.mesh))?;
             c.mechanics.refresh_stretch(&self.mesh)?;
             c.mechanics

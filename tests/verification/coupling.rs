@@ -18,7 +18,6 @@ use mefsim::sim::observers::CvSummary;
 use mefsim::sim::scenario::{run, RunOptions};
 use mefsim::sim::Summary;
 
-/// Runs `scenarios/target-pattern-stretched.toml` with `overrides` in a temporary folder.
 /// The conduction velocities of a run's summary.
 fn cv_of(summary: &Summary) -> CvSummary {
     summary
@@ -27,6 +26,7 @@ fn cv_of(summary: &Summary) -> CvSummary {
         .expect("conduction velocities measured")
 }
 
+/// Runs `scenarios/target-pattern-stretched.toml` with `overrides` in a temporary folder.
 fn run_stretched(overrides: &[String]) -> Summary {
     run_scenario("target-pattern-stretched.toml", overrides)
 }
@@ -240,4 +240,104 @@ fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
         (1.5..=2.5).contains(&order),
         "error ratio {order} ({errs:?})"
     );
+}
+
+/// The midpoint extrapolation of D between staggered updates, D^k + ½(D^k − D^{k−1}), is
+/// second order in the update interval where D is smooth in time; the last update's D is first
+/// order. Case: the 100 × 100 slab of the test above, EP h = 2, Δt = 0.05, mechanics h = 10,
+/// D1 = 0.02, t = 40, with the right edge pulled by the sin² pulse u_x = 20 sin²(πt/40)
+/// instead of the constant stretch, so that σ, and D, follow the load smoothly (the paper's
+/// isotropic Tₐ leaves σ unchanged in the incompressible body). Reference: the extrapolation
+/// with an update every step (its error, C·0.05² with the C = 5.8e-4 measured at interval 1,
+/// is 1.4e-6).
+///
+/// Measured, relative error of the CV ratio at intervals 0.5, 1, 2: extrapolated 1.51e-4,
+/// 5.76e-4, 2.02e-3 (ratios 3.80 and 3.50: second order, the second ratio lowered by the
+/// next term at 20 updates per pulse); last update's 1.41e-3, 2.99e-3, 6.66e-3 (ratios 2.13,
+/// 2.22). Asserted: the extrapolated ratios in [3.0, 4.6] (4 is second order; 2 would be
+/// first order), the last update's in [1.6, 2.6], and the extrapolation at interval 1 at
+/// least 4× more accurate than the last update's (measured 5.2×), with no limited point.
+#[test]
+fn extrapolated_staggering_is_second_order_in_the_update_interval() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let file = format!("{dir}/scenarios/target-pattern-stretched.toml");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let constant = "component = \"x\"\nvalue = 50.0\n";
+    assert!(text.contains(constant), "the scenario's stretch");
+    let pulse =
+        "component = \"x\"\nlaw = \"sin2-pulse\"\namplitude = 20.0\nperiod = 40.0\nstart = 0.0\n";
+    let text = text.replace(constant, pulse);
+    let ratio = |between: &str, every: f64| -> (f64, serde_json::Value) {
+        let o: Vec<String> = [
+            "mesh.size=[100.0, 100.0]",
+            "mesh.h=2",
+            "mesh.align_to_diffusion=false",
+            "mechanics.mesh_h=10",
+            "mechanics.pin.0.position=[0.0, 0.0]",
+            "stimulus.0.region.center=[50.0, 50.0]",
+            "probe.0.position=[60.0, 50.0]",
+            "probe.1.position=[85.0, 50.0]",
+            "probe.2.position=[50.0, 62.0]",
+            "probe.3.position=[50.0, 92.0]",
+            "time.dt=0.05",
+            "time.t_end=40.0",
+            "time.scheme=\"semi-implicit\"",
+            "diffusion.d1=0.02",
+            "output.vtu_every=0",
+            "output.png_every=0",
+            "output.png_width=64",
+            "output.probe_every=0",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([
+            format!("coupling.mechanics_every={every}"),
+            format!("coupling.diffusion_between_updates=\"{between}\""),
+        ])
+        .collect();
+        let s = Scenario::parse(&text, "target-pattern-stretched.toml", &o).expect("parses");
+        let tmp = tempfile::tempdir().unwrap();
+        let summary = run(
+            &s,
+            &RunOptions {
+                out_dir: tmp.path().to_path_buf(),
+                ..RunOptions::default()
+            },
+        )
+        .expect("run completes");
+        (cv_of(&summary).ratio.expect("measured"), summary.to_value())
+    };
+    let (reference, _) = ratio("extrapolated", 0.05);
+    let mut errors = std::collections::BTreeMap::new();
+    for between in ["extrapolated", "last"] {
+        let mut e = Vec::new();
+        for every in [0.5, 1.0, 2.0] {
+            let (r, v) = ratio(between, every);
+            let limited = &v["coupling"]["extrapolation_limited_points"];
+            println!(
+                "{between} every {every}: ratio {r:.8}, error {:+.3e}, limited points {limited}",
+                r / reference - 1.0
+            );
+            if between == "extrapolated" {
+                assert_eq!(limited, 0, "no point limited under a smooth load");
+            } else {
+                assert!(limited.is_null(), "reported only with the extrapolation");
+            }
+            e.push((r / reference - 1.0).abs());
+        }
+        errors.insert(between, e);
+    }
+    let (x, l) = (&errors["extrapolated"], &errors["last"]);
+    for (k, band) in [(0, 3.0..=4.6), (1, 3.0..=4.6)] {
+        let order = x[k + 1] / x[k];
+        assert!(band.contains(&order), "extrapolated ratio {order} ({x:?})");
+    }
+    for k in 0..2 {
+        let order = l[k + 1] / l[k];
+        assert!(
+            (1.6..=2.6).contains(&order),
+            "last-update ratio {order} ({l:?})"
+        );
+    }
+    assert!(l[1] >= 4.0 * x[1], "interval 1: {} against {}", x[1], l[1]);
 }

@@ -1,5 +1,5 @@
 //! `[coupling]`: how the excitable medium and the mechanics exchange Tₐ and σ (strategy,
-//! fixed-point tolerance, update interval, ellipticity policy).
+//! fixed-point tolerance, update interval, the tensor between updates, ellipticity policy).
 
 use super::checks::{in_unit_interval, invalid, whole_steps};
 use super::{ConfigError, Scenario};
@@ -17,6 +17,17 @@ pub enum CouplingMode {
     FixedPoint,
 }
 
+/// The diffusion tensor the EP steps with between two staggered mechanics updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiffusionBetweenUpdates {
+    /// The last update's D (the paper's loop at its interval; first order in the interval).
+    Last,
+    /// Dᵏ + ½(Dᵏ − D^{k−1}): the last two updates' D extrapolated to the middle of the coming
+    /// interval (second order in the interval where D is smooth in time).
+    Extrapolated,
+}
+
 /// `[coupling]`: how the excitable medium and the mechanics exchange Tₐ and σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -30,6 +41,8 @@ pub struct CouplingConfig {
     /// Staggered: time between mechanics updates (time units, a whole number of steps, > 0): potential →
     /// tension, mechanics solve, stress → diffusion. The mechanics is also solved at t = 0.
     pub mechanics_every: f64,
+    /// Staggered: the D the EP steps with between updates.
+    pub diffusion_between_updates: DiffusionBetweenUpdates,
     /// Policy when d(σ) is not positive definite at some EP quadrature point.
     pub ellipticity: EllipticityPolicy,
 }
@@ -41,6 +54,7 @@ impl Default for CouplingConfig {
             fixed_point_tol: 1e-6,
             fixed_point_max_iter: 10,
             mechanics_every: 1.0,
+            diffusion_between_updates: DiffusionBetweenUpdates::Last,
             ellipticity: EllipticityPolicy::Stop,
         }
     }
@@ -66,6 +80,14 @@ impl CouplingConfig {
                     "coupling.mechanics_every = {:?} must be > 0, at least one step and a whole number of steps of time.dt = {dt:?}",
                     self.mechanics_every
                 ),
+            ));
+        }
+        if self.mode == CouplingMode::FixedPoint
+            && self.diffusion_between_updates == DiffusionBetweenUpdates::Extrapolated
+        {
+            return Err(invalid(
+                "coupling.diffusion_between_updates",
+                "coupling.diffusion_between_updates = \"extrapolated\" needs coupling.mode = \"staggered\": the fixed point solves the mechanics at every step, with no interval to extrapolate over".into(),
             ));
         }
         in_unit_interval("coupling.fixed_point_tol", self.fixed_point_tol)?;

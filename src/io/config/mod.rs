@@ -30,7 +30,7 @@ pub mod regions;
 pub mod sac;
 pub mod time;
 
-pub use coupling::{CouplingConfig, CouplingMode, EllipticityPolicy};
+pub use coupling::{CouplingConfig, CouplingMode, DiffusionBetweenUpdates, EllipticityPolicy};
 pub use diffusion::DiffusionConfig;
 pub use electro::ElectroConfig;
 pub use fibres::{Axis, FibreSource, FibresConfig};
@@ -453,7 +453,7 @@ mod tests {
     /// than one step (they became "every step"), a CV pair of one probe (it gave null), an
     /// active tension the coupled run ignores, diffusivities that overflow the operator, an
     /// initial tension beyond 1e3 with the fibre active stress, a generated mesh of more than
-    /// 2e7 triangles.
+    /// 2e7 triangles, an extrapolation between updates that the fixed point does not have.
     #[test]
     fn nonsense_is_refused_with_the_rule() {
         let probes = "[[probe]]\nname = \"A\"\nposition = [1.0, 1.0]\n[[probe]]\nname = \"B\"\nposition = [2.0, 1.0]\n";
@@ -516,6 +516,12 @@ mod tests {
                 "coupling.mechanics_every=1e-9",
                 "coupling.mechanics_every",
                 "at least one step",
+            ),
+            (
+                &format!("{em}[coupling]\nmode = \"fixed-point\"\n"),
+                "coupling.diffusion_between_updates=\"extrapolated\"",
+                "coupling.diffusion_between_updates",
+                "needs coupling.mode = \"staggered\"",
             ),
             (
                 em,
