@@ -156,7 +156,7 @@ fn accuracy(name: &str, quick: bool) -> &'static str {
         "fig3" => "h = 1 aligned with the loaded tensor, SBDF2 Δt = 0.025: the slow CV_y of (−0.25, 0.25) 0.03 % from its Richardson limit (5.3 % above it on the isotropic mesh), CV_x and ratios within 0.1 % of h = 0.5 (docs/coupling.md)",
         "fig4" => "h = 1, SBDF2 Δt = 0.05: period 0.4 % above its mesh limit 25.60, +0.18 % from Δt (docs/spirals.md)",
         "fig5" => "glyphs of the fig4 and fig6 states: their resolution (docs/spirals.md)",
-        "fig6" => "SBDF2 Δt = 0.025 against the paper's scheme at Δt = 0.001 (EP h = 2.5): activation at P1 within 0.04 %, tips over t = 400–427 within 0.89, a third of an element; mechanics h = 10 (at EP h = 2.5): tips within 0.10 on average (0.37 at most) of mechanics on the EP mesh, and a staggered update every time unit, whose lag moves them by 3.6 against every 0.25 (docs/spirals.md); where the tissue is at rest (the (−0.5, 0.5) case after t ≈ 350) adaptive steps of up to 4 Δt (docs/verification.md, section 2c)",
+        "fig6" => "SBDF2 Δt = 0.025 against the paper's scheme at Δt = 0.001 (EP h = 2.5): activation at P1 within 0.04 %, tips over t = 400–427 within 0.89, a third of an element; mechanics h = 10 (at EP h = 2.5): tips within 0.10 on average (0.37 at most) of mechanics on the EP mesh, and a staggered update every time unit with the tensor extrapolated to the middle of each interval, 0.58 on average from the limit of a vanishing interval (4.72 with the last update's tensor; docs/spirals.md); where the tissue is at rest (the (−0.5, 0.5) case after t ≈ 350) adaptive steps of up to 4 Δt (docs/verification.md, section 2c)",
         _ => "",
     }
 }
