@@ -19,7 +19,8 @@
 //! whose error in ∫D dt over the interval is O(Δ³) where D is smooth in time, so that the
 //! coupling error is second order in Δ (docs/coupling.md). The extrapolation is a numerical
 //! device, not a state: where it would leave the tensor with less than half the smallest
-//! eigenvalue of Dᵏ (a fast change, such as a wave front's tension), Dᵏ itself is used.
+//! eigenvalue of Dᵏ (a fast change, such as a wave front's tension), Dᵏ itself is used; the
+//! outputs (tensors, glyphs, ellipticity) are those of Dᵏ.
 
 use super::transfers::{MechanicsState, RegionalLaws, Transfers};
 use super::{CouplingError, CouplingSummary, ElementTensors, EllipticityRecord, NewtonWork};
@@ -97,11 +98,11 @@ impl MidpointExtrapolation {
             .par_iter_mut()
             .zip(field.values.par_iter())
             .zip(self.previous.par_iter())
-            .map(|((applied, &now), &before)| {
-                let extrapolated = now + 0.5 * (now - before);
-                let floor = 0.5 * symmetric_eigenvalues(&now)[0];
+            .map(|((applied, &d_k), &d_k_minus_1)| {
+                let extrapolated = d_k + 0.5 * (d_k - d_k_minus_1);
+                let floor = 0.5 * symmetric_eigenvalues(&d_k)[0];
                 let keep = symmetric_eigenvalues(&extrapolated)[0] >= floor;
-                *applied = if keep { extrapolated } else { now };
+                *applied = if keep { extrapolated } else { d_k };
                 usize::from(!keep)
             })
             .sum()
@@ -213,7 +214,9 @@ pub struct MechanicsParts {
     pub stretch_activated: Option<(StretchActivatedCurrent, Vector2<f64>)>,
     /// The load ramp, if `solver` has already solved it (same mesh, laws and tension).
     pub solved_ramp: Option<RampState>,
-    /// Whether the EP steps with the midpoint extrapolation of D between updates.
+    /// Whether the EP steps with the midpoint extrapolation of D between updates (staggered
+    /// strategies: a fixed point reassembles with [`CoupledMechanics::field`] itself, and the
+    /// configuration refuses the pair).
     pub extrapolate_between_updates: bool,
 }
 
@@ -463,8 +466,8 @@ impl CoupledMechanics {
             fibres: self.fibres.as_deref().map(FibreField::directions),
             regional: self.regional.as_ref(),
         };
-        if let Some(x) = &mut self.extrapolation {
-            x.previous.clone_from(&self.field.values);
+        if let Some(extrapolation) = &mut self.extrapolation {
+            extrapolation.previous.clone_from(&self.field.values);
         }
         let record = self
             .transfers
@@ -485,8 +488,8 @@ impl CoupledMechanics {
                 other => other,
             })?;
         self.last_record = record;
-        if let Some(x) = &mut self.extrapolation {
-            let limited = x.refresh(&self.field);
+        if let Some(extrapolation) = &mut self.extrapolation {
+            let limited = extrapolation.refresh(&self.field);
             if let Some(n) = &mut self.summary.extrapolation_limited_points {
                 *n += limited;
             }
@@ -513,8 +516,8 @@ impl CoupledMechanics {
     /// Forms the extrapolated tensor again from [`Self::field`] and the kept D^{k−1} (after a
     /// restore or a resume; the count of limited points is not added again).
     pub fn refresh_extrapolation(&mut self) {
-        if let Some(x) = &mut self.extrapolation {
-            x.refresh(&self.field);
+        if let Some(extrapolation) = &mut self.extrapolation {
+            extrapolation.refresh(&self.field);
         }
     }
 
@@ -523,8 +526,8 @@ impl CoupledMechanics {
         snap.state.clone_from(&self.state);
         snap.tension.clone_from(&self.tension);
         snap.field.clone_from(&self.field.values);
-        if let Some(x) = &self.extrapolation {
-            snap.previous_field.clone_from(&x.previous);
+        if let Some(extrapolation) = &self.extrapolation {
+            snap.previous_field.clone_from(&extrapolation.previous);
         }
         if let Some(st) = &self.stretch {
             snap.stretch.clone_from(&st.values);
@@ -536,14 +539,15 @@ impl CoupledMechanics {
         }
     }
 
-    /// Undoes an update: the state, tension, field and time of `snap`; the counters stay those
-    /// of the attempt (summary.json reports the work done).
+    /// Undoes an update: the state, tension, field (with D^{k−1} of the extrapolation, which
+    /// forms the applied tensor again) and time of `snap`; the counters stay those of the
+    /// attempt (summary.json reports the work done).
     pub fn restore_from(&mut self, snap: &MechanicsSnapshot) {
         self.state.clone_from(&snap.state);
         self.tension.clone_from(&snap.tension);
         self.field.values.clone_from(&snap.field);
-        if let Some(x) = &mut self.extrapolation {
-            x.previous.clone_from(&snap.previous_field);
+        if let Some(extrapolation) = &mut self.extrapolation {
+            extrapolation.previous.clone_from(&snap.previous_field);
         }
         self.refresh_extrapolation();
         if let Some(st) = &mut self.stretch {

@@ -1,7 +1,8 @@
-//! The staggered (multirate) strategy: the EP steps with the diffusion tensor of the last
-//! mechanics update, and every `every_steps` steps the mechanics is updated at the end of the
-//! step (potential → tension, Newton solve, stress → diffusion). The error against the
-//! paper's per-step fixed point is first order in the update interval (docs/coupling.md).
+//! The staggered (multirate) strategy: every `every_steps` steps the mechanics is updated at
+//! the end of the step (potential → tension, Newton solve, stress → diffusion), and in between
+//! the EP steps with [`super::CoupledMechanics::ep_field`]: the last update's tensor, whose
+//! error against the paper's per-step fixed point is first order in the update interval, or
+//! its midpoint extrapolation, second order (docs/coupling.md).
 
 use super::{CoupledMechanics, CouplingError, CouplingStrategy, CouplingUpdate, EpStep};
 

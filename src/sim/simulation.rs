@@ -760,8 +760,8 @@ fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&Mechani
     ] {
         e.f64(x);
     }
-    if let Some(x) = &m.extrapolation {
-        let previous = snap.map_or(&x.previous, |s| &s.previous_field);
+    if let Some(extrapolation) = &m.extrapolation {
+        let previous = snap.map_or(&extrapolation.previous, |s| &s.previous_field);
         for d in previous {
             for v in [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]] {
                 e.f64(v);
@@ -817,8 +817,8 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
     ] {
         *slot = d.f64()?;
     }
-    if let Some(x) = &mut m.extrapolation {
-        for v in &mut x.previous {
+    if let Some(extrapolation) = &mut m.extrapolation {
+        for v in &mut extrapolation.previous {
             *v = Matrix2::new(d.f64()?, d.f64()?, d.f64()?, d.f64()?);
         }
         m.summary.extrapolation_limited_points = Some(d.u64()? as usize);
@@ -830,8 +830,8 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
 impl Simulation {
     /// Appends the simulation's section to a checkpoint: the step, V, r, Tₐ, the CG history
     /// and step counters, and the coupled mechanics (state, tension, D, displacement, last
-    /// solve, counters, and D^{k−1} of the midpoint extrapolation). With `from_rollback`, the state kept before the failed step
-    /// ([`Self::rolled_back`]). The mechanics' reusable factorisation is dropped afterwards,
+    /// solve, counters, and D^{k−1} of the midpoint extrapolation). With `from_rollback`, the
+    /// state kept before the failed step ([`Self::rolled_back`]). The mechanics' reusable factorisation is dropped afterwards,
     /// so that the run continues exactly as a run resumed from this checkpoint (which starts
     /// without one).
     pub fn encode(&mut self, e: &mut Encoder, from_rollback: bool) {

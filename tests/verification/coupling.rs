@@ -172,6 +172,29 @@ fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
     }
 }
 
+/// The 100 × 100 slab of the coupling-strategy tests: EP h = 2 (paper's scheme, Δt = 0.05,
+/// t = 40), mechanics h = 10 pinned at the origin, D1 = 0.02, the stimulus at the centre, the
+/// probes at distances 10 and 35 along x and 12 and 42 along y, no field output.
+const SLAB: [&str; 17] = [
+    "mesh.size=[100.0, 100.0]",
+    "mesh.h=2",
+    "mechanics.mesh_h=10",
+    "mechanics.pin.0.position=[0.0, 0.0]",
+    "stimulus.0.region.center=[50.0, 50.0]",
+    "probe.0.position=[60.0, 50.0]",
+    "probe.1.position=[85.0, 50.0]",
+    "probe.2.position=[50.0, 62.0]",
+    "probe.3.position=[50.0, 92.0]",
+    "time.dt=0.05",
+    "time.t_end=40.0",
+    "time.scheme=\"semi-implicit\"",
+    "diffusion.d1=0.02",
+    "output.vtu_every=0",
+    "output.png_every=0",
+    "output.png_width=64",
+    "output.probe_every=0",
+];
+
 /// Coupling strategies: the paper's per-step fixed point against the staggered
 /// (multirate) mode, on a case where σ changes in time: fibre active stress along x (Tₐ up to
 /// ≈ 9.6 in the excited tissue), D1 = 0.02, the 100 × 100 slab stretched 20 %, EP h = 2,
@@ -183,34 +206,18 @@ fn cv_ratio_follows_the_stress_assisted_eigenvalues() {
 #[test]
 fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
     let ratio = |mode: &str, every: f64| -> (f64, serde_json::Value) {
-        let o: Vec<String> = [
-            "mesh.size=[100.0, 100.0]",
-            "mesh.h=2",
-            "mechanics.mesh_h=10",
-            "mechanics.boundary.1.value=20.0",
-            "mechanics.pin.0.position=[0.0, 0.0]",
-            "mechanics.active_stress=\"fibre\"",
-            "stimulus.0.region.center=[50.0, 50.0]",
-            "probe.0.position=[60.0, 50.0]",
-            "probe.1.position=[85.0, 50.0]",
-            "probe.2.position=[50.0, 62.0]",
-            "probe.3.position=[50.0, 92.0]",
-            "time.dt=0.05",
-            "time.t_end=40.0",
-            "diffusion.d1=0.02",
-            "output.vtu_every=0",
-            "output.png_every=0",
-            "output.png_width=64",
-            "output.probe_every=0",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([
-            format!("coupling.mode=\"{mode}\""),
-            format!("coupling.mechanics_every={every}"),
-            "time.scheme=\"semi-implicit\"".to_string(),
-        ])
-        .collect();
+        let o: Vec<String> = SLAB
+            .iter()
+            .chain(&[
+                "mechanics.boundary.1.value=20.0",
+                "mechanics.active_stress=\"fibre\"",
+            ])
+            .map(|s| s.to_string())
+            .chain([
+                format!("coupling.mode=\"{mode}\""),
+                format!("coupling.mechanics_every={every}"),
+            ])
+            .collect();
         let summary = run_stretched(&o);
         let v = summary.to_value();
         (cv_of(&summary).ratio.expect("measured"), v)
@@ -259,60 +266,13 @@ fn staggered_coupling_converges_to_the_fixed_point_at_first_order() {
 /// least 4× more accurate than the last update's (measured 5.2×), with no limited point.
 #[test]
 fn extrapolated_staggering_is_second_order_in_the_update_interval() {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let file = format!("{dir}/scenarios/target-pattern-stretched.toml");
-    let text = std::fs::read_to_string(&file).unwrap();
-    let constant = "component = \"x\"\nvalue = 50.0\n";
-    assert!(text.contains(constant), "the scenario's stretch");
-    let pulse =
-        "component = \"x\"\nlaw = \"sin2-pulse\"\namplitude = 20.0\nperiod = 40.0\nstart = 0.0\n";
-    let text = text.replace(constant, pulse);
-    let ratio = |between: &str, every: f64| -> (f64, serde_json::Value) {
-        let o: Vec<String> = [
-            "mesh.size=[100.0, 100.0]",
-            "mesh.h=2",
-            "mesh.align_to_diffusion=false",
-            "mechanics.mesh_h=10",
-            "mechanics.pin.0.position=[0.0, 0.0]",
-            "stimulus.0.region.center=[50.0, 50.0]",
-            "probe.0.position=[60.0, 50.0]",
-            "probe.1.position=[85.0, 50.0]",
-            "probe.2.position=[50.0, 62.0]",
-            "probe.3.position=[50.0, 92.0]",
-            "time.dt=0.05",
-            "time.t_end=40.0",
-            "time.scheme=\"semi-implicit\"",
-            "diffusion.d1=0.02",
-            "output.vtu_every=0",
-            "output.png_every=0",
-            "output.png_width=64",
-            "output.probe_every=0",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([
-            format!("coupling.mechanics_every={every}"),
-            format!("coupling.diffusion_between_updates=\"{between}\""),
-        ])
-        .collect();
-        let s = Scenario::parse(&text, "target-pattern-stretched.toml", &o).expect("parses");
-        let tmp = tempfile::tempdir().unwrap();
-        let summary = run(
-            &s,
-            &RunOptions {
-                out_dir: tmp.path().to_path_buf(),
-                ..RunOptions::default()
-            },
-        )
-        .expect("run completes");
-        (cv_of(&summary).ratio.expect("measured"), summary.to_value())
-    };
-    let (reference, _) = ratio("extrapolated", 0.05);
+    let text = pulsed_slab();
+    let (reference, _) = pulsed_cv_ratio(&text, "extrapolated", 0.05);
     let mut errors = std::collections::BTreeMap::new();
     for between in ["extrapolated", "last"] {
         let mut e = Vec::new();
         for every in [0.5, 1.0, 2.0] {
-            let (r, v) = ratio(between, every);
+            let (r, v) = pulsed_cv_ratio(&text, between, every);
             let limited = &v["coupling"]["extrapolation_limited_points"];
             println!(
                 "{between} every {every}: ratio {r:.8}, error {:+.3e}, limited points {limited}",
@@ -327,17 +287,62 @@ fn extrapolated_staggering_is_second_order_in_the_update_interval() {
         }
         errors.insert(between, e);
     }
-    let (x, l) = (&errors["extrapolated"], &errors["last"]);
-    for (k, band) in [(0, 3.0..=4.6), (1, 3.0..=4.6)] {
-        let order = x[k + 1] / x[k];
-        assert!(band.contains(&order), "extrapolated ratio {order} ({x:?})");
-    }
+    let (extrapolated, last) = (&errors["extrapolated"], &errors["last"]);
     for k in 0..2 {
-        let order = l[k + 1] / l[k];
+        let order = extrapolated[k + 1] / extrapolated[k];
+        assert!(
+            (3.0..=4.6).contains(&order),
+            "extrapolated ratio {order} ({extrapolated:?})"
+        );
+        let order = last[k + 1] / last[k];
         assert!(
             (1.6..=2.6).contains(&order),
-            "last-update ratio {order} ({l:?})"
+            "last-update ratio {order} ({last:?})"
         );
     }
-    assert!(l[1] >= 4.0 * x[1], "interval 1: {} against {}", x[1], l[1]);
+    assert!(
+        last[1] >= 4.0 * extrapolated[1],
+        "interval 1: {} against {}",
+        extrapolated[1],
+        last[1]
+    );
+}
+
+/// `scenarios/target-pattern-stretched.toml` with the right edge pulled by the sin² pulse
+/// u_x = 20 sin²(πt/40) instead of the constant stretch.
+fn pulsed_slab() -> String {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let file = format!("{dir}/scenarios/target-pattern-stretched.toml");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let constant = "component = \"x\"\nvalue = 50.0\n";
+    assert!(text.contains(constant), "the scenario's stretch");
+    let pulse =
+        "component = \"x\"\nlaw = \"sin2-pulse\"\namplitude = 20.0\nperiod = 40.0\nstart = 0.0\n";
+    text.replace(constant, pulse)
+}
+
+/// The CV ratio and summary of the [`SLAB`] run of `text` (on a mesh not aligned to the
+/// diffusion: the tensor changes in time) with updates every `every` and the tensor
+/// `between` them.
+fn pulsed_cv_ratio(text: &str, between: &str, every: f64) -> (f64, serde_json::Value) {
+    let o: Vec<String> = SLAB
+        .iter()
+        .chain(&["mesh.align_to_diffusion=false"])
+        .map(|s| s.to_string())
+        .chain([
+            format!("coupling.mechanics_every={every}"),
+            format!("coupling.diffusion_between_updates=\"{between}\""),
+        ])
+        .collect();
+    let s = Scenario::parse(text, "target-pattern-stretched.toml", &o).expect("parses");
+    let tmp = tempfile::tempdir().unwrap();
+    let summary = run(
+        &s,
+        &RunOptions {
+            out_dir: tmp.path().to_path_buf(),
+            ..RunOptions::default()
+        },
+    )
+    .expect("run completes");
+    (cv_of(&summary).ratio.expect("measured"), summary.to_value())
 }
