@@ -510,7 +510,7 @@ impl CoupledMechanics {
     pub fn ep_field(&self) -> &TensorField {
         self.extrapolation
             .as_ref()
-            .map_or(&self.field, |x| &x.applied)
+            .map_or(&self.field, |extrapolation| &extrapolation.applied)
     }
 
     /// Forms the extrapolated tensor again from [`Self::field`] and the kept D^{k−1} (after a
@@ -584,17 +584,17 @@ mod tests {
         let rule = QuadratureRule::triangle(1);
         let d0 = Matrix2::new(0.1, 0.02, 0.02, 0.3);
         let mut field = TensorField::constant(&mesh, rule, d0);
-        let mut x = MidpointExtrapolation::new(&field);
-        assert_eq!(x.refresh(&field), 0);
-        assert_eq!(x.applied.values, field.values);
+        let mut extrapolation = MidpointExtrapolation::new(&field);
+        assert_eq!(extrapolation.refresh(&field), 0);
+        assert_eq!(extrapolation.applied.values, field.values);
         let d1 = Matrix2::new(0.2, 0.0, 0.0, 0.3);
         field.values[0] = d1;
         // Point 1: the smallest eigenvalue falls from 1.0 to 0.4, and extrapolates to 0.1.
         field.values[1] = Matrix2::new(0.4, 0.0, 0.0, 2.0);
-        x.previous[1] = Matrix2::new(1.0, 0.0, 0.0, 2.0);
-        assert_eq!(x.refresh(&field), 1);
-        assert_eq!(x.applied.values[0], d1 + 0.5 * (d1 - d0));
-        assert_eq!(x.applied.values[1], field.values[1]);
-        assert_eq!(x.applied.values[2], d0);
+        extrapolation.previous[1] = Matrix2::new(1.0, 0.0, 0.0, 2.0);
+        assert_eq!(extrapolation.refresh(&field), 1);
+        assert_eq!(extrapolation.applied.values[0], d1 + 0.5 * (d1 - d0));
+        assert_eq!(extrapolation.applied.values[1], field.values[1]);
+        assert_eq!(extrapolation.applied.values[2], d0);
     }
 }
