@@ -704,6 +704,23 @@ fn decode_record(d: &mut Decoder) -> Result<crate::coupling::EllipticityRecord, 
     })
 }
 
+/// Appends 2 × 2 tensors, row-major.
+fn encode_tensors(e: &mut Encoder, tensors: &[Matrix2<f64>]) {
+    for t in tensors {
+        for x in [t[(0, 0)], t[(0, 1)], t[(1, 0)], t[(1, 1)]] {
+            e.f64(x);
+        }
+    }
+}
+
+/// Reads as many 2 × 2 tensors as `tensors` holds, as [`encode_tensors`] wrote them.
+fn decode_tensors(d: &mut Decoder, tensors: &mut [Matrix2<f64>]) -> Result<(), CheckpointError> {
+    for t in tensors {
+        *t = Matrix2::new(d.f64()?, d.f64()?, d.f64()?, d.f64()?);
+    }
+    Ok(())
+}
+
 fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&MechanicsSnapshot>) {
     let (state, tension, field, last_time, summary) = match snap {
         Some(s) => (
@@ -724,11 +741,7 @@ fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&Mechani
     e.f64s(state);
     e.f64s(tension);
     e.u64(field.len() as u64);
-    for d in field {
-        for x in [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]] {
-            e.f64(x);
-        }
-    }
+    encode_tensors(e, field);
     e.f64s(&m.displacement.0);
     e.f64s(&m.displacement.1);
     e.f64(last_time);
@@ -762,11 +775,7 @@ fn encode_mechanics(e: &mut Encoder, m: &CoupledMechanics, snap: Option<&Mechani
     }
     if let Some(extrapolation) = &m.extrapolation {
         let previous = snap.map_or(&extrapolation.previous, |s| &s.previous_field);
-        for d in previous {
-            for v in [d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]] {
-                e.f64(v);
-            }
-        }
+        encode_tensors(e, previous);
         e.u64(summary.extrapolation_limited_points.unwrap_or(0) as u64);
     }
 }
@@ -781,9 +790,7 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
             m.field.values.len()
         )));
     }
-    for v in &mut m.field.values {
-        *v = Matrix2::new(d.f64()?, d.f64()?, d.f64()?, d.f64()?);
-    }
+    decode_tensors(d, &mut m.field.values)?;
     let n = m.displacement.0.len();
     m.displacement.0 = d.f64s_len(n, "displacement x")?;
     m.displacement.1 = d.f64s_len(n, "displacement y")?;
@@ -818,9 +825,7 @@ fn decode_mechanics(d: &mut Decoder, m: &mut CoupledMechanics) -> Result<(), Che
         *slot = d.f64()?;
     }
     if let Some(extrapolation) = &mut m.extrapolation {
-        for v in &mut extrapolation.previous {
-            *v = Matrix2::new(d.f64()?, d.f64()?, d.f64()?, d.f64()?);
-        }
+        decode_tensors(d, &mut extrapolation.previous)?;
         m.summary.extrapolation_limited_points = Some(d.u64()? as usize);
     }
     m.refresh_extrapolation();
